@@ -1,0 +1,1 @@
+"""The SUMO I-80 driving environment."""

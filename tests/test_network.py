@@ -1,0 +1,60 @@
+"""The committed I-80 network matches the documented geometry and loads in SUMO."""
+
+import subprocess
+import shutil
+from pathlib import Path
+
+import numpy as np
+import sumolib
+
+import sumo_networks as net
+
+
+def test_lane_centres_follow_ngsim_frame():
+    network = sumolib.net.readNet(str(net.I80_NET))
+    main = network.getEdge(net.EDGE_MAIN)
+    assert main.getLaneNumber() == 6
+    for lane_id in range(1, 7):
+        lane = main.getLane(int(net.sumo_lane_index(lane_id, 300.0)))
+        ys = [p[1] for p in lane.getShape()]
+        assert np.allclose(ys, net.lane_center_y(lane_id), atol=1e-2)
+        assert abs(lane.getWidth() - net.LANE_WIDTH_M) < 1e-6
+    merge = network.getEdge(net.EDGE_MERGE)
+    assert merge.getLaneNumber() == 7
+    ramp_lane = merge.getLane(int(net.sumo_lane_index(net.RAMP_LANE_ID, 100.0)))
+    assert np.allclose([p[1] for p in ramp_lane.getShape()], net.lane_center_y(7), atol=1e-2)
+    # the acceleration lane ends at the merge: it has no successor on i80_main
+    assert not ramp_lane.getOutgoing()
+
+
+def test_transforms_round_trip():
+    x_m, y_m = net.ngsim_to_network([6.0, 42.0], [0.0, 1650.0])
+    assert np.allclose(x_m, [0.0, 1650 * 0.3048])
+    assert np.allclose(y_m, [-6 * 0.3048, -42 * 0.3048])
+    lx, ly = net.network_to_ngsim(x_m, y_m)
+    assert np.allclose(lx, [6.0, 42.0]) and np.allclose(ly, [0.0, 1650.0])
+    h = np.array([0.0, 0.3, -0.2])
+    assert np.allclose(net.sumo_angle_to_heading(net.heading_to_sumo_angle(h)), h)
+    assert net.heading_to_sumo_angle(0.0) == 90.0  # driving along +x is due east in SUMO
+
+
+def test_rebuild_reproduces_committed_network(tmp_path):
+    src = Path(net.I80_DIR)
+    for f in ("i80.nod.xml", "i80.edg.xml", "i80.con.xml", "build.sh"):
+        shutil.copy(src / f, tmp_path / f)
+    import os, sumo
+    env = dict(os.environ, NETCONVERT=str(Path(sumo.SUMO_HOME) / "bin" / "netconvert"))
+    subprocess.run(["bash", str(tmp_path / "build.sh")], check=True, capture_output=True, env=env)
+    rebuilt = sumolib.net.readNet(str(tmp_path / "i80.net.xml"))
+    committed = sumolib.net.readNet(str(net.I80_NET))
+    for edge in committed.getEdges():
+        other = rebuilt.getEdge(edge.getID())
+        assert [l.getShape() for l in edge.getLanes()] == [l.getShape() for l in other.getLanes()]
+
+
+def test_sumo_runs_the_config_without_warnings():
+    import sumo
+    sumo_bin = Path(sumo.SUMO_HOME) / "bin" / "sumo"
+    res = subprocess.run([str(sumo_bin), "-c", str(net.I80_SUMOCFG), "--end", "5"],
+                         capture_output=True, text=True, check=True)
+    assert "Warning" not in res.stderr and "Error" not in res.stderr
