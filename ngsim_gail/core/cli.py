@@ -1,0 +1,190 @@
+"""``ngsim-gail expert {train,sample}``, ``train``, ``plot`` and ``sweep``.
+
+Exit codes: 0 success, 2 bad input (unknown env / algo / preset, wrong or corrupt file, occupied run
+directory), 1 a run that diverged (NaN) or failed otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from ngsim_gail.core.checkpoint import CheckpointError
+from ngsim_gail.core.config import ALGOS, IMITATION_ALGOS, PRESETS, Config, ConfigError
+from ngsim_gail.core.expert_data import ExpertDataError
+from ngsim_gail.core.rollout import EnvIdError
+from ngsim_gail.core.trainer import RunDirError, TrainingDiverged
+
+BAD_INPUT = (ConfigError, ExpertDataError, EnvIdError, RunDirError, CheckpointError, FileExistsError,
+             FileNotFoundError)
+DEFAULT_PRESET = {"trpo": "expert-trpo", "gail": "thesis-gail", "wgail": "thesis-wgail",
+                  "wgail-gp": "thesis-wgail-gp"}
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """``key=value`` pairs; values are read as JSON where they parse (numbers, lists, true/false)."""
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        try:
+            out[key.replace("-", "_")] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.replace("-", "_")] = raw
+    return out
+
+
+def build_config(algo: str, env: str, seed: int, preset: str | None, steps: int | None,
+                 num_envs: int | None, vector_env: str | None, overrides: list[str]) -> Config:
+    if algo not in ALGOS:
+        raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
+    return Config.from_preset(preset or DEFAULT_PRESET[algo], algo=algo, env_id=env, seed=seed,
+                              total_env_steps=steps, num_envs=num_envs, vector_env=vector_env,
+                              **parse_overrides(overrides))
+
+
+def _run_guarded(fn, *args) -> int:
+    try:
+        return fn(*args)
+    except BAD_INPUT as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except TrainingDiverged as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+def _train(args: argparse.Namespace, algo: str) -> int:
+    from ngsim_gail.core.trainer import Trainer
+
+    cfg = build_config(algo, args.env, args.seed, args.preset, args.steps, args.num_envs, args.vector_env,
+                       args.set)
+    out = Path(args.out or f"runs/{algo}-{args.env.rpartition(':')[2]}-s{args.seed}")
+    trainer = Trainer(cfg, out, expert=getattr(args, "expert", None), resume=args.resume, force=args.force)
+    print(f"run {out}: {algo} on {cfg.env_id}, seed {cfg.seed}, {cfg.total_env_steps} env steps, "
+          f"{cfg.num_envs} {cfg.vector_env} envs", flush=True)
+    row = trainer.train()
+    if row is not None:
+        print(f"done: iteration {row['iteration']}, {row['env_steps']} env steps, true return "
+              f"{row['true_return']:.1f}, scaled {row['scaled_return']:.3f}; checkpoint {trainer.ckpt_path}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    if args.algo not in IMITATION_ALGOS:
+        print(f"error: unknown algo {args.algo!r}: expected one of {', '.join(IMITATION_ALGOS)} "
+              f"(use 'ngsim-gail expert train' for TRPO on the true reward)", file=sys.stderr)
+        return 2
+    if not args.expert and not args.resume:
+        print("error: --expert FILE is required", file=sys.stderr)
+        return 2
+    return _run_guarded(_train, args, args.algo)
+
+
+def _cmd_expert_train(args: argparse.Namespace) -> int:
+    return _run_guarded(_train, args, "trpo")
+
+
+def _cmd_expert_sample(args: argparse.Namespace) -> int:
+    from ngsim_gail.core.experts import sample_expert
+
+    def run() -> int:
+        data = sample_expert(args.checkpoint, args.trajectories, args.out, seed=args.seed,
+                             deterministic=not args.stochastic, force=args.force, env_id=args.env)
+        print(f"wrote {args.out}: {data.num_episodes} trajectories, {len(data.observations)} steps of "
+              f"{data.env_id}; expert mean return {data.mean_return:.1f} "
+              f"(std {data.episode_returns.std():.1f})")
+        return 0
+    return _run_guarded(run)
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from ngsim_gail.core.plot import PlotError, plot_runs
+
+    try:
+        path = plot_runs(args.run_dirs, args.out, metric=args.metric, force=args.force, title=args.title)
+    except (PlotError, FileExistsError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ngsim_gail.core.sweep import SweepError, run_sweep
+
+    try:
+        results = run_sweep(algos=args.algos, envs=args.envs, seeds=args.seeds, experts=args.expert,
+                            out=Path(args.out), workers=args.workers, ray_address=args.ray_address,
+                            steps=args.steps, overrides=args.set, force=args.force, resume=args.resume)
+    except (SweepError, ConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    failed = [r for r in results if r["returncode"] != 0]
+    for r in results:
+        print(f"{r['run_dir']}: exit {r['returncode']}")
+    return 1 if failed else 0
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--env", required=True, help="Gymnasium env id, e.g. Hopper-v5 (module:Id also works)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="run directory (default runs/ALGO-ENV-sSEED)")
+    p.add_argument("--steps", type=int, help="total env steps (default: the preset's, 2,000,000)")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="hyperparameter preset (default per algo)")
+    p.add_argument("--num-envs", type=int, help="parallel envs (default 8)")
+    p.add_argument("--vector-env", choices=("sync", "async"), help="sync (in-process) or async (processes)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config field")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--force", action="store_true", help="overwrite an existing run in --out")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    expert = subparsers.add_parser("expert", help="train a TRPO expert / sample expert trajectories")
+    esub = expert.add_subparsers(dest="expert_command", metavar="{train,sample}")
+    expert.set_defaults(func=lambda a: (expert.print_help(), 2)[1])
+    et = esub.add_parser("train", help="TRPO on the env's true reward")
+    _add_run_options(et)
+    et.set_defaults(func=_cmd_expert_train)
+    es = esub.add_parser("sample", help="write expert trajectories from a policy checkpoint")
+    es.add_argument("--checkpoint", required=True, help="checkpoint.pt of an expert run")
+    es.add_argument("--trajectories", type=int, default=18)
+    es.add_argument("--out", required=True, help="expert .npz to write")
+    es.add_argument("--env", help="env id (default: the checkpoint's)")
+    es.add_argument("--seed", type=int, default=12345)
+    es.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+    es.add_argument("--force", action="store_true")
+    es.set_defaults(func=_cmd_expert_sample)
+
+    tr = subparsers.add_parser("train", help="GAIL / WGAIL / WGAIL-GP imitation of an expert file")
+    tr.add_argument("--algo", required=True, help=f"one of {', '.join(IMITATION_ALGOS)}")
+    tr.add_argument("--expert", help="expert .npz (from 'expert sample' or the NGSIM part)")
+    _add_run_options(tr)
+    tr.set_defaults(func=_cmd_train)
+
+    pl = subparsers.add_parser("plot", help="scaled return vs iterations, mean ±1 std over seeds")
+    pl.add_argument("run_dirs", nargs="+")
+    pl.add_argument("--out", required=True, help="image file to write (.png, .pdf, .svg)")
+    pl.add_argument("--metric", default="scaled_return", help="metrics.csv column (default scaled_return)")
+    pl.add_argument("--title")
+    pl.add_argument("--force", action="store_true")
+    pl.set_defaults(func=_cmd_plot)
+
+    sw = subparsers.add_parser("sweep", help="a grid algos × envs × seeds, local processes or Ray")
+    sw.add_argument("--algos", nargs="+", required=True)
+    sw.add_argument("--envs", nargs="+", required=True)
+    sw.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    sw.add_argument("--expert", action="append", default=[], metavar="ENV=FILE",
+                    help="expert file per env (repeat), or one FILE for all envs")
+    sw.add_argument("--out", required=True, help="directory for the runs (one sub-directory per run)")
+    sw.add_argument("--workers", type=int, default=2, help="parallel runs on this machine")
+    sw.add_argument("--ray-address", help="run on this Ray cluster ('local' = Ray's local mode)")
+    sw.add_argument("--steps", type=int)
+    sw.add_argument("--set", action="append", metavar="KEY=VALUE")
+    sw.add_argument("--resume", action="store_true")
+    sw.add_argument("--force", action="store_true")
+    sw.set_defaults(func=_cmd_sweep)

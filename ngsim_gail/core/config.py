@@ -1,0 +1,178 @@
+"""Every hyperparameter of the learning core in one typed, documented config.
+
+A run is fully described by a :class:`Config` (saved as ``config.json`` next to its results and inside
+every checkpoint). Named presets hold the settings of the thesis (Greveling §4.1, which uses Ho & Ermon's
+GAIL settings) and of a TRPO expert; ``Config.from_preset(name, **overrides)`` builds one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+Algo = Literal["trpo", "gail", "wgail", "wgail-gp"]
+ALGOS: tuple[str, ...] = ("trpo", "gail", "wgail", "wgail-gp")
+IMITATION_ALGOS: tuple[str, ...] = ("gail", "wgail", "wgail-gp")
+
+
+class ConfigError(ValueError):
+    """A config value is out of range or unknown."""
+
+
+@dataclass
+class Config:
+    """Hyperparameters of one run. Defaults are the thesis' GAIL settings (Ho & Ermon 2016)."""
+
+    # --- what to learn -----------------------------------------------------------------------------
+    algo: str = "gail"
+    """``trpo`` (true env reward, for experts), ``gail``, ``wgail`` or ``wgail-gp``."""
+    env_id: str = "Hopper-v5"
+    """Any registered Gymnasium id; ``module:Id`` imports ``module`` first (Gymnasium's syntax)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    total_env_steps: int = 2_000_000
+    """Training stops after the first iteration that reaches this many environment steps."""
+
+    # --- sampling ------------------------------------------------------------------------------------
+    num_envs: int = 8
+    vector_env: Literal["sync", "async"] = "sync"
+    """``async`` runs each env in its own process (needed for one-SUMO-per-process envs)."""
+    steps_per_iteration: int = 5_000
+    """Environment steps (summed over the vector envs) collected per TRPO iteration."""
+
+    # --- networks -------------------------------------------------------------------------------------
+    policy_hidden: tuple[int, ...] = (100, 100)
+    value_hidden: tuple[int, ...] = (100, 100)
+    discriminator_hidden: tuple[int, ...] = (100, 100)
+    init_log_std: float = 0.0
+    obs_clip: float = 10.0
+    """Standardised observations are clipped to ±obs_clip (guards against rare huge values)."""
+
+    # --- TRPO + GAE -------------------------------------------------------------------------------------
+    gamma: float = 0.995
+    gae_lambda: float = 0.97
+    max_kl: float = 0.01
+    cg_iters: int = 10
+    cg_damping: float = 0.1
+    line_search_steps: int = 10
+    line_search_backtrack: float = 0.5
+    entropy_coef: float = 0.0
+    """Entropy bonus λ·H(π) added to the surrogate (thesis eq. 3.34's policy regulariser)."""
+    normalize_advantages: bool = True
+    normalize_reward: bool = False
+    """Divide rewards by a running std of the discounted return (as SB3's VecNormalize); experts only."""
+    value_lr: float = 1e-3
+    value_epochs: int = 5
+    value_minibatch: int = 256
+
+    # --- discriminator / critic ----------------------------------------------------------------------
+    disc_lr: float = 0.01
+    disc_optimizer: Literal["adam", "rmsprop"] = "adam"
+    disc_steps: int = 1
+    """Discriminator (critic) gradient steps per iteration (WGAN's n_critic)."""
+    disc_minibatch: int = 0
+    """Samples per discriminator step from each of expert and policy data; 0 = the whole batch."""
+    disc_entropy_coef: float = 0.0
+    """GAIL only: bonus on the Bernoulli entropy of D (baselines' 1e-3), 0 = off."""
+    weight_clip: float = 0.01
+    """WGAIL: critic weights are clipped to ±weight_clip after every step."""
+    gp_lambda: float = 10.0
+    """WGAIL-GP: weight of the gradient penalty (‖∇D(x̂)‖₂ − 1)² on random interpolates."""
+    reward: Literal["auto", "neg_log_one_minus_d", "standardised"] = "auto"
+    """Critic-to-reward transform (see ``discriminators.py``): ``auto`` = −log(1−D) for gail,
+    ``standardised`` (zero mean, unit std over the policy's samples) for wgail and wgail-gp."""
+    expert_trajectories: int = 18
+    """How many trajectories of the expert file are used (the first ones)."""
+
+    # --- bookkeeping -----------------------------------------------------------------------------------
+    checkpoint_every: int = 10
+    """Iterations between checkpoints (the last iteration is always checkpointed)."""
+    torch_threads: int = 1
+    """Threads for torch; 1 is fastest for these 100-unit nets on a small shared machine."""
+
+    def __post_init__(self) -> None:
+        self.policy_hidden = tuple(int(h) for h in self.policy_hidden)
+        self.value_hidden = tuple(int(h) for h in self.value_hidden)
+        self.discriminator_hidden = tuple(int(h) for h in self.discriminator_hidden)
+        self.validate()
+
+    def validate(self) -> None:
+        if self.algo not in ALGOS:
+            raise ConfigError(f"unknown algo {self.algo!r}: expected one of {', '.join(ALGOS)}")
+        if self.vector_env not in ("sync", "async"):
+            raise ConfigError(f"vector_env must be 'sync' or 'async', got {self.vector_env!r}")
+        if self.disc_optimizer not in ("adam", "rmsprop"):
+            raise ConfigError(f"disc_optimizer must be 'adam' or 'rmsprop', got {self.disc_optimizer!r}")
+        if self.reward not in ("auto", "neg_log_one_minus_d", "standardised"):
+            raise ConfigError(f"unknown reward transform {self.reward!r}")
+        for name in ("num_envs", "steps_per_iteration", "total_env_steps", "cg_iters", "value_epochs",
+                     "value_minibatch", "disc_steps", "checkpoint_every", "torch_threads",
+                     "expert_trajectories"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.steps_per_iteration < self.num_envs:
+            raise ConfigError("steps_per_iteration must be >= num_envs")
+        for name in ("gamma", "gae_lambda"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        if self.max_kl <= 0:
+            raise ConfigError(f"max_kl must be > 0, got {self.max_kl!r}")
+
+    @property
+    def reward_transform(self) -> str:
+        """The effective critic-to-reward transform once ``auto`` is resolved."""
+        if self.reward != "auto":
+            return self.reward
+        return "neg_log_one_minus_d" if self.algo == "gail" else "standardised"
+
+    @property
+    def rollout_length(self) -> int:
+        """Steps per vector env per iteration."""
+        return -(-self.steps_per_iteration // self.num_envs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Config":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown config field(s): {', '.join(unknown)}")
+        return cls(**data)
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides: Any) -> "Config":
+        if name not in PRESETS:
+            raise ConfigError(f"unknown preset {name!r}: expected one of {', '.join(sorted(PRESETS))}")
+        values = {**PRESETS[name], **{k: v for k, v in overrides.items() if v is not None}}
+        return cls.from_dict(values)
+
+    def replace(self, **changes: Any) -> "Config":
+        return dataclasses.replace(self, **changes)
+
+
+# Named presets: only the values that differ from the dataclass defaults above.
+PRESETS: dict[str, dict[str, Any]] = {
+    # Ho & Ermon 2016 / thesis §4.1: GAIL, Adam lr 0.01, 100-100 tanh nets, TRPO δ 0.01, γ 0.995, λ 0.97.
+    # 5,000 pairs per iteration (instead of 50,000) so that 2M steps give 400 iterations.
+    "thesis-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 0.01},
+    # Thesis §3.5.3 / §4.1.3: clipped critic, RMSProp; the thesis used lr 0.095 on Hopper (Walker 0.095,
+    # HalfCheetah 0.01); clipping at 0.01 makes a large lr tolerable.
+    "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 5,
+                     "weight_clip": 0.01},
+    # Thesis §3.5.4: gradient penalty λ = 10; Adam as for HalfCheetah (lr lowered from 0.01 to 1e-3:
+    # an unclipped critic with lr 0.01 overshoots); 5 critic steps per iteration.
+    "thesis-wgail-gp": {"algo": "wgail-gp", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_steps": 5,
+                        "gp_lambda": 10.0},
+    # A TRPO expert on the true reward, close to rl-zoo's TRPO for MuJoCo (batch 2048, γ 0.99, λ 0.95,
+    # 20 critic epochs of minibatch 128, reward scaling).
+    "expert-trpo": {"algo": "trpo", "gamma": 0.99, "gae_lambda": 0.95, "max_kl": 0.01,
+                    "steps_per_iteration": 2048, "normalize_reward": True, "value_epochs": 20,
+                    "value_minibatch": 128, "cg_iters": 15, "checkpoint_every": 20}
+}

@@ -1,0 +1,152 @@
+"""Discriminators / critics over state-action pairs x = (s, a) (thesis §3.5.2-3.5.4).
+
+All three share a 100-100 tanh net f_w(x) on inputs standardised with the *expert data's* mean and std
+(Ho & Ermon), and differ in loss, optimiser and Lipschitz control:
+
+* ``gail``:     D(x) = σ(f(x)) is the probability that x is the expert's (expert labelled 1).
+                Loss  −E_E[log D] − E_π[log(1 − D)], Adam.
+* ``wgail``:    Wasserstein critic, loss E_π[f] − E_E[f] (eq. 3.35), RMSProp, weights clipped to ±c
+                after every step (algorithm 6), n_critic steps per iteration.
+* ``wgail-gp``: the same loss plus λ·E_x̂[(‖∇_x̂ f(x̂)‖₂ − 1)²] on x̂ = εx_E + (1−ε)x_π, ε ~ U[0, 1]
+                (eq. 3.36, Gulrajani et al.), gradients taken in the standardised input space.
+
+Critic-to-reward transforms (``Config.reward``):
+
+* ``neg_log_one_minus_d`` (GAIL's): r = −log(1 − D(x)) = softplus(f(x)) > 0. Always positive, so every
+  extra step alive earns reward: a *survival bonus* (termination bias). It is Ho & Ermon's choice and
+  harmless on envs that terminate only on failure, but it is biased where episodes end on success.
+* ``standardised`` (default for the Wasserstein critics): r = (s(x) − mean_π s) / std_π s over the current
+  batch's policy samples, with s = f for critics and s = −log(1 − D) for gail. A critic's raw output
+  has an arbitrary offset (the loss is invariant to f + b), which would act as a bonus (b > 0) or a
+  penalty (b < 0) for every step survived. Centring on the policy's own samples makes an average policy
+  step worth 0, so ending an episode (worth 0 afterwards: GAE does not bootstrap on termination) is
+  neither rewarded nor punished relative to acting as the policy currently does; only steps that look
+  more (or less) expert-like than average earn positive (or negative) reward. The unit std keeps the
+  reward scale fixed while the critic's scale drifts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ngsim_gail.core.policies import mlp
+
+
+@dataclass
+class DiscStats:
+    loss: float
+    """GAIL: the logistic loss. Critics: the critic loss (incl. penalty)."""
+    wasserstein: float
+    """E_E[f] − E_π[f] on the last step's samples (critics); for gail the mean logit gap."""
+    expert_accuracy: float
+    policy_accuracy: float
+    grad_penalty: float = 0.0
+
+
+class Discriminator(nn.Module):
+    def __init__(self, algo: str, input_dim: int, expert_inputs: np.ndarray, hidden: tuple[int, ...],
+                 lr: float, optimizer: str, steps: int, minibatch: int, weight_clip: float,
+                 gp_lambda: float, entropy_coef: float, reward_transform: str):
+        super().__init__()
+        if algo not in ("gail", "wgail", "wgail-gp"):
+            raise ValueError(f"no discriminator for algo {algo!r}")
+        if reward_transform == "neg_log_one_minus_d" and algo != "gail":
+            raise ValueError("reward 'neg_log_one_minus_d' needs a probability: only algo 'gail' has one")
+        self.algo = algo
+        self.steps = steps
+        self.minibatch = minibatch
+        self.weight_clip = weight_clip
+        self.gp_lambda = gp_lambda
+        self.entropy_coef = entropy_coef
+        self.reward_transform = reward_transform
+        mean = expert_inputs.mean(0)
+        std = expert_inputs.std(0)
+        std = np.where(std < 1e-6, 1.0, std)  # constant features: leave unscaled rather than divide by 0
+        self.register_buffer("input_mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("input_std", torch.as_tensor(std, dtype=torch.float32))
+        self.net = mlp([input_dim, *hidden, 1], out_gain=1.0)
+        if algo == "wgail":
+            self.clip_weights()
+        params = self.net.parameters()
+        self.optimizer = (torch.optim.Adam(params, lr=lr) if optimizer == "adam"
+                          else torch.optim.RMSprop(params, lr=lr))
+
+    def standardize(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.input_mean) / self.input_std
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """f(x): GAIL's logit of D, or the critic's value, for raw (unstandardised) inputs."""
+        return self.net(self.standardize(x)).squeeze(-1)
+
+    @torch.no_grad()
+    def clip_weights(self) -> None:
+        for p in self.net.parameters():
+            p.clamp_(-self.weight_clip, self.weight_clip)
+
+    def gradient_penalty(self, x_expert: torch.Tensor, x_policy: torch.Tensor,
+                         generator: torch.Generator) -> torch.Tensor:
+        """E_x̂[(‖∇_x̂ f(x̂)‖₂ − 1)²] on random interpolates of standardised expert and policy inputs."""
+        z_e, z_p = self.standardize(x_expert), self.standardize(x_policy)
+        eps = torch.rand(z_e.shape[0], 1, generator=generator)
+        z_hat = (eps * z_e + (1 - eps) * z_p).requires_grad_(True)
+        out = self.net(z_hat).sum()
+        (grad,) = torch.autograd.grad(out, z_hat, create_graph=True)
+        return (grad.norm(2, dim=1) - 1).pow(2).mean()
+
+    def loss(self, x_expert: torch.Tensor, x_policy: torch.Tensor, generator: torch.Generator
+             ) -> tuple[torch.Tensor, DiscStats]:
+        f_e, f_p = self(x_expert), self(x_policy)
+        gp = torch.zeros(())
+        if self.algo == "gail":
+            # −E_E[log σ(f)] − E_π[log(1 − σ(f))], written with logits for numerical stability.
+            loss = (F.binary_cross_entropy_with_logits(f_e, torch.ones_like(f_e))
+                    + F.binary_cross_entropy_with_logits(f_p, torch.zeros_like(f_p)))
+            if self.entropy_coef:
+                logits = torch.cat([f_e, f_p])
+                bernoulli_entropy = (F.softplus(logits) - logits * torch.sigmoid(logits)).mean()
+                loss = loss - self.entropy_coef * bernoulli_entropy
+            acc_e, acc_p = (f_e > 0).float().mean().item(), (f_p < 0).float().mean().item()
+        else:
+            loss = f_p.mean() - f_e.mean()  # minimising drives f up on expert, down on policy samples
+            if self.algo == "wgail-gp":
+                gp = self.gradient_penalty(x_expert, x_policy, generator)
+                loss = loss + self.gp_lambda * gp
+            threshold = 0.5 * (f_e.mean() + f_p.mean())
+            acc_e = (f_e > threshold).float().mean().item()
+            acc_p = (f_p < threshold).float().mean().item()
+        stats = DiscStats(loss.item(), (f_e.mean() - f_p.mean()).item(), acc_e, acc_p, gp.item())
+        return loss, stats
+
+    def update(self, x_expert: torch.Tensor, x_policy: torch.Tensor, generator: torch.Generator) -> DiscStats:
+        """``steps`` gradient steps on minibatches drawn from both sets (the same size from each)."""
+        n = self.minibatch or min(len(x_expert), len(x_policy))
+        n = min(n, len(x_expert), len(x_policy))
+        for _ in range(self.steps):
+            i_e = torch.randperm(len(x_expert), generator=generator)[:n]
+            i_p = torch.randperm(len(x_policy), generator=generator)[:n]
+            loss, stats = self.loss(x_expert[i_e], x_policy[i_p], generator)
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"{self.algo} discriminator loss is {loss.item()}")
+            self.optimizer.zero_grad()
+            loss.backward()
+            self.optimizer.step()
+            if self.algo == "wgail":
+                self.clip_weights()
+        return stats
+
+    @torch.no_grad()
+    def reward(self, x_policy: torch.Tensor) -> np.ndarray:
+        """Per-step policy reward for the batch ``x_policy`` (see the module docstring)."""
+        f = self(x_policy).double()
+        score = F.softplus(f) if self.algo == "gail" else f  # gail: −log(1 − σ(f)) = softplus(f)
+        if self.reward_transform == "standardised":
+            score = (score - score.mean()) / (score.std() + 1e-8)
+        return score.numpy()
+
+    def optimizer_state(self) -> dict:
+        return self.optimizer.state_dict()

@@ -1,0 +1,190 @@
+"""Vectorised environments and batched sampling of on-policy rollouts.
+
+Environments are Gymnasium vector envs (``sync`` in-process, or ``async``: one process per env, needed
+where an env holds a process-wide simulator such as libsumo) in ``SAME_STEP`` autoreset mode: when an
+episode ends, ``step`` returns the reset observation and puts the episode's final observation in
+``info["final_obs"]``, which is what GAE needs to bootstrap a truncated episode.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections import deque
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium.vector import AutoresetMode
+
+from ngsim_gail.core.policies import Policy
+
+# Modules of this project that register environments (imported on demand, only if an id is unknown).
+ENV_MODULES = ("ngsim_gail.envs",)
+
+
+class EnvIdError(ValueError):
+    """The env id is not registered in Gymnasium."""
+
+
+def resolve_env_id(env_id: str) -> gym.envs.registration.EnvSpec:
+    """The EnvSpec of ``env_id`` (``module:Id`` imports ``module``), or a clear :class:`EnvIdError`."""
+    module, _, name = env_id.rpartition(":")
+    try:
+        if module:
+            importlib.import_module(module)
+        try:
+            return gym.spec(name)
+        except gym.error.Error:
+            for candidate in ENV_MODULES:
+                try:
+                    importlib.import_module(candidate)
+                except ModuleNotFoundError:
+                    continue
+            return gym.spec(name)
+    except (gym.error.Error, ModuleNotFoundError) as exc:
+        raise EnvIdError(f"unknown env id {env_id!r}: {exc}. Use a registered Gymnasium id "
+                         f"(e.g. Hopper-v5, Pendulum-v1) or module:Id to import the module that "
+                         f"registers it") from exc
+
+
+def _make_one(env_id: str, kwargs: dict):
+    def thunk() -> gym.Env:
+        module, _, _name = env_id.rpartition(":")
+        if module:  # each async worker process must register the env itself
+            importlib.import_module(module)
+        else:
+            for candidate in ENV_MODULES:
+                try:
+                    importlib.import_module(candidate)
+                except ModuleNotFoundError:
+                    pass
+        return gym.make(env_id.rpartition(":")[2], **kwargs)
+    return thunk
+
+
+def make_vector_env(env_id: str, num_envs: int, kind: str = "sync", env_kwargs: dict | None = None
+                    ) -> gym.vector.VectorEnv:
+    resolve_env_id(env_id)
+    fns = [_make_one(env_id, dict(env_kwargs or {})) for _ in range(num_envs)]
+    if kind == "sync":
+        return gym.vector.SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
+    if kind == "async":
+        return gym.vector.AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
+    raise ValueError(f"vector env kind must be 'sync' or 'async', got {kind!r}")
+
+
+@dataclass
+class Rollout:
+    """Arrays shaped (T, num_envs, ...). ``next_obs[t]`` is s_{t+1} of the *same* episode."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    env_rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    """True at time limits, and on the last row for every env still running (the batch cut)."""
+    next_obs: np.ndarray
+    episode_returns: list[float]
+    episode_lengths: list[int]
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.obs.shape[0] * self.obs.shape[1])
+
+
+class Sampler:
+    """Steps a vector env with a policy; keeps episodes running across batches.
+
+    ``reset(seed)`` starts every env afresh (the trainer does so right after each checkpoint, so that a
+    resumed run samples exactly what an uninterrupted one does: env states need not be saved).
+    """
+
+    def __init__(self, envs: gym.vector.VectorEnv):
+        self.envs = envs
+        self.num_envs = envs.num_envs
+        self.obs: np.ndarray | None = None
+        self._ret = np.zeros(self.num_envs)
+        self._len = np.zeros(self.num_envs, dtype=np.int64)
+
+    def reset(self, seed: int) -> None:
+        obs, _ = self.envs.reset(seed=int(seed))
+        self.obs = np.asarray(obs, dtype=np.float32).reshape(self.num_envs, -1)
+        self._ret[:] = 0.0
+        self._len[:] = 0
+
+    @torch.no_grad()
+    def collect(self, policy: Policy, steps_per_env: int) -> Rollout:
+        if self.obs is None:
+            raise RuntimeError("Sampler.reset(seed) must be called before collect()")
+        T, N = steps_per_env, self.num_envs
+        obs_dim = self.obs.shape[1]
+        obs_buf = np.empty((T, N, obs_dim), np.float32)
+        next_buf = np.empty((T, N, obs_dim), np.float32)
+        rew = np.empty((T, N), np.float64)
+        term = np.empty((T, N), bool)
+        trunc = np.empty((T, N), bool)
+        actions = None
+        ep_returns, ep_lengths = [], []
+        obs = self.obs
+        for t in range(T):
+            action = policy.distribution(torch.from_numpy(obs)).sample().numpy()  # batched inference
+            if actions is None:
+                actions = np.empty((T, *action.shape), action.dtype)
+            next_obs, reward, terminated, truncated, info = self.envs.step(policy.to_env(action))
+            next_obs = np.asarray(next_obs, dtype=np.float32).reshape(N, obs_dim)
+            done = terminated | truncated
+            final = next_obs.copy()
+            if done.any():
+                for i in np.flatnonzero(done):
+                    final[i] = np.asarray(info["final_obs"][i], dtype=np.float32).reshape(obs_dim)
+            obs_buf[t], actions[t], next_buf[t] = obs, action, final
+            rew[t], term[t], trunc[t] = reward, terminated, truncated
+            self._ret += reward
+            self._len += 1
+            for i in np.flatnonzero(done):
+                ep_returns.append(float(self._ret[i]))
+                ep_lengths.append(int(self._len[i]))
+                self._ret[i] = 0.0
+                self._len[i] = 0
+            obs = next_obs
+        self.obs = obs
+        trunc[-1] |= ~term[-1]  # the batch ends mid-episode: bootstrap there, as at a time limit
+        return Rollout(obs_buf, actions, rew, term, trunc, next_buf, ep_returns, ep_lengths)
+
+    def close(self) -> None:
+        self.envs.close()
+
+
+def random_policy_return(env_id: str, episodes: int, seed: int, env_kwargs: dict | None = None,
+                         max_steps: int = 10_000) -> float:
+    """Mean return of uniformly random actions: the 0 of the thesis' scaled return."""
+    env = _make_one(env_id, dict(env_kwargs or {}))()
+    env.action_space.seed(seed)
+    returns = []
+    try:
+        for k in range(episodes):
+            env.reset(seed=seed + k)
+            total, done, steps = 0.0, False, 0
+            while not done and steps < max_steps:  # guard envs without a time limit
+                _, r, terminated, truncated, _ = env.step(env.action_space.sample())
+                total += float(r)
+                done = terminated or truncated
+                steps += 1
+            returns.append(total)
+    finally:
+        env.close()
+    return float(np.mean(returns))
+
+
+class EpisodeWindow:
+    """The last ``size`` completed episode returns: the 'true return' a training iteration reports."""
+
+    def __init__(self, size: int, values: list[float] | None = None):
+        self.values: deque[float] = deque(values or [], maxlen=size)
+
+    def extend(self, returns: list[float]) -> None:
+        self.values.extend(returns)
+
+    def mean(self) -> float:
+        return float(np.mean(self.values)) if self.values else float("nan")

@@ -1,0 +1,341 @@
+"""The training loop: TRPO on the true reward (experts) or GAIL / WGAIL / WGAIL-GP (thesis algorithms 5, 6).
+
+Per iteration i:
+
+1. sample ``steps_per_iteration`` steps with π_θ from the vector envs (envs restart, seeded, right after
+   every checkpoint so that a resumed run samples exactly what an uninterrupted one would);
+2. update the running observation statistics with the batch (they are then fixed: π_old uses them too);
+3. rewards: the env's (``trpo``), or the discriminator's after its update on expert vs. policy pairs;
+4. GAE(γ, λ) advantages and returns with V_φ, bootstrapping on truncation only;
+5. one TRPO step on π_θ, then V_φ regression on the returns;
+6. one metrics line (printed and appended to ``metrics.csv``); a checkpoint every ``checkpoint_every``.
+
+A run directory holds ``config.json``, ``reference.json`` (random / expert / solved returns for the
+scaled return), ``metrics.csv`` and ``checkpoint.pt`` (the latest good state, replaced atomically).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
+from ngsim_gail.core.discriminators import Discriminator
+from ngsim_gail.core.expert_data import ExpertData, load_expert_data
+from ngsim_gail.core.gae import compute_gae
+from ngsim_gail.core.policies import RunningMeanStd, ValueNet, make_policy
+from ngsim_gail.core.rollout import EpisodeWindow, Sampler, make_vector_env, random_policy_return
+from ngsim_gail.core.trpo import fit_value, trpo_step
+
+METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
+                   "wasserstein", "kl", "entropy", "value_loss", "disc_expert_acc", "disc_policy_acc",
+                   "surrogate_gain", "line_search_steps", "episodes")
+
+# Returns at which the thesis calls an env solved (scaled return 1); otherwise the expert's return is used.
+SOLVED_RETURNS = {"HalfCheetah": 4800.0, "Hopper": 3800.0}
+
+
+class RunDirError(ValueError):
+    """A run directory cannot be used as asked (exists without --force/--resume, or nothing to resume)."""
+
+
+def solved_return(env_id: str, expert_return: float | None) -> float:
+    name = env_id.rpartition(":")[2].split("-v")[0]
+    if name in SOLVED_RETURNS:
+        return SOLVED_RETURNS[name]
+    if expert_return is not None and math.isfinite(expert_return):
+        return float(expert_return)
+    spec = gym.spec(env_id.rpartition(":")[2])
+    return float(spec.reward_threshold) if spec.reward_threshold is not None else float("nan")
+
+
+def scaled_return(value: float, random_return: float, solved: float) -> float:
+    """Thesis §4.1: 0 = a random policy, 1 = solved."""
+    return (value - random_return) / (solved - random_return) if solved != random_return else float("nan")
+
+
+def state_action_inputs(obs: np.ndarray, actions: np.ndarray, action_space: gym.Space) -> torch.Tensor:
+    """x = (s, a) rows for the discriminator; discrete actions one-hot."""
+    obs = np.asarray(obs, np.float32).reshape(len(obs), -1)
+    if isinstance(action_space, gym.spaces.Discrete):
+        acts = np.eye(int(action_space.n), dtype=np.float32)[np.asarray(actions, np.int64).reshape(-1)]
+    else:
+        acts = np.asarray(actions, np.float32).reshape(len(actions), -1)
+    return torch.from_numpy(np.concatenate([obs, acts], axis=1))
+
+
+class RewardScaler:
+    """r / std(discounted return), the running std kept per run (SB3's VecNormalize reward scaling)."""
+
+    def __init__(self, num_envs: int, gamma: float):
+        self.gamma = gamma
+        self.rms = RunningMeanStd(())
+        self.ret = np.zeros(num_envs)
+
+    def scale(self, rewards: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        out = np.empty_like(rewards)
+        for t in range(len(rewards)):
+            self.ret = self.ret * self.gamma + rewards[t]
+            self.rms.update(torch.as_tensor(self.ret))
+            out[t] = rewards[t] / math.sqrt(float(self.rms.var) + 1e-8)
+            self.ret[dones[t]] = 0.0
+        return out
+
+
+class Trainer:
+    def __init__(self, config: Config, run_dir: str | Path, expert: str | Path | None = None,
+                 resume: bool = False, force: bool = False, log: Callable[[str], None] = print):
+        self.cfg = config
+        self.run_dir = Path(run_dir)
+        self.log = log
+        self.ckpt_path = self.run_dir / "checkpoint.pt"
+        self.metrics_path = self.run_dir / "metrics.csv"
+        torch.set_num_threads(config.torch_threads)
+
+        resume_state = self._prepare_run_dir(resume, force)
+        if resume_state is not None:
+            saved = Config.from_dict(resume_state["config"])
+            if saved != config:
+                raise RunDirError(f"{self.ckpt_path}: --resume needs the run's own config; it differs in "
+                                  f"{_config_diff(saved, config)}")
+            if expert is None and resume_state.get("expert_path"):
+                expert = resume_state["expert_path"]
+
+        self.envs = make_vector_env(config.env_id, config.num_envs, config.vector_env, config.env_kwargs)
+        self.sampler = Sampler(self.envs)
+        obs_space, self.action_space = self.envs.single_observation_space, self.envs.single_action_space
+        torch.manual_seed(config.seed)
+        self.generator = torch.Generator().manual_seed(config.seed)
+        self.policy = make_policy(obs_space, self.action_space, config.policy_hidden, config.init_log_std,
+                                  config.obs_clip)
+        self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
+        self.value_opt = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
+        self.reward_scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_reward else None
+
+        self.expert_path = None if expert is None else str(Path(expert).resolve())
+        self.expert: ExpertData | None = None
+        self.disc: Discriminator | None = None
+        if config.algo in IMITATION_ALGOS:
+            if expert is None:
+                raise ConfigError(f"algo {config.algo!r} needs an expert file (--expert)")
+            data = load_expert_data(expert)
+            data.check_env(config.env_id, tuple(obs_space.shape), tuple(self.action_space.shape or ()), expert)
+            self.expert = data.first(config.expert_trajectories)
+            self.expert_x = state_action_inputs(self.expert.observations, self.expert.actions, self.action_space)
+            self.disc = Discriminator(config.algo, self.expert_x.shape[1], self.expert_x.numpy(),
+                                      config.discriminator_hidden, config.disc_lr, config.disc_optimizer,
+                                      config.disc_steps, config.disc_minibatch, config.weight_clip,
+                                      config.gp_lambda, config.disc_entropy_coef, config.reward_transform)
+
+        self.iteration = 0
+        self.env_steps = 0
+        self.wall_time = 0.0
+        self.window = EpisodeWindow(max(10, config.num_envs))
+        if resume_state is not None:
+            self._restore(resume_state)
+        else:
+            self.reference = self._reference()
+            _atomic_write_text(self.run_dir / "config.json", config.to_json() + "\n")
+            _atomic_write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
+            _atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
+
+    # ------------------------------------------------------------------------------------------------
+    def _prepare_run_dir(self, resume: bool, force: bool) -> dict | None:
+        if resume:
+            if not self.ckpt_path.is_file():
+                raise RunDirError(f"{self.run_dir}: nothing to resume (no checkpoint.pt)")
+            return load_checkpoint(self.ckpt_path)
+        if self.run_dir.exists() and any(self.run_dir.iterdir()):
+            if not force:
+                raise RunDirError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
+                                  f"--force to start over")
+            for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
+                (self.run_dir / name).unlink(missing_ok=True)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        return None
+
+    def _reference(self) -> dict[str, Any]:
+        cfg = self.cfg
+        expert_return = self.expert.mean_return if self.expert is not None else None
+        random_ret = random_policy_return(cfg.env_id, 10, cfg.seed, cfg.env_kwargs)
+        return {"env_id": cfg.env_id, "random_return": random_ret, "expert_return": expert_return,
+                "solved_return": solved_return(cfg.env_id, expert_return)}
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "config": self.cfg.to_dict(), "iteration": self.iteration, "env_steps": self.env_steps,
+            "wall_time_s": self.wall_time, "expert_path": self.expert_path, "reference": self.reference,
+            "policy_spec": self.policy.spec(), "policy": self.policy.state_dict(),
+            "value": self.value.state_dict(), "value_optimizer": self.value_opt.state_dict(),
+            "discriminator": None if self.disc is None else self.disc.state_dict(),
+            "discriminator_optimizer": None if self.disc is None else self.disc.optimizer.state_dict(),
+            "reward_scaler": None if self.reward_scaler is None else
+            {"rms": self.reward_scaler.rms.state_dict(), "ret": torch.as_tensor(self.reward_scaler.ret)},
+            "episode_window": list(self.window.values),
+            "rng_torch": torch.get_rng_state(), "rng_generator": self.generator.get_state(),
+        }
+
+    def _restore(self, s: dict[str, Any]) -> None:
+        try:
+            self.policy.load_state_dict(s["policy"])
+            self.value.load_state_dict(s["value"])
+            self.value_opt.load_state_dict(s["value_optimizer"])
+            if self.disc is not None:
+                self.disc.load_state_dict(s["discriminator"])
+                self.disc.optimizer.load_state_dict(s["discriminator_optimizer"])
+            if self.reward_scaler is not None:
+                self.reward_scaler.rms.load_state_dict(s["reward_scaler"]["rms"])
+                self.reward_scaler.ret = s["reward_scaler"]["ret"].numpy().copy()
+            torch.set_rng_state(s["rng_torch"])
+            self.generator.set_state(s["rng_generator"])
+        except (KeyError, RuntimeError, TypeError) as exc:
+            raise CheckpointError(f"{self.ckpt_path}: checkpoint does not fit this run ({exc})") from exc
+        self.iteration, self.env_steps, self.wall_time = s["iteration"], s["env_steps"], s["wall_time_s"]
+        self.reference = s["reference"]
+        self.window = EpisodeWindow(self.window.values.maxlen, s["episode_window"])
+        _truncate_metrics(self.metrics_path, self.iteration)
+        self.log(f"resumed {self.run_dir} at iteration {self.iteration} ({self.env_steps} env steps)")
+
+    # ------------------------------------------------------------------------------------------------
+    def iterate(self) -> dict[str, float]:
+        cfg = self.cfg
+        if self.iteration % cfg.checkpoint_every == 0:  # the start, or right after a checkpoint
+            self.sampler.reset(int(np.random.SeedSequence([cfg.seed, self.iteration]).generate_state(1)[0]))
+        t0 = time.perf_counter()
+        ro = self.sampler.collect(self.policy, cfg.rollout_length)
+        T, N = ro.env_rewards.shape
+        obs = torch.from_numpy(ro.obs.reshape(T * N, -1))
+        actions = torch.from_numpy(ro.actions.reshape(T * N, *ro.actions.shape[2:]))
+        if not np.isfinite(ro.obs).all():
+            raise FloatingPointError("the env returned NaN or inf observations")
+        self.policy.obs_rms.update(obs)
+
+        disc_stats = None
+        if self.disc is not None:
+            x_policy = state_action_inputs(ro.obs.reshape(T * N, -1), actions.numpy(), self.action_space)
+            disc_stats = self.disc.update(self.expert_x, x_policy, self.generator)
+            rewards = self.disc.reward(x_policy).reshape(T, N)
+        elif self.reward_scaler is not None:
+            rewards = self.reward_scaler.scale(ro.env_rewards, ro.terminated | ro.truncated)
+        else:
+            rewards = ro.env_rewards
+        if not np.isfinite(rewards).all():
+            raise FloatingPointError("rewards contain NaN or inf")
+
+        with torch.no_grad():
+            values = self.value(self.policy.normalize(obs)).numpy().reshape(T, N)
+            next_values = self.value(self.policy.normalize(torch.from_numpy(ro.next_obs.reshape(T * N, -1))))
+            next_values = next_values.numpy().reshape(T, N)
+        adv, returns = compute_gae(rewards, values, next_values, ro.terminated, ro.truncated,
+                                   cfg.gamma, cfg.gae_lambda)
+        adv = adv.reshape(-1)
+        if cfg.normalize_advantages:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        adv_t = torch.as_tensor(adv, dtype=torch.float32)
+
+        stats = trpo_step(self.policy, obs, actions, adv_t, cfg.max_kl, cfg.cg_iters, cfg.cg_damping,
+                          cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack)
+        value_loss = fit_value(self.value, self.value_opt, self.policy.normalize(obs).detach(),
+                               torch.as_tensor(returns.reshape(-1), dtype=torch.float32),
+                               cfg.value_epochs, cfg.value_minibatch, self.generator)
+        if not math.isfinite(value_loss):
+            raise FloatingPointError(f"value loss is {value_loss}")
+
+        self.iteration += 1
+        self.env_steps += ro.num_steps
+        self.wall_time += time.perf_counter() - t0
+        self.window.extend(ro.episode_returns)
+        true_ret = self.window.mean()
+        ref = self.reference
+        row = {
+            "iteration": self.iteration, "env_steps": self.env_steps, "wall_time_s": round(self.wall_time, 3),
+            "true_return": true_ret,
+            "scaled_return": scaled_return(true_ret, ref["random_return"], ref["solved_return"]),
+            "disc_loss": disc_stats.loss if disc_stats else float("nan"),
+            "wasserstein": disc_stats.wasserstein if disc_stats else float("nan"),
+            "kl": stats.kl, "entropy": stats.entropy, "value_loss": value_loss,
+            "disc_expert_acc": disc_stats.expert_accuracy if disc_stats else float("nan"),
+            "disc_policy_acc": disc_stats.policy_accuracy if disc_stats else float("nan"),
+            "surrogate_gain": stats.surrogate_gain, "line_search_steps": stats.line_search_steps,
+            "episodes": len(ro.episode_returns),
+        }
+        return row
+
+    def train(self) -> dict[str, float] | None:
+        """Run to ``total_env_steps``. On NaN/inf, stop with a message and keep the last good checkpoint."""
+        cfg = self.cfg
+        row = None
+        try:
+            while self.env_steps < cfg.total_env_steps:
+                try:
+                    row = self.iterate()
+                except (FloatingPointError, ValueError) as exc:
+                    if isinstance(exc, ValueError) and "nan" not in str(exc).lower():
+                        raise
+                    raise TrainingDiverged(
+                        f"iteration {self.iteration + 1} of {self.run_dir}: {exc}; stopped. The last good "
+                        f"checkpoint (iteration {self._last_ckpt_iteration()}) is kept at {self.ckpt_path}"
+                    ) from exc
+                self._append_metrics(row)
+                self.log(_format_row(row))
+                if self.iteration % cfg.checkpoint_every == 0 or self.env_steps >= cfg.total_env_steps:
+                    save_checkpoint(self.ckpt_path, self.state())
+        finally:
+            self.sampler.close()
+        return row
+
+    def _last_ckpt_iteration(self) -> int | str:
+        try:
+            return load_checkpoint(self.ckpt_path)["iteration"]
+        except CheckpointError:
+            return "none"
+
+    def _append_metrics(self, row: dict[str, float]) -> None:
+        with open(self.metrics_path, "a", newline="") as fh:
+            csv.DictWriter(fh, METRICS_COLUMNS).writerow(row)
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss, reward or observation became NaN/inf; the run stopped, its last checkpoint kept."""
+
+
+def _format_row(row: dict[str, float]) -> str:
+    return (f"iter {row['iteration']:4d}  steps {row['env_steps']:8d}  t {row['wall_time_s']:7.1f}s  "
+            f"return {row['true_return']:8.1f}  scaled {row['scaled_return']:6.3f}  "
+            f"disc {row['disc_loss']:8.4f}  W {row['wasserstein']:8.4f}  kl {row['kl']:.4f}  "
+            f"ent {row['entropy']:6.3f}  vloss {row['value_loss']:9.3f}")
+
+
+def _config_diff(a: Config, b: Config) -> str:
+    da, db = asdict(a), asdict(b)
+    return ", ".join(f"{k} ({da[k]!r} vs {db[k]!r})" for k in da if da[k] != db[k])
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _truncate_metrics(path: Path, iteration: int) -> None:
+    """Drop metric rows after the checkpoint's iteration (they will be recomputed identically)."""
+    if not path.is_file():
+        _atomic_write_text(path, ",".join(METRICS_COLUMNS) + "\n")
+        return
+    lines = path.read_text().splitlines()
+    keep = [lines[0]] + [ln for ln in lines[1:] if ln and int(ln.split(",", 1)[0]) <= iteration]
+    _atomic_write_text(path, "\n".join(keep) + "\n")
