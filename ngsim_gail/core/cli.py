@@ -42,9 +42,10 @@ def build_config(algo: str, env: str, seed: int, preset: str | None, steps: int 
                  num_envs: int | None, vector_env: str | None, overrides: list[str]) -> Config:
     if algo not in ALGOS:
         raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
-    return Config.from_preset(preset or DEFAULT_PRESET[algo], algo=algo, env_id=env, seed=seed,
-                              total_env_steps=steps, num_envs=num_envs, vector_env=vector_env,
-                              **parse_overrides(overrides))
+    values = {"algo": algo, "env_id": env, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
+              "vector_env": vector_env}
+    values.update(parse_overrides(overrides))  # --set KEY=VALUE wins over the flags above
+    return Config.from_preset(preset or DEFAULT_PRESET[algo], **values)
 
 
 def _run_guarded(fn, *args) -> int:

@@ -1,0 +1,71 @@
+"""Shared helpers for the learning-core tests: real CartPole experts, small configs, a NaN-reward env.
+
+Imported by ``tests/test_core_*.py`` (pytest puts ``tests/`` on ``sys.path``); the NaN env is reachable
+from a trainer as ``core_fixtures:CartPoleNaNReward-v0`` (Gymnasium's ``module:Id``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+from ngsim_gail.core.config import Config
+from ngsim_gail.core.expert_data import write_expert_data
+
+
+def cartpole_controller(obs: np.ndarray) -> int:
+    """A hand-tuned PD balance controller: push towards where the pole is falling (returns 500)."""
+    x, x_dot, theta, theta_dot = obs
+    return int(theta + 0.5 * theta_dot + 0.01 * x + 0.1 * x_dot > 0)
+
+
+def write_cartpole_expert(path: Path, episodes: int = 4, seed: int = 0) -> Path:
+    """Roll the controller out in the real CartPole-v1 and write an expert file."""
+    env = gym.make("CartPole-v1")
+    obs_all, act_all, rew_all, lengths, terminated = [], [], [], [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        done, n = False, 0
+        while not done:
+            a = cartpole_controller(obs)
+            nxt, r, term, trunc, _ = env.step(a)
+            obs_all.append(obs)
+            act_all.append(a)
+            rew_all.append(r)
+            obs, done, n = nxt, term or trunc, n + 1
+        lengths.append(n)
+        terminated.append(term)
+    env.close()
+    return write_expert_data(path, np.array(obs_all), np.array(act_all), np.array(lengths), "CartPole-v1",
+                             rewards=np.array(rew_all), episode_terminated=np.array(terminated))
+
+
+def small_config(**overrides) -> Config:
+    """A fast CartPole config: 2 envs, 512 steps per iteration, checkpoints every 2 iterations."""
+    values = dict(algo="trpo", env_id="CartPole-v1", seed=3, num_envs=2, steps_per_iteration=512,
+                  total_env_steps=512 * 4, gamma=0.99, gae_lambda=0.95, value_epochs=2, value_minibatch=128,
+                  checkpoint_every=2, policy_hidden=(32, 32), value_hidden=(32, 32),
+                  discriminator_hidden=(32, 32))
+    values.update(overrides)
+    return Config(**values)
+
+
+class CartPoleNaNReward(CartPoleEnv):
+    """CartPole whose reward turns NaN after ``nan_after`` steps of this instance (a diverging reward)."""
+
+    def __init__(self, nan_after: int = 300, **kwargs):
+        super().__init__(**kwargs)
+        self.nan_after = nan_after
+        self.steps_taken = 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        self.steps_taken += 1
+        return obs, float("nan") if self.steps_taken > self.nan_after else reward, terminated, truncated, info
+
+
+if "CartPoleNaNReward-v0" not in gym.registry:
+    gym.register("CartPoleNaNReward-v0", entry_point=CartPoleNaNReward, max_episode_steps=500)

@@ -1,0 +1,175 @@
+"""End-to-end training on real CartPole: learning beyond random, exact resume after a kill, bad input."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from core_fixtures import small_config, write_cartpole_expert
+from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
+from ngsim_gail.core.config import Config, ConfigError
+from ngsim_gail.core.expert_data import ExpertDataError, load_expert_data, write_expert_data
+from ngsim_gail.core.policies import load_policy
+from ngsim_gail.core.rollout import EnvIdError
+from ngsim_gail.core.trainer import METRICS_COLUMNS, RunDirError, Trainer, TrainingDiverged
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def quiet(_msg: str) -> None:
+    pass
+
+
+def test_trpo_on_cartpole_improves_true_return_well_beyond_random(tmp_path):
+    cfg = small_config(steps_per_iteration=1024, total_env_steps=1024 * 14, num_envs=4, seed=1,
+                       value_epochs=5, max_kl=0.02, checkpoint_every=100)
+    Trainer(cfg, tmp_path / "run", log=quiet).train()
+    metrics = pd.read_csv(tmp_path / "run" / "metrics.csv")
+    reference = load_checkpoint(tmp_path / "run" / "checkpoint.pt")["reference"]
+    assert list(metrics.columns) == list(METRICS_COLUMNS)
+    assert reference["random_return"] < 30
+    assert metrics["true_return"].iloc[-1] > 4 * reference["random_return"]
+    assert metrics["kl"].max() <= 0.02
+
+
+def test_gail_on_cartpole_imitates_a_controller_beyond_random(tmp_path):
+    expert = write_cartpole_expert(tmp_path / "expert.npz", episodes=4)
+    cfg = small_config(algo="gail", steps_per_iteration=1024, total_env_steps=1024 * 14, num_envs=4,
+                       seed=2, value_epochs=5, max_kl=0.02, checkpoint_every=100, expert_trajectories=4)
+    Trainer(cfg, tmp_path / "run", expert=expert, log=quiet).train()
+    metrics = pd.read_csv(tmp_path / "run" / "metrics.csv")
+    random_return = load_checkpoint(tmp_path / "run" / "checkpoint.pt")["reference"]["random_return"]
+    assert metrics["true_return"].iloc[-1] > 4 * random_return
+    assert metrics["disc_loss"].notna().all()
+    # The saved policy is usable on its own through the public loader.
+    policy = load_policy(tmp_path / "run" / "checkpoint.pt")
+    action = policy.act(np.zeros(4, np.float32), deterministic=True)
+    assert action.shape == () and action in (0, 1)
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "ngsim_gail.cli", *args]
+
+
+@pytest.mark.parametrize("algo", ["wgail-gp"])
+def test_killed_run_resumed_ends_exactly_like_an_uninterrupted_run(tmp_path, algo):
+    expert = write_cartpole_expert(tmp_path / "expert.npz", episodes=3)
+    common = ["train", "--algo", algo, "--env", "CartPole-v1", "--expert", str(expert), "--seed", "5",
+              "--steps", str(256 * 8), "--num-envs", "2", "--set", "steps_per_iteration=256",
+              "--set", "checkpoint_every=2", "--set", "policy_hidden=[16,16]", "--set", "value_hidden=[16,16]",
+              "--set", "discriminator_hidden=[16,16]", "--set", "value_epochs=2"]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    full, part = tmp_path / "full", tmp_path / "part"
+    subprocess.run(_cli(*common, "--out", str(full)), check=True, env=env, capture_output=True)
+
+    proc = subprocess.Popen(_cli(*common, "--out", str(part)), env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill it once a mid-run checkpoint exists
+        ckpt = part / "checkpoint.pt"
+        if ckpt.exists():
+            try:
+                if 2 <= load_checkpoint(ckpt)["iteration"] < 8:
+                    break
+            except CheckpointError:
+                pass
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = load_checkpoint(part / "checkpoint.pt")["iteration"]
+    assert killed_at < 8, "the run finished before it could be killed"
+
+    subprocess.run(_cli(*common, "--out", str(part), "--resume"), check=True, env=env, capture_output=True)
+    a, b = load_checkpoint(full / "checkpoint.pt"), load_checkpoint(part / "checkpoint.pt")
+    assert a["iteration"] == b["iteration"] == 8
+    for key in ("policy", "value", "discriminator"):
+        for name in a[key]:
+            torch.testing.assert_close(a[key][name], b[key][name], rtol=0, atol=0, msg=f"{key}.{name}")
+    ma, mb = pd.read_csv(full / "metrics.csv"), pd.read_csv(part / "metrics.csv")
+    cols = [c for c in METRICS_COLUMNS if c != "wall_time_s"]
+    pd.testing.assert_frame_equal(ma[cols], mb[cols])
+
+
+# ---------------------------------------------------------------------------------------------------
+# Bad input: a clear error naming the problem, nothing lost.
+
+def test_expert_file_of_another_env_is_refused(tmp_path):
+    expert = write_cartpole_expert(tmp_path / "cartpole.npz", episodes=1)
+    with pytest.raises(ExpertDataError, match=r"cartpole\.npz.*CartPole-v1.*Acrobot-v1"):
+        Trainer(small_config(algo="gail", env_id="Acrobot-v1"), tmp_path / "run", expert=expert, log=quiet)
+
+
+def test_expert_file_with_wrong_observation_shape_is_refused(tmp_path):
+    bad = write_expert_data(tmp_path / "bad.npz", np.zeros((10, 5)), np.zeros(10, np.int64), [10],
+                            "CartPole-v1")
+    with pytest.raises(ExpertDataError, match=r"bad\.npz: observations have shape \(5,\).*\(4,\)"):
+        Trainer(small_config(algo="gail"), tmp_path / "run", expert=bad, log=quiet)
+
+
+def test_corrupt_or_foreign_expert_file_is_refused(tmp_path):
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip at all")
+    with pytest.raises(ExpertDataError, match="junk.npz: cannot read"):
+        load_expert_data(junk)
+    np.savez(tmp_path / "other.npz", observations=np.zeros((3, 4)))
+    with pytest.raises(ExpertDataError, match="missing field"):
+        load_expert_data(tmp_path / "other.npz")
+    with pytest.raises(ExpertDataError, match="sum to the 10 steps"):
+        write_expert_data(tmp_path / "x.npz", np.zeros((10, 4)), np.zeros(10), [4, 4], "CartPole-v1")
+
+
+def test_unknown_env_id_and_algo_are_refused(tmp_path):
+    with pytest.raises(EnvIdError, match="unknown env id 'NoSuchEnv-v9'"):
+        Trainer(small_config(env_id="NoSuchEnv-v9"), tmp_path / "run", log=quiet)
+    with pytest.raises(ConfigError, match="unknown algo 'gial'"):
+        small_config(algo="gial")
+    with pytest.raises(ConfigError, match="unknown preset"):
+        Config.from_preset("nope")
+
+
+def test_corrupt_checkpoint_is_refused_by_resume_and_load_policy(tmp_path):
+    run = tmp_path / "run"
+    Trainer(small_config(total_env_steps=512), run, log=quiet).train()
+    ckpt = run / "checkpoint.pt"
+    data = ckpt.read_bytes()
+    ckpt.write_bytes(data[: len(data) // 2])  # a torn write
+    with pytest.raises(CheckpointError, match="checkpoint.pt: corrupt"):
+        Trainer(small_config(total_env_steps=512), run, resume=True, log=quiet)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_policy(ckpt)
+    torch.save({"weights": torch.zeros(2)}, ckpt)
+    with pytest.raises(CheckpointError, match="not an ngsim-gail checkpoint"):
+        load_policy(ckpt)
+
+
+def test_existing_run_is_not_overwritten_and_resume_needs_the_same_config(tmp_path):
+    run = tmp_path / "run"
+    Trainer(small_config(total_env_steps=512), run, log=quiet).train()
+    before = (run / "metrics.csv").read_text()
+    with pytest.raises(RunDirError, match="already holds a run"):
+        Trainer(small_config(total_env_steps=512), run, log=quiet)
+    with pytest.raises(RunDirError, match="differs in seed"):
+        Trainer(small_config(total_env_steps=512, seed=99), run, resume=True, log=quiet)
+    assert (run / "metrics.csv").read_text() == before
+
+
+def test_nan_reward_stops_with_clear_message_and_keeps_last_good_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    cfg = small_config(env_id="core_fixtures:CartPoleNaNReward-v0", steps_per_iteration=200, num_envs=2,
+                       total_env_steps=200 * 6, checkpoint_every=1)
+    # Each env gives NaN rewards from its 301st step on: iteration 4 (steps 301-400 per env).
+    with pytest.raises(TrainingDiverged, match=r"iteration 4 .*NaN.*iteration 3\) is kept"):
+        Trainer(cfg, run, log=quiet).train()
+    ckpt = load_checkpoint(run / "checkpoint.pt")
+    assert ckpt["iteration"] == 3
+    assert all(torch.isfinite(t).all() for t in ckpt["policy"].values())
+    assert len(pd.read_csv(run / "metrics.csv")) == 3
