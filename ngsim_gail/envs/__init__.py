@@ -1,1 +1,25 @@
-"""The SUMO I-80 driving environment."""
+"""The SUMO I-80 driving environment: libsumo replay of cleaned NGSIM trajectories around an
+ego vehicle, Table 4.1 lidar features and FCD export.
+
+Importing the package registers ``NgsimI80-v0``::
+
+    import gymnasium as gym
+    import ngsim_gail.envs
+    env = gym.make("NgsimI80-v0", trajectories="trajectories-0400-0415.parquet")
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from .env import FEATURE_NAMES, NgsimI80Env, SimulationError, feature_names
+from .fcd import read_fcd
+from .scene import SceneError, Trajectories
+from .sumo import SumoStartError
+
+ENV_ID = "NgsimI80-v0"
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="ngsim_gail.envs.env:NgsimI80Env",
+             max_episode_steps=None, disable_env_checker=False)
+
+__all__ = ["ENV_ID", "FEATURE_NAMES", "NgsimI80Env", "SceneError", "SimulationError",
+           "SumoStartError", "Trajectories", "feature_names", "read_fcd"]

@@ -1,0 +1,154 @@
+"""Speed of the NgsimI80 environment against a bare libsumo replay of the same scene.
+
+Prints: env steps/s (ego + features + checks) and bare-replay steps/s measured alternately in
+the same process on the same scene, their ratio, the reset time, one 20-beam lidar scan against
+150 vehicles (numpy vs. a shapely reference), and the machine's load.
+
+    .venv/bin/python benchmarks/bench_env.py [--repeats 3] [--horizon 150] [--seed 0]
+
+Targets (issue 3): ratio >= 0.67, >= 500 env steps/s, reset <= 50 ms, lidar <= 150 us.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import libsumo
+import numpy as np
+
+import ngsim_gail.envs  # noqa: F401  (registers the env)
+from ngsim_gail.envs import geometry
+from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.scene import Trajectories
+from ngsim_gail.envs.scenes import simulate_traffic
+from ngsim_gail.envs.sumo import SumoSession
+
+
+def bare_replay(session: SumoSession, scene) -> float:
+    """Seconds for a plain libsumo replay of ``scene``'s background (no ego, no features)."""
+    session.load(scene.t0_s, seed=0)
+    libsumo.route.add("r", ["i80_up", "i80_merge", "i80_main", "i80_down"])
+    v = libsumo.vehicle
+    ids, xs, ys, angles = scene.bg_ids, scene.bg_x.tolist(), scene.bg_y.tolist(), scene.bg_angle_deg
+    start = time.perf_counter()
+    for k in range(scene.horizon + 1):
+        for vid in scene.leave[k]:
+            v.remove(vid)
+        for r in scene.enter[k]:
+            vid = ids[r]
+            v.add(vid, "r", depart="now", departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
+            v.setLength(vid, scene.bg_length[r])
+            v.setWidth(vid, scene.bg_width[r])
+            v.setSpeedMode(vid, 0)
+            v.setLaneChangeMode(vid, 0)
+        rows = scene.bg_step_rows[k]
+        for vid, x, y, a in zip(ids[rows], xs[rows], ys[rows], angles[rows]):
+            v.moveToXY(vid, "", -1, x, y, a, 2)
+        libsumo.simulationStep()
+    return time.perf_counter() - start
+
+
+def env_episode(env: NgsimI80Env, ego_id: int, t0: float) -> tuple[float, float, int]:
+    """(reset seconds, step-loop seconds, steps) of one expert-driven episode."""
+    t = time.perf_counter()
+    env.reset(seed=0, options={"ego_id": ego_id, "t_start_s": t0})
+    reset_s = time.perf_counter() - t
+    action = np.zeros(2, dtype=np.float32)
+    steps = 0
+    t = time.perf_counter()
+    while True:
+        _, _, terminated, truncated, _ = env.step(action)
+        steps += 1
+        if terminated or truncated:
+            break
+    return reset_s, time.perf_counter() - t, steps
+
+
+def busiest_ego(traj: Trajectories, horizon: int) -> tuple[int, float]:
+    """The candidate ego whose window holds the most vehicles, and its start time."""
+    best = (-1, 0, 0.0)
+    start = int(traj.frame[0])
+    for vid in traj.candidates(horizon, start)[:40]:
+        rows = traj.rows(start, start + horizon)
+        x = traj.x[rows][traj.vid[rows] == vid][0]
+        crowd = int(np.sum(np.abs(traj.x[rows][traj.frame[rows] == start] - x) < 100.0))
+        if crowd > best[1]:
+            best = (int(vid), crowd, traj.time_of(start))
+    return best[0], best[2]
+
+
+def lidar_timing(scene, repeats: int = 2000):
+    """Median microseconds of one scan vs. the 150-ish vehicles of a frame; numpy and shapely."""
+    import shapely
+
+    r = scene.bg_step_rows[0]
+    h, ln, wd = scene.bg_heading[r], scene.bg_length[r], scene.bg_width[r]
+    cx, cy = geometry.box_centres(scene.bg_x[r], scene.bg_y[r], h, ln)
+    vx, vy = scene.bg_speed[r] * np.cos(h), scene.bg_speed[r] * np.sin(h)
+    ecx, ecy = geometry.box_centres(scene.ego_x[0], scene.ego_y[0], scene.ego_heading[0], scene.ego_length)
+    rel = geometry.beam_angles(20)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        geometry.lidar_scan((ecx, ecy), scene.ego_heading[0], cx, cy, h, ln, wd, vx, vy, (0.0, 0.0), rel)
+        times.append(time.perf_counter() - t)
+    polys = shapely.polygons(geometry.box_corners(cx, cy, h, ln, wd))
+    tree = shapely.STRtree(polys)
+    ang = scene.ego_heading[0] + rel
+    ends = np.stack([ecx + 100 * np.cos(ang), ecy + 100 * np.sin(ang)], 1)
+    origin = shapely.points(ecx, ecy)
+    s_times = []
+    for _ in range(max(repeats // 20, 20)):
+        t = time.perf_counter()
+        rays = shapely.linestrings([[(ecx, ecy), tuple(e)] for e in ends])
+        hit_rays, hit_polys = tree.query(rays, predicate="intersects")
+        shapely.distance(origin, shapely.intersection(rays[hit_rays], polys[hit_polys]))
+        s_times.append(time.perf_counter() - t)
+    return 1e6 * float(np.median(times)), 1e6 * float(np.median(s_times)), int(len(cx))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=3, help="alternating env / bare runs")
+    parser.add_argument("--horizon", type=int, default=150, help="steps per episode")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic SUMO traffic")
+    args = parser.parse_args()
+    print("config:", json.dumps(vars(args)))
+    t = time.perf_counter()
+    frame = simulate_traffic(duration_s=args.horizon * 0.1 + 2.0, seed=args.seed)
+    traj = Trajectories(frame)
+    ego_id, t0 = busiest_ego(traj, args.horizon)
+    env = NgsimI80Env(traj, ego_id=ego_id, t_start_s=t0, horizon=args.horizon, driver="expert")
+    env.reset(seed=0)
+    scene = env._scene
+    counts = [r.stop - r.start for r in scene.bg_step_rows]
+    print(f"scene: {scene.name}: {scene.n_background} background vehicles, {min(counts)}-{max(counts)} "
+          f"at once (mean {np.mean(counts):.1f}); built in {time.perf_counter() - t:.1f} s")
+    bare, envs, resets = [], [], []
+    for _ in range(args.repeats):
+        env.close()  # the bare replay takes libsumo over
+        session = SumoSession()
+        bare.append((scene.horizon + 1) / bare_replay(session, scene))
+        session.close()
+        for _ in range(3):
+            reset_s, loop_s, steps = env_episode(env, ego_id, t0)
+            resets.append(reset_s)
+            envs.append(steps / loop_s)
+    env.close()
+    b, e = float(np.median(bare)), float(np.median(envs))
+    print(f"bare libsumo replay : {b:7.0f} steps/s  (runs: {', '.join(f'{x:.0f}' for x in bare)})")
+    print(f"env (expert driver) : {e:7.0f} steps/s  (runs: {', '.join(f'{x:.0f}' for x in envs)})")
+    print(f"ratio env / bare    : {e / b:7.2f}   (target >= 0.67; env target >= 500 steps/s)")
+    print(f"reset               : {1e3 * float(np.median(resets[1:] or resets)):7.1f} ms median, "
+          f"{1e3 * max(resets[1:] or resets):.1f} ms max (target <= 50 ms)")
+    numpy_us, shapely_us, n = lidar_timing(scene)
+    print(f"lidar 20 beams vs {n} vehicles: {numpy_us:.1f} us numpy (target <= 150), "
+          f"{shapely_us:.0f} us shapely STRtree reference")
+    print("load (uptime):", os.popen("uptime").read().strip())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Oriented-rectangle geometry of vehicles: boxes from poses, lidar scans and collisions.
+
+Pure, vectorised numpy; no SUMO. A vehicle is a rectangle of ``length_m`` x ``width_m`` whose pose
+is the centre of its **front bumper** ``(x_m, y_m)`` and its heading (rad, counter-clockwise from
++x), the convention of NGSIM, SUMO and :mod:`sumo_networks`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+def box_centres(x_m, y_m, heading_rad, length_m):
+    """Centres ``(cx, cy)`` of the rectangles whose front-bumper centre is ``(x_m, y_m)``."""
+    half = 0.5 * np.asarray(length_m, dtype=float)
+    return x_m - half * np.cos(heading_rad), y_m - half * np.sin(heading_rad)
+
+
+def box_corners(cx, cy, heading_rad, length_m, width_m):
+    """Corners of rectangles centred on ``(cx, cy)``: array ``(..., 4, 2)`` counter-clockwise,
+    starting at the front-left corner."""
+    c, s = np.cos(heading_rad), np.sin(heading_rad)
+    hl, hw = 0.5 * np.asarray(length_m, dtype=float), 0.5 * np.asarray(width_m, dtype=float)
+    signs_l = np.array([1.0, -1.0, -1.0, 1.0])
+    signs_w = np.array([1.0, 1.0, -1.0, -1.0])
+    dl = np.multiply.outer(hl, signs_l)
+    dw = np.multiply.outer(hw, signs_w)
+    c, s = np.asarray(c)[..., None], np.asarray(s)[..., None]
+    px = np.asarray(cx)[..., None] + dl * c - dw * s
+    py = np.asarray(cy)[..., None] + dl * s + dw * c
+    return np.stack([px, py], axis=-1)
+
+
+def beam_angles(n_beams: int = 20) -> np.ndarray:
+    """Beam directions relative to the ego heading, rad: ``2*pi*k/n`` for ``k = 0..n-1``
+    (beam 0 straight ahead, then counter-clockwise: beam 5 of 20 points left, 10 backwards)."""
+    return 2.0 * np.pi * np.arange(n_beams) / n_beams
+
+
+def lidar_scan(origin_xy, ego_heading_rad, cx, cy, heading_rad, length_m, width_m,
+               vx_mps, vy_mps, ego_v_xy, rel_angles_rad, max_range_m: float = 100.0):
+    """Ranges and range rates of beams cast from ``origin_xy`` against oriented rectangles.
+
+    Each beam ``k`` leaves ``origin_xy`` in direction ``ego_heading_rad + rel_angles_rad[k]`` and
+    stops at the first rectangle it meets. The range (m) is the distance to that point, or
+    ``max_range_m`` when nothing lies within it (0 when the origin is inside a rectangle). The
+    range rate (m/s) is the hit vehicle's velocity relative to the ego projected on the beam
+    (positive: the hit point moves away), 0 without a hit.
+
+    The test is the slab method in each rectangle's own frame, for all (rectangle, beam) pairs
+    at once; rectangles whose bounding circle lies beyond ``max_range_m`` are culled first.
+    """
+    ox, oy = float(origin_xy[0]), float(origin_xy[1])
+    angles = ego_heading_rad + rel_angles_rad
+    dx, dy = np.cos(angles), np.sin(angles)
+    n_beams = dx.shape[0]
+    ranges = np.full(n_beams, max_range_m)
+    rates = np.zeros(n_beams)
+    relx, rely = cx - ox, cy - oy
+    hl, hw = 0.5 * length_m, 0.5 * width_m
+    reach = max_range_m + np.sqrt(hl * hl + hw * hw)
+    idx = np.flatnonzero(relx * relx + rely * rely <= reach * reach)
+    if idx.size == 0:
+        return ranges, rates
+    relx, rely = relx[idx], rely[idx]
+    c, s = np.cos(heading_rad[idx]), np.sin(heading_rad[idx])
+    # Ray origin and directions in each rectangle's frame: origin (n, 1), directions (n, beams).
+    # Each slab is entered/left at t = mid -+ half, with mid = -o / d and half = h / |d|.
+    c, s = c[:, None], s[:, None]
+    du, dv = c * dx + s * dy, c * dy - s * dx
+    # a beam parallel to a slab (common: a car straight ahead in the same lane) gets a tiny
+    # component instead of 0, so that 0 * inf never makes NaN
+    du[du == 0.0] = 1e-30
+    dv[dv == 0.0] = 1e-30
+    with np.errstate(over="ignore"):
+        inv_u, inv_v = 1.0 / du, 1.0 / dv
+        mid_u = (relx[:, None] * c + rely[:, None] * s) * inv_u
+        mid_v = (rely[:, None] * c - relx[:, None] * s) * inv_v
+        half_u = hl[idx][:, None] * np.abs(inv_u)
+        half_v = hw[idx][:, None] * np.abs(inv_v)
+        t_enter = np.maximum(mid_u - half_u, mid_v - half_v)
+        t_exit = np.minimum(mid_u + half_u, mid_v + half_v)
+    t_hit = np.maximum(t_enter, 0.0)
+    t_hit[~((t_exit >= t_hit) & (t_hit <= max_range_m))] = np.inf
+    first = np.argmin(t_hit, axis=0)
+    t_first = t_hit[first, np.arange(n_beams)]
+    got = np.isfinite(t_first)
+    ranges[got] = t_first[got]
+    veh = idx[first[got]]
+    rates[got] = ((vx_mps[veh] - ego_v_xy[0]) * dx[got] + (vy_mps[veh] - ego_v_xy[1]) * dy[got])
+    return ranges, rates
+
+
+def boxes_overlap(cx0, cy0, h0, l0, w0, cx, cy, heading_rad, length_m, width_m) -> np.ndarray:
+    """Which rectangles ``(cx, cy, heading_rad, length_m, width_m)`` overlap rectangle 0 (centre,
+    heading, length, width): the separating-axis test on both rectangles' edge normals, after
+    culling by bounding circles (touching counts as overlap)."""
+    cx, cy, heading_rad = np.asarray(cx, dtype=float), np.asarray(cy, dtype=float), np.asarray(heading_rad)
+    length_m, width_m = np.asarray(length_m, dtype=float), np.asarray(width_m, dtype=float)
+    result = np.zeros(cx.shape[0], dtype=bool)
+    # only rectangles whose bounding circles meet can overlap
+    reach = 0.5 * (np.hypot(l0, w0) + np.hypot(length_m, width_m))
+    cand = np.flatnonzero((cx - cx0) ** 2 + (cy - cy0) ** 2 <= reach * reach)
+    if cand.size == 0:
+        return result
+    cx, cy, heading_rad, length_m, width_m = (a[cand] for a in (cx, cy, heading_rad, length_m, width_m))
+    dx, dy = cx - cx0, cy - cy0
+    c0, s0 = np.cos(h0), np.sin(h0)
+    c, s = np.cos(heading_rad), np.sin(heading_rad)
+    cd = np.abs(c * c0 + s * s0)        # |cos| and |sin| of the heading difference
+    sd = np.abs(s * c0 - c * s0)
+    hl, hw, hl0, hw0 = 0.5 * length_m, 0.5 * width_m, 0.5 * l0, 0.5 * w0
+    # separated along an axis when the centre distance exceeds the sum of the projected half-sizes
+    sep = np.abs(dx * c0 + dy * s0) > hl0 + hl * cd + hw * sd      # ego's length axis
+    sep |= np.abs(dy * c0 - dx * s0) > hw0 + hl * sd + hw * cd     # ego's width axis
+    sep |= np.abs(dx * c + dy * s) > hl + hl0 * cd + hw0 * sd      # other's length axis
+    sep |= np.abs(dy * c - dx * s) > hw + hl0 * sd + hw0 * cd      # other's width axis
+    result[cand] = ~sep
+    return result

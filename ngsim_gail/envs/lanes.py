@@ -1,0 +1,134 @@
+"""The drivable lanes of a SUMO network as straight segments, and where a point lies on them.
+
+Read once from the ``.net.xml`` with sumolib; queries are vectorised numpy over all lane
+segments, so the ego's lane features cost a few microseconds and a whole scene's positions can
+be checked against the network before SUMO sees them (SUMO's ``moveToXY`` with ``keepRoute=2``
+silently accepts positions far off the road).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import sumolib
+
+import sumo_networks as net
+
+
+@dataclass(frozen=True)
+class LanePoint:
+    """Where points lie relative to their nearest lane (arrays, one entry per point).
+
+    ``offset_m`` is the signed lateral distance from the lane centre line (positive to the left of
+    the lane's direction), ``left_m``/``right_m`` the distances to the lane's left and right
+    markings (positive while inside the lane), ``lane_angle_rad`` the direction of the lane
+    segment (CCW from +x), ``lane_id`` the NGSIM lane id, ``on_road`` whether the point lies inside
+    some drivable lane.
+    """
+
+    offset_m: np.ndarray
+    left_m: np.ndarray
+    right_m: np.ndarray
+    lane_angle_rad: np.ndarray
+    lane_id: np.ndarray
+    sumo_lane: np.ndarray
+    on_road: np.ndarray
+
+
+class LaneMap:
+    """All lane segments of a network (internal junction lanes included, as they are drivable)."""
+
+    def __init__(self, net_file: str):
+        network = sumolib.net.readNet(str(net_file), withInternal=True)
+        ax, ay, bx, by, width, names = [], [], [], [], [], []
+        for edge in network.getEdges(withInternal=True):
+            for lane in edge.getLanes():
+                shape = np.asarray(lane.getShape(), dtype=float)
+                for (x0, y0), (x1, y1) in zip(shape[:-1], shape[1:]):
+                    if np.hypot(x1 - x0, y1 - y0) < 1e-6:
+                        continue
+                    ax.append(x0), ay.append(y0), bx.append(x1), by.append(y1)
+                    width.append(lane.getWidth()), names.append(lane.getID())
+        self.ax, self.ay = np.array(ax), np.array(ay)
+        dx, dy = np.array(bx) - self.ax, np.array(by) - self.ay
+        self.seg_len = np.hypot(dx, dy)
+        self.ux, self.uy = dx / self.seg_len, dy / self.seg_len
+        self.half_width = 0.5 * np.array(width)
+        self.angle = np.arctan2(dy, dx)
+        self.lane_names = np.array(names)
+        # NGSIM lane of each segment from its centre line's lateral position (1 at the left edge);
+        # the curved on-ramp lies right of lane 7 and is lane 7.
+        mid_y = self.ay + 0.5 * dy
+        self.lane_id = np.clip(np.round(-mid_y / net.LANE_WIDTH_M + 0.5), 1, net.RAMP_LANE_ID).astype(int)
+        self.x_min, self.x_max = float(min(ax + bx)), float(max(ax + bx))
+        self.y_min, self.y_max = float(min(ay + by)), float(max(ay + by))
+        self._rasters: dict[float, np.ndarray] = {}
+
+    def distance_outside(self, x_m, y_m, chunk: int = 4096) -> np.ndarray:
+        """Distance (m) of each point from the drivable area: 0 inside a lane."""
+        x = np.atleast_1d(np.asarray(x_m, dtype=float))
+        y = np.atleast_1d(np.asarray(y_m, dtype=float))
+        out = np.empty(x.shape[0])
+        for i in range(0, x.shape[0], chunk):
+            rx = x[i:i + chunk, None] - self.ax
+            ry = y[i:i + chunk, None] - self.ay
+            along = rx * self.ux + ry * self.uy
+            lateral = -rx * self.uy + ry * self.ux
+            beyond = np.maximum(np.maximum(-along, along - self.seg_len), 0.0)
+            out[i:i + chunk] = np.hypot(beyond, np.maximum(np.abs(lateral) - self.half_width, 0.0)).min(axis=1)
+        return out
+
+    def near_road(self, x_m, y_m, tolerance_m: float) -> np.ndarray:
+        """Whether points lie within ``tolerance_m`` of the drivable area, from a 0.5 m raster of
+        :meth:`distance_outside` (built once per tolerance; a lookup costs ~10 ns a point)."""
+        cell = 0.5
+        key = float(tolerance_m)
+        if key not in self._rasters:
+            xs = np.arange(self.x_min - 10.0, self.x_max + 10.0, cell) + cell / 2
+            ys = np.arange(self.y_min - 10.0, self.y_max + 10.0, cell) + cell / 2
+            gx, gy = np.meshgrid(xs, ys, indexing="ij")
+            dist = self.distance_outside(gx.ravel(), gy.ravel()).reshape(gx.shape)
+            # a cell counts as near when its centre is within tolerance plus half its diagonal
+            self._rasters[key] = dist <= key + cell * 0.7072
+        raster = self._rasters[key]
+        x = np.asarray(x_m, dtype=float)
+        y = np.asarray(y_m, dtype=float)
+        i = np.floor((x - (self.x_min - 10.0)) / cell).astype(np.int64)
+        j = np.floor((y - (self.y_min - 10.0)) / cell).astype(np.int64)
+        inside = (i >= 0) & (i < raster.shape[0]) & (j >= 0) & (j < raster.shape[1])
+        result = np.zeros(x.shape, dtype=bool)
+        result[inside] = raster[i[inside], j[inside]]
+        return result
+
+    def locate(self, x_m, y_m) -> LanePoint:
+        """Nearest lane of each point ``(x_m, y_m)`` (arrays or scalars, network frame, m)."""
+        x = np.atleast_1d(np.asarray(x_m, dtype=float))[:, None]
+        y = np.atleast_1d(np.asarray(y_m, dtype=float))[:, None]
+        rx, ry = x - self.ax, y - self.ay
+        along = rx * self.ux + ry * self.uy
+        lateral = -rx * self.uy + ry * self.ux          # positive to the left of the segment
+        beyond = np.maximum(np.maximum(-along, along - self.seg_len), 0.0)
+        # Rank segments by the distance outside their lane polygon (0 inside), then by |lateral|.
+        outside = np.hypot(beyond, np.maximum(np.abs(lateral) - self.half_width, 0.0))
+        score = outside * 1e6 + np.abs(lateral) + beyond
+        best = np.argmin(score, axis=1)
+        rows = np.arange(x.shape[0])
+        off = lateral[rows, best]
+        hw = self.half_width[best]
+        return LanePoint(
+            offset_m=off,
+            left_m=hw - off,
+            right_m=hw + off,
+            lane_angle_rad=self.angle[best],
+            lane_id=self.lane_id[best],
+            sumo_lane=self.lane_names[best],
+            on_road=outside[rows, best] <= 1e-9,
+        )
+
+
+@lru_cache(maxsize=4)
+def lane_map(net_file: str = str(net.I80_NET)) -> LaneMap:
+    """The :class:`LaneMap` of ``net_file``, read once per process."""
+    return LaneMap(net_file)

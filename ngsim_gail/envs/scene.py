@@ -1,0 +1,290 @@
+"""Scenes: a time window of cleaned trajectories around one ego vehicle, checked and laid out
+step by step for replay.
+
+:class:`Trajectories` loads a cleaned-trajectory table (Parquet path or DataFrame in the schema of
+:mod:`preprocessing.schema`) once, checks it and sorts it by ``(frame, vehicle_id)`` so that any
+window is a contiguous slice. :func:`make_scene` cuts a window of ``horizon + 1`` frames, picks or
+checks the ego and returns a :class:`Scene` whose per-step lists feed libsumo directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import sumo_networks as net
+from preprocessing.schema import FRAME_S
+
+from .lanes import LaneMap
+
+REQUIRED_COLUMNS = ("vehicle_id", "frame", "time_s", "x_m", "y_m", "heading_rad", "speed_mps",
+                    "lane", "length_m", "width_m")
+"""Columns of the cleaned schema the simulation reads."""
+
+MAX_OFFROAD_M = 2.0
+"""Recorded positions farther than this from every drivable lane (m) are rejected as bad input."""
+
+
+class SceneError(ValueError):
+    """Bad input for a scene: names the data source, scene, vehicle and time concerned."""
+
+
+class Trajectories:
+    """A cleaned-trajectory table, checked and sorted by ``(frame, vehicle_id)``.
+
+    Parameters
+    ----------
+    source:
+        Path of a Parquet file in the cleaned schema, or a DataFrame with (at least) the columns
+        :data:`REQUIRED_COLUMNS`.
+    """
+
+    def __init__(self, source: str | Path | pd.DataFrame):
+        if isinstance(source, pd.DataFrame):
+            self.name = "<DataFrame>"
+            frame = source
+        else:
+            self.name = str(source)
+            path = Path(source)
+            if not path.is_file():
+                raise SceneError(f"{self.name}: no such trajectory file")
+            try:
+                frame = pd.read_parquet(path)
+            except Exception as exc:  # pyarrow raises several types for non-Parquet input
+                raise SceneError(f"{self.name}: not a readable Parquet file ({exc})") from exc
+        missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
+        if missing:
+            raise SceneError(f"{self.name}: missing column(s) {missing}; the cleaned schema "
+                             f"(preprocessing/schema.py) needs {list(REQUIRED_COLUMNS)}")
+        frame = frame[list(REQUIRED_COLUMNS)]
+        for col in REQUIRED_COLUMNS:
+            if not pd.api.types.is_numeric_dtype(frame[col]):
+                raise SceneError(f"{self.name}: column {col!r} has dtype {frame[col].dtype}, "
+                                 "expected a numeric dtype")
+        bad = frame.isna().any(axis=1).to_numpy()
+        if bad.any():
+            row = frame[bad].iloc[0]
+            cols = [c for c in REQUIRED_COLUMNS if pd.isna(row[c])]
+            raise SceneError(f"{self.name}: {int(bad.sum())} row(s) with missing values, first: "
+                             f"vehicle {row['vehicle_id']} at t={row['time_s']} s, column(s) {cols}")
+        if frame.empty:
+            raise SceneError(f"{self.name}: no trajectory rows")
+        for col in ("length_m", "width_m"):
+            bad = (frame[col] <= 0).to_numpy()
+            if bad.any():
+                row = frame[bad].iloc[0]
+                raise SceneError(f"{self.name}: vehicle {row['vehicle_id']} has {col} = {row[col]} at "
+                                 f"t={row['time_s']} s, expected a positive size in metres")
+        frame = frame.sort_values(["frame", "vehicle_id"], kind="stable")
+        if frame.duplicated(["frame", "vehicle_id"]).any():
+            dup = frame[frame.duplicated(["frame", "vehicle_id"])].iloc[0]
+            raise SceneError(f"{self.name}: vehicle {dup['vehicle_id']} has two rows at "
+                             f"t={dup['time_s']} s")
+        self.vid = frame["vehicle_id"].to_numpy(np.int64)
+        self.frame = frame["frame"].to_numpy(np.int64)
+        self.time_s = frame["time_s"].to_numpy(float)
+        self.x = frame["x_m"].to_numpy(float)
+        self.y = frame["y_m"].to_numpy(float)
+        self.heading = frame["heading_rad"].to_numpy(float)
+        self.speed = frame["speed_mps"].to_numpy(float)
+        self.lane = frame["lane"].to_numpy(np.int64)
+        self.length = frame["length_m"].to_numpy(float)
+        self.width = frame["width_m"].to_numpy(float)
+        per_vehicle = frame.groupby("vehicle_id")["frame"].agg(["min", "max", "size"])
+        self.first_frame = per_vehicle["min"]
+        self.last_frame = per_vehicle["max"]
+        self.n_frames = per_vehicle["size"]
+        ids, first_row = np.unique(self.vid, return_index=True)  # rows are in frame order
+        self.first_row = pd.Series(first_row, index=ids)
+        self._starts_on_road: pd.Series | None = None
+
+    def starts_on_road(self, lanes: LaneMap) -> pd.Series:
+        """Per vehicle id: whether its first recorded position lies on a drivable lane."""
+        if self._starts_on_road is None:
+            rows = self.first_row.to_numpy()
+            self._starts_on_road = pd.Series(lanes.locate(self.x[rows], self.y[rows]).on_road,
+                                             index=self.first_row.index)
+        return self._starts_on_road
+
+    def time_of(self, frame: int) -> float:
+        """Data time (s) of ``frame``."""
+        return float(self.time_s[0] + (frame - self.frame[0]) * FRAME_S)
+
+    def frame_at(self, time_s: float) -> int:
+        """Frame nearest to data time ``time_s`` (s)."""
+        return int(self.frame[0] + round((time_s - self.time_s[0]) / FRAME_S))
+
+    def rows(self, first_frame: int, last_frame: int) -> slice:
+        """Rows of frames ``first_frame..last_frame`` (inclusive): a slice, as rows are sorted."""
+        lo, hi = np.searchsorted(self.frame, [first_frame, last_frame + 1])
+        return slice(int(lo), int(hi))
+
+    def candidates(self, horizon: int, start_frame: int | None = None) -> np.ndarray:
+        """Ids of vehicles whose recording covers ``horizon + 1`` frames from ``start_frame``
+        (from their own first frame when ``start_frame`` is None)."""
+        complete = self.n_frames == self.last_frame - self.first_frame + 1
+        if start_frame is None:
+            ok = complete & (self.n_frames >= horizon + 1)
+        else:
+            ok = complete & (self.first_frame <= start_frame) & (self.last_frame >= start_frame + horizon)
+        return self.n_frames.index[ok.to_numpy()].to_numpy()
+
+
+@dataclass
+class Scene:
+    """One episode's data: the ego's recording and every other vehicle's, step by step.
+
+    Step ``k`` (0..horizon) is frame ``start_frame + k``, at data time ``t0_s + 0.1 k``.
+    ``bg_*`` hold background rows sorted by (step, vehicle), with ``bg_step_rows[k]`` the slice of
+    step ``k``; ``enter[k]`` / ``leave[k]`` list the row indices of vehicles appearing at step
+    ``k`` and the SUMO ids of those gone since step ``k - 1``.
+    """
+
+    name: str
+    ego_id: int
+    start_frame: int
+    horizon: int
+    t0_s: float
+    ego_x: np.ndarray
+    ego_y: np.ndarray
+    ego_heading: np.ndarray
+    ego_speed: np.ndarray
+    ego_lane: np.ndarray
+    ego_length: float
+    ego_width: float
+    bg_ids: list
+    bg_x: np.ndarray
+    bg_y: np.ndarray
+    bg_heading: np.ndarray
+    bg_speed: np.ndarray
+    bg_length: np.ndarray
+    bg_width: np.ndarray
+    bg_lane: np.ndarray
+    bg_angle_deg: list
+    bg_step_rows: list
+    enter: list
+    leave: list
+
+    @property
+    def n_background(self) -> int:
+        """Number of distinct background vehicles in the window."""
+        return len(set(self.bg_ids))
+
+    def time_of(self, step: int) -> float:
+        """Data time (s) of step ``step``."""
+        return self.t0_s + step * FRAME_S
+
+    def expert_actions(self) -> np.ndarray:
+        """The recording's actions ``(accel_mps2, turn_rate_radps)`` per step, shape (horizon, 2):
+        the finite differences that the ego's kinematic model integrates back to the recorded
+        speed and heading."""
+        accel = np.diff(self.ego_speed) / FRAME_S
+        dh = np.diff(self.ego_heading)
+        turn = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
+        return np.stack([accel, turn], axis=1)
+
+
+def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.Generator,
+               ego_id: int | None = None, t_start_s: float | None = None) -> Scene:
+    """Cut the scene of ``horizon`` steps around ``ego_id`` (drawn with ``rng`` from the vehicles
+    that fit the window when None), starting at ``t_start_s`` (the ego's first frame when None).
+
+    Raises :class:`SceneError` for an unknown ego, a window without frames, an ego whose
+    recording does not cover the window or that starts off the network, and background
+    positions farther than :data:`MAX_OFFROAD_M` from the road.
+    """
+    src = traj.name
+    start = None if t_start_s is None else traj.frame_at(float(t_start_s))
+    if start is not None:
+        window = traj.rows(start, start + horizon)
+        if window.stop == window.start:
+            raise SceneError(f"{src}: the window t=[{t_start_s}, {t_start_s + horizon * FRAME_S:.1f}] s "
+                             f"holds no frames (data covers t=[{traj.time_s[0]}, {traj.time_s[-1]}] s)")
+    if ego_id is None:
+        cands = traj.candidates(horizon, start)
+        if start is None:  # only those starting on the road can be drawn
+            cands = cands[traj.starts_on_road(lanes).loc[cands].to_numpy()]
+        if cands.size == 0:
+            where = "any window" if start is None else f"the window starting at t={t_start_s} s"
+            raise SceneError(f"{src}: no vehicle's recording covers {horizon + 1} frames of {where}")
+        ego_id = int(rng.choice(cands))
+    ego_id = int(ego_id)
+    if ego_id not in traj.first_frame.index:
+        raise SceneError(f"{src}: ego vehicle {ego_id} is not in the data")
+    if start is None:
+        start = int(traj.first_frame.loc[ego_id])
+    name = f"{Path(src).name} ego {ego_id} t0={traj.time_of(start):.1f}s"
+    window = traj.rows(start, start + horizon)
+    vid = traj.vid[window]
+    is_ego = vid == ego_id
+    ego_frames = traj.frame[window][is_ego]
+    if ego_frames.size != horizon + 1:
+        raise SceneError(
+            f"scene {name}: ego vehicle {ego_id} is recorded at {ego_frames.size} of the {horizon + 1} "
+            f"frames of t=[{traj.time_of(start):.1f}, {traj.time_of(start + horizon):.1f}] s "
+            f"(its recording spans t=[{traj.time_of(int(traj.first_frame.loc[ego_id])):.1f}, "
+            f"{traj.time_of(int(traj.last_frame.loc[ego_id])):.1f}] s)")
+
+    def col(a):
+        return a[window]
+
+    ex, ey = col(traj.x)[is_ego], col(traj.y)[is_ego]
+    if not lanes.locate(ex[0], ey[0]).on_road[0]:
+        raise SceneError(f"scene {name}: ego vehicle {ego_id} starts off the network at "
+                         f"t={traj.time_of(start):.1f} s, (x, y) = ({ex[0]:.2f}, {ey[0]:.2f}) m")
+    bg = ~is_ego
+    b_vid, b_frame = vid[bg], traj.frame[window][bg]
+    bx, by = col(traj.x)[bg], col(traj.y)[bg]
+    near = lanes.near_road(bx, by, MAX_OFFROAD_M)
+    if not near.all():
+        i = int(np.flatnonzero(~near)[0])
+        raise SceneError(f"scene {name}: vehicle {b_vid[i]} is {lanes.distance_outside(bx[i], by[i])[0]:.1f} m "
+                         f"off the network at t={traj.time_of(int(b_frame[i])):.1f} s, "
+                         f"(x, y) = ({bx[i]:.2f}, {by[i]:.2f}) m")
+    steps = b_frame - start
+    bounds = np.searchsorted(steps, np.arange(horizon + 2))
+    step_rows = [slice(int(bounds[k]), int(bounds[k + 1])) for k in range(horizon + 1)]
+    _check_contiguous(name, traj, b_vid, b_frame)
+    first_row = _first_rows(b_vid)
+    enter = [[] for _ in range(horizon + 1)]
+    for r in first_row:
+        enter[int(steps[r])].append(int(r))
+    leave = [[] for _ in range(horizon + 1)]
+    last_row = _first_rows(b_vid[::-1])
+    for r in (len(b_vid) - 1 - last_row):
+        k = int(steps[r]) + 1
+        if k <= horizon:
+            leave[k].append(str(b_vid[r]))
+    heading = col(traj.heading)
+    return Scene(
+        name=name, ego_id=ego_id, start_frame=start, horizon=horizon, t0_s=traj.time_of(start),
+        ego_x=ex, ego_y=ey, ego_heading=heading[is_ego], ego_speed=col(traj.speed)[is_ego],
+        ego_lane=col(traj.lane)[is_ego], ego_length=float(col(traj.length)[is_ego][0]),
+        ego_width=float(col(traj.width)[is_ego][0]),
+        bg_ids=[str(v) for v in b_vid.tolist()], bg_x=bx, bg_y=by, bg_heading=heading[bg],
+        bg_speed=col(traj.speed)[bg], bg_length=col(traj.length)[bg], bg_width=col(traj.width)[bg],
+        bg_lane=col(traj.lane)[bg],
+        bg_angle_deg=net.heading_to_sumo_angle(heading[bg]).tolist(),
+        bg_step_rows=step_rows, enter=enter, leave=leave,
+    )
+
+
+def _first_rows(ids: np.ndarray) -> np.ndarray:
+    """Row index of each id's first occurrence."""
+    _, first = np.unique(ids, return_index=True)
+    return first
+
+
+def _check_contiguous(name: str, traj: Trajectories, vid: np.ndarray, frame: np.ndarray) -> None:
+    """Each background vehicle must be recorded at every frame between its first and last in
+    the window (a gap would make SUMO drop and re-insert it)."""
+    order = np.lexsort((frame, vid))
+    v, f = vid[order], frame[order]
+    gap = (v[1:] == v[:-1]) & (f[1:] != f[:-1] + 1)
+    if gap.any():
+        i = int(np.flatnonzero(gap)[0])
+        raise SceneError(f"scene {name}: vehicle {v[i]} is missing between t={traj.time_of(int(f[i])):.1f} s "
+                         f"and t={traj.time_of(int(f[i + 1])):.1f} s")

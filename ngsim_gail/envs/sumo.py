@@ -1,0 +1,104 @@
+"""The process's one libsumo simulation: start once, reload per episode, FCD files written
+atomically, always released.
+
+libsumo holds a single simulation per process and a second ``start()`` silently replaces the
+first, so :class:`SumoSession` records which object owns it and refuses a second owner.
+``reset`` uses ``libsumo.load`` (a few milliseconds for the I-80 network) instead of a new process.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import libsumo
+
+import sumo_networks as net
+from preprocessing.schema import FRAME_S
+
+_owner: object | None = None
+"""The object currently holding this process's libsumo simulation."""
+
+
+class SumoStartError(RuntimeError):
+    """SUMO could not start or load a simulation; the message holds the options used."""
+
+
+def base_options(net_file: str | Path = net.I80_NET) -> list[str]:
+    """SUMO options shared by every episode and by the benchmark's bare replay.
+
+    No teleports; collisions are not SUMO's business (the env detects the ego's from geometry,
+    and NGSIM's tracking overlaps between replayed vehicles would only flood the log).
+    """
+    return ["-n", str(net_file), "--step-length", str(FRAME_S), "--time-to-teleport", "-1",
+            "--collision.action", "none", "--no-step-log", "true", "--duration-log.disable", "true",
+            "--no-warnings", "true"]
+
+
+class SumoSession:
+    """Owner of libsumo in this process for one environment.
+
+    :meth:`load` starts SUMO on first use and reloads it afterwards; each load may write its own
+    FCD file, which SUMO writes to a temporary name and which is moved into place (``os.replace``)
+    once SUMO has closed it, at the next load or at :meth:`close`.
+    """
+
+    def __init__(self):
+        self.running = False
+        self._pending: tuple[Path, Path] | None = None  # (temporary FCD file, final path)
+
+    def load(self, begin_s: float, seed: int, extra: list[str] | None = None,
+             fcd_path: str | Path | None = None, net_file: str | Path = net.I80_NET) -> None:
+        """(Re)load the simulation beginning at ``begin_s`` (s)."""
+        global _owner
+        if _owner is not None and _owner is not self:
+            raise RuntimeError("libsumo already runs a simulation for another environment in this "
+                               "process (libsumo allows one per process): close it first, or run "
+                               "environments in separate processes (gymnasium AsyncVectorEnv)")
+        options = base_options(net_file) + ["--begin", f"{begin_s:.3f}", "--seed", str(int(seed))]
+        tmp = None
+        if fcd_path is not None:
+            final = Path(fcd_path)
+            final.parent.mkdir(parents=True, exist_ok=True)
+            tmp = final.with_name(f".{final.stem}.part-{os.getpid()}{final.suffix}")
+            options += ["--fcd-output", str(tmp), "--fcd-output.acceleration", "true"]
+        options += list(extra or [])
+        try:
+            if self.running:
+                libsumo.load(options)  # closes the previous run's outputs
+            else:
+                libsumo.start(["sumo"] + options)
+        except libsumo.TraCIException as exc:
+            if self.running:
+                try:
+                    libsumo.close()
+                except libsumo.TraCIException:
+                    pass
+            self.running = False
+            _owner = None
+            self._publish_pending()
+            if tmp is not None:
+                tmp.unlink(missing_ok=True)
+            raise SumoStartError(f"SUMO could not start with options {options}: {exc}") from exc
+        self.running = True
+        _owner = self
+        self._publish_pending()
+        self._pending = (tmp, Path(fcd_path)) if tmp is not None else None
+
+    def close(self) -> None:
+        """Release libsumo (idempotent) and move a finished FCD file into place."""
+        global _owner
+        if self.running:
+            try:
+                libsumo.close()
+            finally:
+                self.running = False
+                _owner = None
+        self._publish_pending()
+
+    def _publish_pending(self) -> None:
+        if self._pending is not None:
+            tmp, final = self._pending
+            self._pending = None
+            if tmp.exists():
+                os.replace(tmp, final)
