@@ -176,6 +176,11 @@ class NgsimI80Env(gym.Env):
     def step(self, action):
         if not self._ready:
             raise RuntimeError("call reset() before step() (after an episode ended or an error)")
+        if not self._sumo.running:
+            self._ready = False
+            raise RuntimeError("another env in this process took over libsumo (one simulation per "
+                               "process); call reset() to take it back, or run envs in separate "
+                               "processes (gymnasium AsyncVectorEnv)")
         scene, k = self._scene, self._k + 1
         act = self._checked_action(action, scene.time_of(self._k))
         if self.driver == "policy":
@@ -231,7 +236,7 @@ class NgsimI80Env(gym.Env):
             v.moveToXY(EGO, "", -1, x, y, angle, 2)
         self._count_expected_delta = 1
         if self.background == "reactive" or self.driver == "sumo":
-            import libsumo.constants as tc  # noqa: PLC0415  (only needed for SUMO-driven vehicles)
+            tc = libsumo.constants
             self._ctx_vars = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_LENGTH, tc.VAR_WIDTH)
             if self.background == "reactive":
                 v.subscribeContext(EGO, tc.CMD_GET_VEHICLE_VARIABLE, self.max_range_m + 20.0, self._ctx_vars)

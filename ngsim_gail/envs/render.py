@@ -22,7 +22,8 @@ def draw_frame(lanes: LaneMap, ego_corners: np.ndarray, other_corners: np.ndarra
     dpi = 80
     fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
     canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.92 if title else 1.0))
+    frac = 0.92 if title else 1.0
+    ax = fig.add_axes((0.0, 0.0, 1.0, frac))
     ax.set_facecolor("#3a3a3a")
     hw = lanes.half_width
     nx, ny = -lanes.uy, lanes.ux  # left normal of each segment
@@ -34,12 +35,12 @@ def draw_frame(lanes: LaneMap, ego_corners: np.ndarray, other_corners: np.ndarra
     ax.add_collection(LineCollection(np.concatenate(edges), colors="white", linewidths=0.8,
                                      linestyles="dashed"))
     ax.add_collection(LineCollection(np.stack([np.broadcast_to(beam_origin, beam_ends.shape), beam_ends], 1),
-                                     colors="#4caf50", linewidths=0.7, alpha=0.8))
+                                     colors="#4caf50", linewidths=1.0))
     if len(other_corners):
         ax.add_collection(PolyCollection(other_corners, facecolors="#b0bec5", edgecolors="black"))
     ax.add_collection(PolyCollection(ego_corners[None], facecolors="#e53935", edgecolors="black"))
     ax.set_xlim(centre_x_m - VIEW_BEHIND_M, centre_x_m + VIEW_AHEAD_M)
-    span_y = (VIEW_BEHIND_M + VIEW_AHEAD_M) * height_px / width_px
+    span_y = (VIEW_BEHIND_M + VIEW_AHEAD_M) * frac * height_px / width_px  # equal aspect, no margins
     mid_y = 0.5 * (lanes.y_min + lanes.y_max) if lanes.y_max - lanes.y_min < span_y else float(beam_origin[1])
     ax.set_ylim(mid_y - span_y / 2, mid_y + span_y / 2)
     ax.set_aspect("equal")

@@ -2,7 +2,10 @@
 atomically, always released.
 
 libsumo holds a single simulation per process and a second ``start()`` silently replaces the
-first, so :class:`SumoSession` records which object owns it and refuses a second owner.
+first, so :class:`SumoSession` records which session owns it. A session that loads while another
+owns the simulation takes it over and marks the other as stopped, so the other env's next
+``step`` fails loudly instead of reading someone else's traffic (gymnasium's ``check_env`` does
+create a second env; parallel envs belong in separate processes).
 ``reset`` uses ``libsumo.load`` (a few milliseconds for the I-80 network) instead of a new process.
 """
 
@@ -51,10 +54,7 @@ class SumoSession:
              fcd_path: str | Path | None = None, net_file: str | Path = net.I80_NET) -> None:
         """(Re)load the simulation beginning at ``begin_s`` (s)."""
         global _owner
-        if _owner is not None and _owner is not self:
-            raise RuntimeError("libsumo already runs a simulation for another environment in this "
-                               "process (libsumo allows one per process): close it first, or run "
-                               "environments in separate processes (gymnasium AsyncVectorEnv)")
+        previous = _owner if _owner is not self else None
         options = base_options(net_file) + ["--begin", f"{begin_s:.3f}", "--seed", str(int(seed))]
         tmp = None
         if fcd_path is not None:
@@ -64,12 +64,15 @@ class SumoSession:
             options += ["--fcd-output", str(tmp), "--fcd-output.acceleration", "true"]
         options += list(extra or [])
         try:
-            if self.running:
+            if self.running or previous is not None:
                 libsumo.load(options)  # closes the previous run's outputs
             else:
                 libsumo.start(["sumo"] + options)
         except libsumo.TraCIException as exc:
-            if self.running:
+            if previous is not None:
+                previous.running = False
+                previous._publish_pending()
+            if self.running or previous is not None:
                 try:
                     libsumo.close()
                 except libsumo.TraCIException:
@@ -80,6 +83,9 @@ class SumoSession:
             if tmp is not None:
                 tmp.unlink(missing_ok=True)
             raise SumoStartError(f"SUMO could not start with options {options}: {exc}") from exc
+        if previous is not None:
+            previous.running = False
+            previous._publish_pending()
         self.running = True
         _owner = self
         self._publish_pending()
@@ -88,7 +94,7 @@ class SumoSession:
     def close(self) -> None:
         """Release libsumo (idempotent) and move a finished FCD file into place."""
         global _owner
-        if self.running:
+        if self.running and _owner is self:
             try:
                 libsumo.close()
             finally:

@@ -1,0 +1,112 @@
+"""Table 4.1 features on hand-built scenes, in real SUMO."""
+
+import numpy as np
+import pytest
+import shapely
+
+from env_fixtures import LANE, three_car_scene
+from ngsim_gail.envs import FEATURE_NAMES, geometry
+from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.scenes import straight_scene
+
+F = {name: i for i, name in enumerate(FEATURE_NAMES)}
+
+
+def test_feature_vector_layout():
+    assert len(FEATURE_NAMES) == 51
+    assert FEATURE_NAMES[:8] == ("speed_mps", "length_m", "width_m", "lane_offset_m", "relative_heading_rad",
+                                 "lane_angle_rad", "left_marking_m", "right_marking_m")
+    assert FEATURE_NAMES[8] == "beam0_range_m" and FEATURE_NAMES[28] == "beam0_range_rate_mps"
+    assert FEATURE_NAMES[-3:] == ("collision", "offroad", "reversing")
+
+
+def test_core_and_beam_features_of_a_three_car_scene():
+    with NgsimI80Env(three_car_scene(), ego_id=1, horizon=20) as env:
+        obs, info = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        assert obs[F["speed_mps"]] == pytest.approx(10.0)
+        assert obs[F["length_m"]] == pytest.approx(4.6) and obs[F["width_m"]] == pytest.approx(1.8)
+        assert obs[F["lane_offset_m"]] == pytest.approx(0.0, abs=1e-5)
+        assert obs[F["relative_heading_rad"]] == pytest.approx(0.0, abs=1e-6)
+        assert obs[F["lane_angle_rad"]] == pytest.approx(0.0, abs=1e-6)
+        assert obs[F["left_marking_m"]] == pytest.approx(1.83) and obs[F["right_marking_m"]] == pytest.approx(1.83)
+        # beam 0 (ahead): from the ego's centre (97.7) to the leader's rear bumper (125.4)
+        assert obs[F["beam0_range_m"]] == pytest.approx(27.7, abs=1e-4)
+        assert obs[F["beam0_range_rate_mps"]] == pytest.approx(2.0, abs=1e-5)
+        # beam 5 (left, 90 deg): the neighbour's right side, 3.66 - 0.9 m away
+        assert obs[F["beam5_range_m"]] == pytest.approx(2.76, abs=1e-4)
+        assert obs[F["beam5_range_rate_mps"]] == pytest.approx(0.0, abs=1e-6)
+        assert obs[F["beam10_range_m"]] == pytest.approx(100.0)  # nothing behind
+        assert obs[F["beam15_range_m"]] == pytest.approx(100.0)  # nothing to the right
+        assert not obs[-3:].any()
+        assert info["lane_id"] == 3 and info["leader_id"] == 2
+        assert info["leader_gap_m"] == pytest.approx(25.4, abs=1e-6)
+        # one policy step with +2 m/s^2 and no turn: speed 10.2, leader 1.8 m farther... minus ego gain
+        obs, _, term, trunc, info = env.step(np.array([2.0, 0.0], dtype=np.float32))
+        assert obs[F["speed_mps"]] == pytest.approx(10.2, abs=1e-5)
+        assert info["ego_x_m"] == pytest.approx(100.0 + 10.2 * 0.1)
+        assert obs[F["beam0_range_m"]] == pytest.approx(27.7 + 1.2 - 1.02, abs=1e-4)
+        assert obs[F["beam0_range_rate_mps"]] == pytest.approx(12.0 - 10.2, abs=1e-4)
+        assert not (term or trunc)
+
+
+def test_lane_offset_and_relative_heading_signs():
+    # ego 0.5 m left of the lane-3 centre, heading 0.05 rad to the left
+    scene = straight_scene([{"id": 1, "x_m": 100.0, "y_m": LANE[3] + 0.5, "speed_mps": 10.0, "heading_rad": 0.05}], 30)
+    with NgsimI80Env(scene, ego_id=1, horizon=10) as env:
+        obs, info = env.reset(seed=0)
+        centre_y = LANE[3] + 0.5 - 2.3 * np.sin(0.05)  # the box centre sits behind the front bumper
+        assert obs[F["lane_offset_m"]] == pytest.approx(centre_y - LANE[3], abs=1e-5)
+        assert obs[F["relative_heading_rad"]] == pytest.approx(0.05, abs=1e-6)
+        assert obs[F["left_marking_m"]] == pytest.approx(1.83 - (centre_y - LANE[3]), abs=1e-5)
+        assert obs[F["right_marking_m"]] == pytest.approx(1.83 + (centre_y - LANE[3]), abs=1e-5)
+
+
+def test_driving_into_a_stopped_car_is_a_collision():
+    scene = straight_scene([{"id": 1, "x_m": 100.0, "y_m": LANE[4], "speed_mps": 10.0},
+                            {"id": 2, "x_m": 112.0, "y_m": LANE[4], "speed_mps": 0.0}], 40)
+    with NgsimI80Env(scene, ego_id=1, horizon=30) as env:
+        env.reset(seed=0)
+        for k in range(30):
+            obs, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+            if term:
+                break
+        assert term and obs[F["collision"]] == 1.0 and not obs[F["offroad"]]
+        # 7.4 m from the ego's front to the stopped car's rear: hit during the 8th step
+        assert k == 7
+        ego = shapely.Polygon(geometry.box_corners(*geometry.box_centres(info["ego_x_m"], info["ego_y_m"], 0.0, 4.6), 0.0, 4.6, 1.8))
+        other = shapely.Polygon(geometry.box_corners(112.0 - 2.3, LANE[4], 0.0, 4.6, 1.8))
+        assert ego.intersects(other)
+        assert info["leader_gap_m"] < 0.0
+        with pytest.raises(RuntimeError, match="reset"):
+            env.step(np.zeros(2, dtype=np.float32))
+
+
+def test_steering_off_the_left_edge_is_offroad():
+    scene = straight_scene([{"id": 1, "x_m": 300.0, "y_m": LANE[1], "speed_mps": 15.0}], 60)
+    with NgsimI80Env(scene, ego_id=1, horizon=50) as env:
+        env.reset(seed=0)
+        ys = []
+        for _ in range(50):
+            obs, _, term, _, info = env.step(np.array([0.0, 0.5], dtype=np.float32))
+            ys.append(info["ego_y_m"])
+            if term:
+                break
+        assert term and obs[F["offroad"]] == 1.0 and obs[F["collision"]] == 0.0
+        centre_y = info["ego_y_m"] - 2.3 * np.sin(info["ego_heading_rad"])
+        assert centre_y > 0.0  # the box centre crossed the left road edge (y = 0)
+        assert np.all(np.diff(ys) > 0)
+
+
+def test_braking_to_reverse_is_flagged():
+    scene = straight_scene([{"id": 1, "x_m": 300.0, "y_m": LANE[2], "speed_mps": 1.0}], 30)
+    with NgsimI80Env(scene, ego_id=1, horizon=20) as env:
+        env.reset(seed=0)
+        flags = []
+        for _ in range(5):
+            obs, _, term, _, _ = env.step(np.array([-5.0, 0.0], dtype=np.float32))
+            flags.append(obs[F["reversing"]])
+            if term:
+                break
+        # 1.0 -> 0.5 -> 0.0 -> -0.5 m/s: reversing at the third step, which ends the episode
+        assert flags == [0.0, 0.0, 1.0] and term
