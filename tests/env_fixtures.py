@@ -6,6 +6,8 @@ hand-built scenes are constant-speed vehicles in the cleaned schema.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import pytest
 
 from ngsim_gail.envs.scenes import simulate_traffic, straight_scene
@@ -14,16 +16,23 @@ LANE = {k: -(k - 0.5) * 3.66 for k in range(1, 8)}
 """Centre y (m) of NGSIM lane k."""
 
 
-@pytest.fixture(scope="session")
-def traffic():
-    """About 12 s of congested SUMO traffic on I-80 (well over 100 vehicles at once)."""
+@lru_cache(maxsize=1)
+def _traffic():
     return simulate_traffic(duration_s=12.0, warmup_s=70.0, seed=1)
 
 
 @pytest.fixture(scope="session")
-def traffic_parquet(traffic, tmp_path_factory):
+def traffic():
+    """About 12 s of congested SUMO traffic on I-80 (well over 100 vehicles at once); simulated
+    once per process, copied per test module."""
+    return _traffic().copy()
+
+
+@pytest.fixture(scope="session")
+def traffic_parquet(tmp_path_factory):
+    """:func:`traffic` as a Parquet file."""
     path = tmp_path_factory.mktemp("traffic") / "trajectories-synthetic.parquet"
-    traffic.to_parquet(path)
+    _traffic().to_parquet(path)
     return path
 
 

@@ -69,20 +69,20 @@ class Trajectories:
             row = frame[bad].iloc[0]
             cols = [c for c in REQUIRED_COLUMNS if pd.isna(row[c])]
             raise SceneError(f"{self.name}: {int(bad.sum())} row(s) with missing values, first: "
-                             f"vehicle {row['vehicle_id']} at t={row['time_s']} s, column(s) {cols}")
+                             f"vehicle {int(row['vehicle_id'])} at t={row['time_s']:.1f} s, column(s) {cols}")
         if frame.empty:
             raise SceneError(f"{self.name}: no trajectory rows")
         for col in ("length_m", "width_m"):
             bad = (frame[col] <= 0).to_numpy()
             if bad.any():
                 row = frame[bad].iloc[0]
-                raise SceneError(f"{self.name}: vehicle {row['vehicle_id']} has {col} = {row[col]} at "
-                                 f"t={row['time_s']} s, expected a positive size in metres")
+                raise SceneError(f"{self.name}: vehicle {int(row['vehicle_id'])} has {col} = {row[col]} at "
+                                 f"t={row['time_s']:.1f} s, expected a positive size in metres")
         frame = frame.sort_values(["frame", "vehicle_id"], kind="stable")
         if frame.duplicated(["frame", "vehicle_id"]).any():
             dup = frame[frame.duplicated(["frame", "vehicle_id"])].iloc[0]
-            raise SceneError(f"{self.name}: vehicle {dup['vehicle_id']} has two rows at "
-                             f"t={dup['time_s']} s")
+            raise SceneError(f"{self.name}: vehicle {int(dup['vehicle_id'])} has two rows at "
+                             f"t={dup['time_s']:.1f} s")
         self.vid = frame["vehicle_id"].to_numpy(np.int64)
         self.frame = frame["frame"].to_numpy(np.int64)
         self.time_s = frame["time_s"].to_numpy(float)

@@ -1,0 +1,78 @@
+"""``ngsim-gail rollout`` end to end, with expert, SUMO and policy-checkpoint drivers."""
+
+import json
+
+import numpy as np
+import pytest
+
+from env_fixtures import traffic, traffic_parquet  # noqa: F401  (fixtures)
+from ngsim_gail.cli import main
+from ngsim_gail.envs import read_fcd
+from ngsim_gail.envs.env import NgsimI80Env
+
+
+def run(*argv):
+    return main(["rollout", *map(str, argv)])
+
+
+def test_expert_rollout_writes_fcd_and_its_record(traffic_parquet, tmp_path):
+    out = tmp_path / "expert.xml"
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", "expert", "--fcd-output", out,
+               "--seed", 3, "--horizon", 30) == 0
+    fcd = read_fcd(out)
+    record = json.loads((tmp_path / "expert.xml.rollout.json").read_text())
+    assert record["config"]["seed"] == 3 and record["config"]["driver"] == "expert"
+    assert record["summary"]["final_position_error_m"] == 0.0
+    ego = fcd[fcd["vehicle_id"] == "ego"]
+    assert len(ego) == record["summary"]["steps"] + 1 and fcd["vehicle_id"].nunique() > 50
+    # the same seed draws the same ego; an existing output is kept without --force
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", "expert", "--fcd-output", out,
+               "--seed", 3, "--horizon", 30) == 2
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", "expert", "--fcd-output", out,
+               "--seed", 3, "--horizon", 30, "--force") == 0
+    assert json.loads((tmp_path / "expert.xml.rollout.json").read_text())["summary"] == record["summary"]
+
+
+def test_sumo_driver_rollout_to_csv(traffic_parquet, tmp_path):
+    out = tmp_path / "sumo.csv"
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", "sumo", "--fcd-output", out,
+               "--seed", 1, "--horizon", 20) == 0
+    ego = read_fcd(out).query("vehicle_id == 'ego'")
+    assert len(ego) >= 2 and ego["x_m"].is_monotonic_increasing
+
+
+def test_policy_checkpoint_rollout(traffic, traffic_parquet, tmp_path):
+    from ngsim_gail.core.checkpoint import save_checkpoint
+    from ngsim_gail.core.policies import make_policy
+
+    with NgsimI80Env(traffic) as env:
+        policy = make_policy(env.observation_space, env.action_space, hidden=(16, 16))
+    ckpt = save_checkpoint(tmp_path / "policy.pt", {"policy_spec": policy.spec(), "policy": policy.state_dict()})
+    out = tmp_path / "policy.parquet"
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", ckpt, "--fcd-output", out,
+               "--seed", 2, "--horizon", 20) == 0
+    summary = json.loads((tmp_path / "policy.parquet.rollout.json").read_text())["summary"]
+    ego = read_fcd(out).query("vehicle_id == 'ego'")
+    assert len(ego) == summary["steps"] + 1
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--ego", "99999"], "ego vehicle 99999 is not in the data"),
+    (["--random", "--t-start", "900"], "holds no frames"),
+])
+def test_bad_input_exits_2_with_a_message(traffic_parquet, tmp_path, capsys, extra, message):
+    code = run("--trajectories", traffic_parquet, *extra, "--driver", "expert", "--fcd-output",
+               tmp_path / "x.xml", "--seed", 0)
+    assert code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "x.xml").exists()
+
+
+def test_bad_checkpoint_and_trajectory_files_exit_2(traffic_parquet, tmp_path, capsys):
+    bad = tmp_path / "junk.pt"
+    bad.write_bytes(b"not a checkpoint")
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", bad, "--fcd-output",
+               tmp_path / "x.xml", "--seed", 0) == 2
+    assert "junk.pt" in capsys.readouterr().err
+    assert run("--trajectories", tmp_path / "none.parquet", "--random", "--driver", "expert",
+               "--fcd-output", tmp_path / "x.xml", "--seed", 0) == 2
+    assert "no such trajectory file" in capsys.readouterr().err
