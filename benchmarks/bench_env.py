@@ -128,22 +128,29 @@ def main() -> None:
     print(f"scene: {scene.name}: {scene.n_background} background vehicles, {min(counts)}-{max(counts)} "
           f"at once (mean {np.mean(counts):.1f}); built in {time.perf_counter() - t:.1f} s")
     bare, envs, resets = [], [], []
-    for _ in range(args.repeats):
+    for rep in range(args.repeats + 1):  # the first round warms caches up and is not counted
         env.close()  # the bare replay takes libsumo over
         session = SumoSession()
-        bare.append((scene.horizon + 1) / bare_replay(session, scene))
+        runs = [(scene.horizon + 1) / bare_replay(session, scene) for _ in range(3)]
         session.close()
-        for _ in range(3):
-            reset_s, loop_s, steps = env_episode(env, ego_id, t0)
-            resets.append(reset_s)
-            envs.append(steps / loop_s)
+        episodes = [env_episode(env, ego_id, t0) for _ in range(3)]
+        if rep:
+            bare += runs
+            envs += [steps / loop_s for _, loop_s, steps in episodes]
+            resets += [reset_s for reset_s, _, _ in episodes[1:]]  # the first one starts SUMO
     env.close()
+    reactive = NgsimI80Env(traj, ego_id=ego_id, t_start_s=t0, horizon=args.horizon, background="reactive",
+                           driver="expert")
+    react = [env_episode(reactive, ego_id, t0) for _ in range(3)]
+    reactive.close()
     b, e = float(np.median(bare)), float(np.median(envs))
     print(f"bare libsumo replay : {b:7.0f} steps/s  (runs: {', '.join(f'{x:.0f}' for x in bare)})")
     print(f"env (expert driver) : {e:7.0f} steps/s  (runs: {', '.join(f'{x:.0f}' for x in envs)})")
     print(f"ratio env / bare    : {e / b:7.2f}   (target >= 0.67; env target >= 500 steps/s)")
-    print(f"reset               : {1e3 * float(np.median(resets[1:] or resets)):7.1f} ms median, "
-          f"{1e3 * max(resets[1:] or resets):.1f} ms max (target <= 50 ms)")
+    print(f"reset               : {1e3 * float(np.median(resets)):7.1f} ms median, "
+          f"{1e3 * max(resets):.1f} ms max over {len(resets)} resets (target <= 50 ms)")
+    print(f"env, reactive background (informative): "
+          f"{float(np.median([s / t for _, t, s in react])):.0f} steps/s")
     numpy_us, shapely_us, n = lidar_timing(scene)
     print(f"lidar 20 beams vs {n} vehicles: {numpy_us:.1f} us numpy (target <= 150), "
           f"{shapely_us:.0f} us shapely STRtree reference")

@@ -24,12 +24,12 @@ steps truncates it. The env gives no reward (always 0.0): the learner supplies i
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import gymnasium as gym
 import libsumo
 import numpy as np
-import pandas as pd
 from gymnasium import spaces
 
 import sumo_networks as net
@@ -158,6 +158,9 @@ class NgsimI80Env(gym.Env):
             libsumo.route.add(f"from_{edge}", _route_from(edge))
         self._prepare_background(scene)
         self._expert = scene.expert_actions()
+        # centre distance within which the ego can touch the largest vehicle of the scene
+        largest = float(np.hypot(scene.bg_length, scene.bg_width).max()) if len(scene.bg_ids) else 0.0
+        self._touch_radius2 = (0.5 * (np.hypot(scene.ego_length, scene.ego_width) + largest)) ** 2
         self._k = 0
         self._count = 0
         self._arrived: set[str] = set()
@@ -330,22 +333,23 @@ class NgsimI80Env(gym.Env):
         if self.driver == "sumo":
             self._read_sumo_ego()
         h, spd = self.ego_heading, self.ego_speed
-        ch, sh = np.cos(h), np.sin(h)
+        ch, sh = math.cos(h), math.sin(h)
         ecx, ecy = self.ego_x - 0.5 * scene.ego_length * ch, self.ego_y - 0.5 * scene.ego_length * sh
         cx, cy, hd, ln, wd, vx, vy, ids = self._background_state(k)
         reach = self.max_range_m + 15.0
-        near = np.flatnonzero((cx - ecx) ** 2 + (cy - ecy) ** 2 <= reach * reach)
-        cx, cy, hd, ln, wd, vx, vy = (a[near] for a in (cx, cy, hd, ln, wd, vx, vy))
+        d2 = (cx - ecx) ** 2 + (cy - ecy) ** 2
+        near = np.flatnonzero(d2 <= reach * reach)
+        cx, cy, hd, ln, wd, vx, vy, d2 = (a[near] for a in (cx, cy, hd, ln, wd, vx, vy, d2))
         ranges, rates = geometry.lidar_scan((ecx, ecy), h, cx, cy, hd, ln, wd, vx, vy,
                                             (spd * ch, spd * sh), self.beam_rel, self.max_range_m)
-        lane = self.lanes.locate(ecx, ecy)
-        off, left, right = float(lane.offset_m[0]), float(lane.left_m[0]), float(lane.right_m[0])
-        lane_angle = float(lane.lane_angle_rad[0])
+        off, left, right, lane_angle, lane_id, on_road = self.lanes.locate_point(ecx, ecy)
         rel = h - lane_angle
-        rel = float(np.arctan2(np.sin(rel), np.cos(rel)))
-        collision = bool(geometry.boxes_overlap(ecx, ecy, h, scene.ego_length, scene.ego_width,
-                                                cx, cy, hd, ln, wd).any()) if near.size else False
-        offroad = (not bool(lane.on_road[0])) or EGO in self._arrived
+        rel = math.atan2(math.sin(rel), math.cos(rel))
+        close = np.flatnonzero(d2 <= self._touch_radius2)  # only these can touch the ego
+        collision = bool(close.size) and bool(geometry.boxes_overlap(
+            ecx, ecy, h, scene.ego_length, scene.ego_width, cx[close], cy[close], hd[close],
+            ln[close], wd[close]).any())
+        offroad = (not on_road) or EGO in self._arrived
         reversing = spd < 0.0
         obs = np.empty(self.observation_space.shape[0], dtype=np.float32)
         obs[:8] = (spd, scene.ego_length, scene.ego_width, off, rel, lane_angle, left, right)
@@ -361,7 +365,7 @@ class NgsimI80Env(gym.Env):
             "ego_x_m": self.ego_x, "ego_y_m": self.ego_y, "ego_heading_rad": h, "ego_speed_mps": spd,
             "recorded_x_m": float(scene.ego_x[k]), "recorded_y_m": float(scene.ego_y[k]),
             "recorded_heading_rad": float(scene.ego_heading[k]), "recorded_speed_mps": float(scene.ego_speed[k]),
-            "lane_id": int(lane.lane_id[0]), "lane_offset_m": off,
+            "lane_id": lane_id, "lane_offset_m": off,
             "leader_gap_m": gap, "leader_id": leader,
             "ego_action": self._last_action.copy(),
             "expert_action": self._expert[k] if k < self.horizon else np.full(2, np.nan),

@@ -35,6 +35,7 @@ class LanePoint:
     lane_id: np.ndarray
     sumo_lane: np.ndarray
     on_road: np.ndarray
+    segment: np.ndarray
 
 
 class LaneMap:
@@ -65,6 +66,25 @@ class LaneMap:
         self.x_min, self.x_max = float(min(ax + bx)), float(max(ax + bx))
         self.y_min, self.y_max = float(min(ay + by)), float(max(ay + by))
         self._rasters: dict[float, np.ndarray] = {}
+        self._segments = list(zip(ax, ay, self.ux.tolist(), self.uy.tolist(), self.seg_len.tolist(),
+                                  self.half_width.tolist(), self.angle.tolist(), self.lane_id.tolist()))
+        self._last = 0
+
+    def locate_point(self, x_m: float, y_m: float) -> tuple[float, float, float, float, int, bool]:
+        """:meth:`locate` for one point, as ``(offset_m, left_m, right_m, lane_angle_rad,
+        lane_id, on_road)``. The segment found last time is tried first: a point still inside
+        its lane (the usual case from one 0.1 s step to the next) costs a few scalar operations.
+        """
+        ax, ay, ux, uy, length, hw, angle, lane_id = self._segments[self._last]
+        rx, ry = x_m - ax, y_m - ay
+        along = rx * ux + ry * uy
+        lateral = ry * ux - rx * uy
+        if 0.0 <= along <= length and -hw <= lateral <= hw:
+            return lateral, hw - lateral, hw + lateral, angle, lane_id, True
+        p = self.locate(x_m, y_m)
+        self._last = int(p.segment[0])
+        return (float(p.offset_m[0]), float(p.left_m[0]), float(p.right_m[0]),
+                float(p.lane_angle_rad[0]), int(p.lane_id[0]), bool(p.on_road[0]))
 
     def distance_outside(self, x_m, y_m, chunk: int = 4096) -> np.ndarray:
         """Distance (m) of each point from the drivable area: 0 inside a lane."""
@@ -125,6 +145,7 @@ class LaneMap:
             lane_id=self.lane_id[best],
             sumo_lane=self.lane_names[best],
             on_road=outside[rows, best] <= 1e-9,
+            segment=best,
         )
 
 

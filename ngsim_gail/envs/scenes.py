@@ -101,7 +101,7 @@ def _demand_xml(duration_s: float, flow_vph_per_lane: float, ramp_vph: float) ->
 
 
 def simulate_traffic(duration_s: float = 20.0, warmup_s: float = 90.0, seed: int = 0,
-                     flow_vph_per_lane: float = 1500.0, ramp_vph: float = 600.0,
+                     flow_vph_per_lane: float = 1600.0, ramp_vph: float = 600.0,
                      queue_speed_mps: float = 7.0) -> pd.DataFrame:
     """Trajectories of ``duration_s`` seconds of real SUMO traffic on the I-80 network.
 
