@@ -153,3 +153,13 @@ def test_a_second_env_in_the_same_process_takes_sumo_over_loudly():
         a.close()
         b.close()
     assert sumo_session._owner is None
+
+
+def test_duplicate_rows_and_gaps_in_a_recording():
+    df = three_car_scene()
+    with pytest.raises(SceneError, match="vehicle 2 has two rows at t=0.5 s"):
+        NgsimI80Env(pd.concat([df, df[(df["vehicle_id"] == 2) & (df["frame"] == 5)]]))
+    gap = df[~((df["vehicle_id"] == 3) & df["frame"].between(4, 6))]
+    with NgsimI80Env(gap, ego_id=1, horizon=10) as env:
+        with pytest.raises(SceneError, match=r"vehicle 3 is missing between t=0.3 s and t=0.7 s"):
+            env.reset(seed=0)

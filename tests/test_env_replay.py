@@ -167,3 +167,12 @@ def test_fcd_episode_field_numbers_the_files(traffic, tmp_path):
                 env.step(np.zeros(2, dtype=np.float32))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ep0.xml", "ep1.xml"]
     assert read_fcd(tmp_path / "ep1.xml")["time_s"].nunique() == 6
+
+
+def test_random_ego_fits_a_given_window(traffic):
+    with NgsimI80Env(traffic, t_start_s=3.0, horizon=40, driver="expert") as env:
+        for seed in range(3):
+            _, info = env.reset(seed=seed)
+            assert info["time_s"] == pytest.approx(3.0) and env._scene.t0_s == pytest.approx(3.0)
+            rec = traffic[traffic["vehicle_id"] == info["ego_id"]]
+            assert rec["time_s"].min() <= 3.0 + 1e-9 and rec["time_s"].max() >= 7.0 - 1e-9
