@@ -22,31 +22,21 @@ import numpy as np
 import ngsim_gail.envs  # noqa: F401  (registers the env)
 from ngsim_gail.envs import geometry
 from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.replay import add_routes, replay_step
 from ngsim_gail.envs.scene import Trajectories
 from ngsim_gail.envs.scenes import simulate_traffic
 from ngsim_gail.envs.sumo import SumoSession
 
 
 def bare_replay(session: SumoSession, scene) -> float:
-    """Seconds for a plain libsumo replay of ``scene``'s background (no ego, no features)."""
+    """Seconds for a plain libsumo replay of ``scene``'s background: the env's own replay calls
+    (:func:`~ngsim_gail.envs.replay.replay_step`) and SUMO steps, no ego, features or checks."""
     session.load(scene.t0_s, seed=0)
-    libsumo.route.add("r", ["i80_up", "i80_merge", "i80_main", "i80_down"])
-    v = libsumo.vehicle
-    ids, xs, ys, angles = scene.bg_ids, scene.bg_x.tolist(), scene.bg_y.tolist(), scene.bg_angle_deg
+    add_routes()
+    xs, ys = scene.bg_x.tolist(), scene.bg_y.tolist()
     start = time.perf_counter()
     for k in range(scene.horizon + 1):
-        for vid in scene.leave[k]:
-            v.remove(vid)
-        for r in scene.enter[k]:
-            vid = ids[r]
-            v.add(vid, "r", depart="now", departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
-            v.setLength(vid, scene.bg_length[r])
-            v.setWidth(vid, scene.bg_width[r])
-            v.setSpeedMode(vid, 0)
-            v.setLaneChangeMode(vid, 0)
-        rows = scene.bg_step_rows[k]
-        for vid, x, y, a in zip(ids[rows], xs[rows], ys[rows], angles[rows]):
-            v.moveToXY(vid, "", -1, x, y, a, 2)
+        replay_step(scene, k, xs, ys)
         libsumo.simulationStep()
     return time.perf_counter() - start
 

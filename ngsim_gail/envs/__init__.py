@@ -10,8 +10,9 @@ Importing the package registers ``NgsimI80-v0``::
 
 from gymnasium.envs.registration import register, registry
 
-from .env import FEATURE_NAMES, NgsimI80Env, SimulationError, feature_names
+from .env import FEATURE_NAMES, NgsimI80Env, feature_names
 from .fcd import read_fcd
+from .replay import SimulationError
 from .scene import SceneError, Trajectories
 from .sumo import SumoStartError
 

@@ -37,7 +37,8 @@ from preprocessing.schema import FRAME_S
 
 from . import geometry, kinematics
 from .lanes import lane_map
-from .scene import Scene, SceneError, Trajectories, make_scene
+from .replay import SimulationError, add_routes, reactive_step, replay_step
+from .scene import Scene, Trajectories, make_scene
 from .sumo import SumoSession
 
 EGO = "ego"
@@ -59,11 +60,6 @@ FEATURE_NAMES = tuple(feature_names())
 
 DRIVERS = ("policy", "expert", "sumo")
 BACKGROUNDS = ("replay", "reactive")
-
-
-class SimulationError(RuntimeError):
-    """SUMO misbehaved during a scene (failed placement, teleport, vanished vehicle); the message
-    names the scene, vehicle and time. Call ``reset()`` to start a new episode."""
 
 
 class NgsimI80Env(gym.Env):
@@ -154,8 +150,7 @@ class NgsimI80Env(gym.Env):
         # insertion step's poses t0: FCD time equals the data's time_s.
         self._sumo.load(scene.t0_s, seed=int(self.np_random.integers(2**31 - 1)),
                         extra=self.sumo_options, fcd_path=fcd, net_file=self.net_file)
-        for edge in (net.EDGE_RAMP, net.EDGE_UP, net.EDGE_MERGE, net.EDGE_MAIN, net.EDGE_DOWN):
-            libsumo.route.add(f"from_{edge}", _route_from(edge))
+        add_routes()
         self._prepare_background(scene)
         self._expert = scene.expert_actions()
         # centre distance within which the ego can touch the largest vehicle of the scene
@@ -246,45 +241,19 @@ class NgsimI80Env(gym.Env):
 
     def _advance(self, k: int) -> None:
         """Move, insert and remove the background for step ``k``, step SUMO, then check it."""
-        scene, v = self._scene, libsumo.vehicle
-        ids = scene.bg_ids
-        vid = EGO
+        scene = self._scene
         t = scene.time_of(k)
         expected = self._count + self._count_expected_delta
         self._count_expected_delta = 0
+        if self.background == "replay":
+            expected += replay_step(scene, k, self._bg_x_list, self._bg_y_list)
+        else:
+            expected += reactive_step(scene, k)
         try:
-            if self.background == "replay":
-                for vid in scene.leave[k]:
-                    v.remove(vid)
-                expected -= len(scene.leave[k])
-                for r in scene.enter[k]:
-                    vid = ids[r]
-                    v.add(vid, "from_i80_up", depart="now", departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
-                    v.setLength(vid, scene.bg_length[r])
-                    v.setWidth(vid, scene.bg_width[r])
-                    v.setSpeedMode(vid, 0)
-                    v.setLaneChangeMode(vid, 0)
-                expected += len(scene.enter[k])
-                rows = scene.bg_step_rows[k]
-                xs, ys, angles = self._bg_x_list[rows], self._bg_y_list[rows], scene.bg_angle_deg[rows]
-                move = v.moveToXY
-                for vid, x, y, a in zip(ids[rows], xs, ys, angles):
-                    move(vid, "", -1, x, y, a, 2)
-            else:
-                for r in scene.enter[k]:
-                    vid = ids[r]
-                    x, y = float(scene.bg_x[r]), float(scene.bg_y[r])
-                    v.add(vid, f"from_{net.edge_at(x, int(scene.bg_lane[r]))}", depart="now",
-                          departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
-                    v.setLength(vid, scene.bg_length[r])
-                    v.setWidth(vid, scene.bg_width[r])
-                    v.moveToXY(vid, "", -1, x, y, scene.bg_angle_deg[r], 1)
-                expected += len(scene.enter[k])
-            vid = None
             libsumo.simulationStep()
         except libsumo.TraCIException as exc:
-            what = f"vehicle {vid}" if vid is not None else "the simulation step"
-            raise SimulationError(f"scene {scene.name}: SUMO failed on {what} at t={t:.1f} s: {exc}") from exc
+            raise SimulationError(f"scene {scene.name}: SUMO failed in the step to t={t:.1f} s: {exc}") from exc
+        v, ids = libsumo.vehicle, scene.bg_ids
         sim = libsumo.simulation
         if sim.getStartingTeleportNumber():
             raise SimulationError(f"scene {scene.name}: SUMO teleported {list(sim.getStartingTeleportIDList())} "
@@ -297,10 +266,10 @@ class NgsimI80Env(gym.Env):
         if self._count != expected:
             present = set(v.getIDList())
             if self.background == "replay":
-                rows = scene.bg_step_rows[k]
-                should = set(ids[rows]) | ({EGO} if EGO not in self._arrived else set())
+                should = set(ids[scene.bg_step_rows[k]])
             else:
-                should = present | {EGO}
+                should = {ids[r] for step in scene.enter[:k + 1] for r in step} - self._arrived
+            should |= {EGO} - self._arrived
             missing = sorted(should - present) or ["?"]
             raise SimulationError(f"scene {scene.name}: {expected - self._count} vehicle(s) missing from SUMO "
                                   f"at t={t:.1f} s (first: {missing[0]}); SUMO did not insert or dropped them")
@@ -417,14 +386,6 @@ class NgsimI80Env(gym.Env):
         others = geometry.box_corners(cx, cy, hd, ln, wd) if len(cx) else np.empty((0, 4, 2))
         return draw_frame(self.lanes, np.asarray(ego), others, origin, ends, float(ecx),
                           title=f"{scene.name}  t={scene.time_of(k):.1f} s  driver={self.driver}")
-
-
-def _route_from(edge: str) -> list[str]:
-    """The route from ``edge`` to the network's end."""
-    if edge == net.EDGE_RAMP:
-        return list(net.ROUTE_RAMP)
-    route = list(net.ROUTE_MAINLINE)
-    return route[route.index(edge):]
 
 
 def _leader(ecx, ecy, lane_angle, ego_offset, half_width, ego_length, cx, cy, length):

@@ -1,0 +1,86 @@
+"""A scene's background vehicles in libsumo, step by step: the bare replay.
+
+Both the environment and the benchmark's baseline call these functions, so the benchmark's
+"bare libsumo replay" is exactly the env's own SUMO work without the ego, features and checks.
+"""
+
+from __future__ import annotations
+
+import libsumo
+
+import sumo_networks as net
+
+from .scene import Scene
+
+REPLAY_ROUTE = f"from_{net.EDGE_UP}"
+"""Route given to replayed vehicles (``moveToXY`` with ``keepRoute=2`` ignores it)."""
+
+
+class SimulationError(RuntimeError):
+    """SUMO misbehaved during a scene (failed placement, teleport, vanished vehicle); the message
+    names the scene, vehicle and time. Call ``reset()`` to start a new episode."""
+
+
+def route_from(edge: str) -> list[str]:
+    """The edges from ``edge`` to the network's end."""
+    if edge == net.EDGE_RAMP:
+        return list(net.ROUTE_RAMP)
+    route = list(net.ROUTE_MAINLINE)
+    return route[route.index(edge):]
+
+
+def add_routes() -> None:
+    """Define ``from_<edge>`` routes for every edge (after each SUMO load)."""
+    for edge in (net.EDGE_RAMP, net.EDGE_UP, net.EDGE_MERGE, net.EDGE_MAIN, net.EDGE_DOWN):
+        libsumo.route.add(f"from_{edge}", route_from(edge))
+
+
+def _failed(scene: Scene, k: int, vid: str, exc: Exception) -> SimulationError:
+    return SimulationError(f"scene {scene.name}: SUMO failed on vehicle {vid} at "
+                           f"t={scene.time_of(k):.1f} s: {exc}")
+
+
+def replay_step(scene: Scene, k: int, x_list: list, y_list: list) -> int:
+    """Remove the vehicles gone since step ``k - 1``, add those appearing at step ``k``
+    (speed and lane-change models off) and place every vehicle of step ``k`` exactly at its
+    recorded pose. ``x_list``/``y_list`` are ``scene.bg_x``/``bg_y`` as lists (cheaper per call).
+    Returns the change in SUMO's vehicle count once the next simulation step has run."""
+    v = libsumo.vehicle
+    ids = scene.bg_ids
+    vid = "?"
+    try:
+        for vid in scene.leave[k]:
+            v.remove(vid)
+        for r in scene.enter[k]:
+            vid = ids[r]
+            v.add(vid, REPLAY_ROUTE, depart="now", departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
+            v.setLength(vid, scene.bg_length[r])
+            v.setWidth(vid, scene.bg_width[r])
+            v.setSpeedMode(vid, 0)
+            v.setLaneChangeMode(vid, 0)
+        rows = scene.bg_step_rows[k]
+        move = v.moveToXY
+        for vid, x, y, a in zip(ids[rows], x_list[rows], y_list[rows], scene.bg_angle_deg[rows]):
+            move(vid, "", -1, x, y, a, 2)
+    except libsumo.TraCIException as exc:
+        raise _failed(scene, k, vid, exc) from exc
+    return len(scene.enter[k]) - len(scene.leave[k])
+
+
+def reactive_step(scene: Scene, k: int) -> int:
+    """Insert the vehicles appearing at step ``k`` at their recorded lane position and speed
+    and leave them to SUMO's models. Returns the change in SUMO's vehicle count."""
+    v = libsumo.vehicle
+    vid = "?"
+    try:
+        for r in scene.enter[k]:
+            vid = scene.bg_ids[r]
+            x, y = float(scene.bg_x[r]), float(scene.bg_y[r])
+            v.add(vid, f"from_{net.edge_at(x, int(scene.bg_lane[r]))}", depart="now",
+                  departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
+            v.setLength(vid, scene.bg_length[r])
+            v.setWidth(vid, scene.bg_width[r])
+            v.moveToXY(vid, "", -1, x, y, scene.bg_angle_deg[r], 1)  # onto its route's lane
+    except libsumo.TraCIException as exc:
+        raise _failed(scene, k, vid, exc) from exc
+    return len(scene.enter[k])
