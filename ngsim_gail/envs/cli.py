@@ -21,7 +21,9 @@ from typing import Callable
 import numpy as np
 
 from .env import NgsimI80Env
+from .replay import SimulationError
 from .scene import SceneError
+from .sumo import SumoStartError
 
 Driver = Callable[[np.ndarray], np.ndarray]
 
@@ -55,7 +57,7 @@ def rollout(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: int | No
         steps += 1
         position_error.append(np.hypot(info["ego_x_m"] - info["recorded_x_m"], info["ego_y_m"] - info["recorded_y_m"]))
     reason = "horizon" if truncated else next(f for f in ("collision", "offroad", "reversing") if info[f])
-    return {"ego_id": int(info["ego_id"]), "t0_s": env._scene.t0_s, "steps": steps, "end": reason,
+    return {"ego_id": int(info["ego_id"]), "t0_s": round(env._scene.t0_s, 3), "steps": steps, "end": reason,
             "background_vehicles": env._scene.n_background,
             "final_position_error_m": float(position_error[-1]),
             "mean_position_error_m": float(np.mean(position_error))}
@@ -65,6 +67,7 @@ def _write_json_atomic(path: Path, data: dict) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
         json.dump(data, fh, indent=2)
+    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a results file is for everyone to read
     os.replace(tmp, path)
 
 
@@ -96,6 +99,9 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     except (SceneError, ValueError) as exc:
         print(f"ngsim-gail rollout: {exc}", file=sys.stderr)
         return 2
+    except (SimulationError, SumoStartError) as exc:
+        print(f"ngsim-gail rollout: {exc}", file=sys.stderr)
+        return 1
     finally:
         env.close()  # SUMO finishes the FCD file, which then moves into place
     config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
