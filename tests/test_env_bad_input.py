@@ -163,3 +163,15 @@ def test_duplicate_rows_and_gaps_in_a_recording():
     with NgsimI80Env(gap, ego_id=1, horizon=10) as env:
         with pytest.raises(SceneError, match=r"vehicle 3 is missing between t=0.3 s and t=0.7 s"):
             env.reset(seed=0)
+
+
+def test_a_sumo_teleport_is_an_error_not_silent():
+    # with SUMO's jam teleport switched back on (1 s), the stopped ego gets teleported by SUMO
+    scene = straight_scene([{"id": 1, "x_m": 150.0, "y_m": LANE[6], "speed_mps": 0.0},
+                            {"id": 2, "x_m": 130.0, "y_m": LANE[6], "speed_mps": 5.0}], 40)
+    with NgsimI80Env(scene, ego_id=1, horizon=30, background="reactive",
+                     sumo_options=["--time-to-teleport", "1"]) as env:
+        env.reset(seed=0)
+        with pytest.raises(SimulationError, match=r"SUMO teleported \['ego'\] at t=1.1 s"):
+            for _ in range(30):
+                env.step(ZERO)

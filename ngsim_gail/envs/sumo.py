@@ -56,6 +56,11 @@ class SumoSession:
         global _owner
         previous = _owner if _owner is not self else None
         options = base_options(net_file) + ["--begin", f"{begin_s:.3f}", "--seed", str(int(seed))]
+        # an extra option replaces ours of the same name (SUMO refuses an option given twice)
+        for name in (tok for tok in (extra or []) if tok.startswith("-")):
+            if name in options:
+                i = options.index(name)
+                del options[i:i + 2]
         tmp = None
         if fcd_path is not None:
             final = Path(fcd_path)
