@@ -10,10 +10,14 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import torch
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
 from ngsim_gail.core.config import Config
 from ngsim_gail.core.expert_data import write_expert_data
+
+# Tiny nets: more threads than one per xdist worker only oversubscribe the 2 CI cores.
+torch.set_num_threads(1)
 
 
 def cartpole_controller(obs: np.ndarray) -> int:

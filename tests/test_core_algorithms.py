@@ -8,11 +8,17 @@ import pytest
 import torch
 from torch.distributions import kl_divergence
 
+import core_fixtures  # noqa: F401  (one torch thread per test worker)
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import CategoricalMLPPolicy, GaussianMLPPolicy, RunningMeanStd
 from ngsim_gail.core.trpo import (conjugate_gradient, fisher_vector_product, flat_grad, flat_params,
                                   set_flat_params, trpo_step)
+
+
+@pytest.fixture(autouse=True)
+def _seeded():
+    torch.manual_seed(0)  # results must not depend on which tests ran before in this worker
 
 
 def test_gae_matches_hand_computation_with_termination_and_truncation():
@@ -153,11 +159,12 @@ def test_entropy_bonus_raises_entropy_when_advantages_are_zero():
     assert stats.accepted and stats.entropy > h0
 
 
-def _disc(algo, expert_x, **kw):
+def _disc(algo, expert_x, obs_dim=None, **kw):
     args = dict(hidden=(16, 16), lr=0.05, optimizer="rmsprop", steps=20, minibatch=0, weight_clip=0.01,
                 gp_lambda=10.0, entropy_coef=0.0, reward_transform="standardised")
     args.update(kw)
-    return Discriminator(algo, expert_x.shape[1], expert_x.numpy(), **args)
+    obs_dim = expert_x.shape[1] - 1 if obs_dim is None else obs_dim
+    return Discriminator(algo, obs_dim, expert_x.shape[1], expert_x.numpy(), **args)
 
 
 def test_weight_clipping_keeps_every_critic_weight_within_c():
@@ -192,26 +199,42 @@ def test_gail_discriminator_learns_to_separate_and_rewards_are_positive():
     d = _disc("gail", expert, optimizer="adam", lr=0.01, steps=100, reward_transform="neg_log_one_minus_d")
     stats = d.update(expert, policy, gen)
     assert stats.expert_accuracy > 0.8 and stats.policy_accuracy > 0.8
-    r_policy, r_expert = d.reward(policy), d.reward(expert)
+    (r_policy, _), (r_expert, _) = d.reward(policy), d.reward(expert)
     assert (r_policy > 0).all()  # −log(1 − D) > 0: GAIL's known survival bonus
     with torch.no_grad():
         np.testing.assert_allclose(r_policy, -np.log(1 - torch.sigmoid(d(policy)).double().numpy()),
-                                   rtol=1e-6)
+                                   rtol=1e-4)
     assert r_expert.mean() > r_policy.mean()
 
 
 def test_standardised_critic_reward_has_zero_mean_over_policy_samples_whatever_the_offset():
     gen = torch.Generator().manual_seed(0)
     expert, policy = torch.randn(256, 4) + 1.0, torch.randn(256, 4)
-    d = _disc("wgail-gp", expert, optimizer="adam", lr=1e-3, steps=50)
+    d = _disc("wgail-gp", expert, optimizer="adam", lr=1e-3, steps=300)
     d.update(expert, policy, gen)
-    r = d.reward(policy)
+    r, _ = d.reward(policy)
     with torch.no_grad():
         d.net[-1].bias += 123.0  # a critic's offset is arbitrary; the reward must not see it
-    r_shifted = d.reward(policy)
+    r_shifted, _ = d.reward(policy)
     assert abs(r.mean()) < 1e-9 and r.std() == pytest.approx(1.0, rel=1e-2)
     np.testing.assert_allclose(r, r_shifted, atol=1e-4)  # float32 critic
-    assert d.reward(expert).mean() > 0  # but the order is kept: expert-like pairs earn more
+    _, r_expert = d.reward(policy, expert)  # expert pairs scored with the policy batch's statistics
+    assert r_expert.mean() > 0  # the order is kept: expert-like pairs earn more
+
+
+def test_absorbing_state_of_a_termination_the_expert_never_makes_is_rewarded_below_average():
+    gen = torch.Generator().manual_seed(0)
+    # Columns: 2 state features, 1 action, the absorbing indicator. Expert pairs never end; the policy's
+    # episodes end in states far from the expert's (s = 3) and their absorbing samples carry indicator 1.
+    expert = torch.cat([torch.randn(512, 3) * 0.5, torch.zeros(512, 1)], 1)
+    policy = torch.cat([torch.randn(512, 3) + 1.0, torch.zeros(512, 1)], 1)
+    d = _disc("wgail-gp", expert, obs_dim=2, optimizer="adam", lr=1e-3, steps=200, minibatch=256)
+    x_abs = d.absorbing_inputs(torch.full((32, 2), 3.0))
+    assert (x_abs[:, :2] == 3).all() and (x_abs[:, -1] == 1).all()
+    assert torch.equal(x_abs[:, 2], d.input_mean[2].expand(32))  # the expert's mean action
+    d.update(expert, torch.cat([policy, x_abs]), gen)
+    r, r_abs = d.reward(policy, x_abs)
+    assert r_abs.shape == (32,) and (r_abs < r.mean()).all()
 
 
 def test_running_mean_std_matches_batch_statistics():

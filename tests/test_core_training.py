@@ -56,6 +56,22 @@ def test_gail_on_cartpole_imitates_a_controller_beyond_random(tmp_path):
     assert action.shape == () and action in (0, 1)
 
 
+def test_wgail_gp_on_cartpole_imitates_beyond_random_and_penalises_falling(tmp_path):
+    expert = write_cartpole_expert(tmp_path / "expert.npz", episodes=4)
+    cfg = Config.from_preset("thesis-wgail-gp", env_id="CartPole-v1", steps_per_iteration=1024,
+                             total_env_steps=1024 * 20, num_envs=4, seed=2, gamma=0.99, gae_lambda=0.95,
+                             value_epochs=5, max_kl=0.02, checkpoint_every=100, expert_trajectories=4,
+                             policy_hidden=(32, 32), value_hidden=(32, 32), discriminator_hidden=(32, 32))
+    assert cfg.use_absorbing
+    Trainer(cfg, tmp_path / "run", expert=expert, log=quiet).train()
+    metrics = pd.read_csv(tmp_path / "run" / "metrics.csv")
+    random_return = load_checkpoint(tmp_path / "run" / "checkpoint.pt")["reference"]["random_return"]
+    assert metrics["true_return"].iloc[-1] > 4 * random_return
+    assert metrics["wasserstein"].iloc[-5:].min() > 0
+    # The expert never drops the pole: the learned absorbing state is worth less than an average step.
+    assert (metrics["reward_absorbing"].dropna().iloc[-5:] < 0).all()
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "ngsim_gail.cli", *args]
 

@@ -83,6 +83,11 @@ class Config:
     reward: Literal["auto", "neg_log_one_minus_d", "standardised"] = "auto"
     """Critic-to-reward transform (see ``discriminators.py``): ``auto`` = −log(1−D) for gail,
     ``standardised`` (zero mean, unit std over the policy's samples) for wgail and wgail-gp."""
+    absorbing: Literal["auto", "on", "off"] = "auto"
+    """``on``: learn a reward for the absorbing state after termination and bootstrap terminated steps
+    with V_abs = r_abs / (1 − γ) (see ``discriminators.py``); ``off``: a terminated step's future is 0
+    (Ho & Ermon). ``auto`` = on for the ``standardised`` reward, off for GAIL's −log(1 − D), which is
+    ≥ 0 everywhere and so could only make termination a bonus."""
     expert_trajectories: int = 18
     """How many trajectories of the expert file are used (the first ones)."""
 
@@ -105,6 +110,8 @@ class Config:
             raise ConfigError(f"vector_env must be 'sync' or 'async', got {self.vector_env!r}")
         if self.disc_optimizer not in ("adam", "rmsprop"):
             raise ConfigError(f"disc_optimizer must be 'adam' or 'rmsprop', got {self.disc_optimizer!r}")
+        if self.absorbing not in ("auto", "on", "off"):
+            raise ConfigError(f"absorbing must be 'auto', 'on' or 'off', got {self.absorbing!r}")
         if self.reward not in ("auto", "neg_log_one_minus_d", "standardised"):
             raise ConfigError(f"unknown reward transform {self.reward!r}")
         for name in ("num_envs", "steps_per_iteration", "total_env_steps", "cg_iters", "value_epochs",
@@ -126,6 +133,13 @@ class Config:
         if self.reward != "auto":
             return self.reward
         return "neg_log_one_minus_d" if self.algo == "gail" else "standardised"
+
+    @property
+    def use_absorbing(self) -> bool:
+        """Whether terminations lead to a learned absorbing state (``absorbing`` resolved)."""
+        if self.absorbing != "auto":
+            return self.absorbing == "on"
+        return self.reward_transform == "standardised"
 
     @property
     def rollout_length(self) -> int:
@@ -162,14 +176,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Ho & Ermon 2016 / thesis §4.1: GAIL, Adam lr 0.01, 100-100 tanh nets, TRPO δ 0.01, γ 0.995, λ 0.97.
     # 5,000 pairs per iteration (instead of 50,000) so that 2M steps give 400 iterations.
     "thesis-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 0.01},
-    # Thesis §3.5.3 / §4.1.3: clipped critic, RMSProp; the thesis used lr 0.095 on Hopper (Walker 0.095,
-    # HalfCheetah 0.01); clipping at 0.01 makes a large lr tolerable.
-    "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 5,
-                     "weight_clip": 0.01},
-    # Thesis §3.5.4: gradient penalty λ = 10; Adam as for HalfCheetah (lr lowered from 0.01 to 1e-3:
-    # an unclipped critic with lr 0.01 overshoots); 5 critic steps per iteration.
-    "thesis-wgail-gp": {"algo": "wgail-gp", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_steps": 5,
-                        "gp_lambda": 10.0},
+    # Thesis §3.5.3 / §4.1.3: clipped critic (c = 0.01), RMSProp lr 0.01 (its HalfCheetah value; Hopper
+    # used 0.095); 25 critic steps of 512 + 512 pairs per iteration.
+    "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 25,
+                     "disc_minibatch": 512, "weight_clip": 0.01},
+    # Thesis §3.5.4: gradient penalty λ = 10, Adam. lr 1e-3 (not 0.01: an unclipped critic overshoots) and
+    # 25 critic steps of 512 + 512 pairs per iteration (5 steps left the critic unable to separate).
+    "thesis-wgail-gp": {"algo": "wgail-gp", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_steps": 25,
+                        "disc_minibatch": 512, "gp_lambda": 10.0},
     # A TRPO expert on the true reward, close to rl-zoo's TRPO for MuJoCo (batch 2048, γ 0.99, λ 0.95,
     # 20 critic epochs of minibatch 128, reward scaling).
     "expert-trpo": {"algo": "trpo", "gamma": 0.99, "gae_lambda": 0.95, "max_kl": 0.01,

@@ -18,11 +18,22 @@ Critic-to-reward transforms (``Config.reward``):
 * ``standardised`` (default for the Wasserstein critics): r = (s(x) − mean_π s) / std_π s over the current
   batch's policy samples, with s = f for critics and s = −log(1 − D) for gail. A critic's raw output
   has an arbitrary offset (the loss is invariant to f + b), which would act as a bonus (b > 0) or a
-  penalty (b < 0) for every step survived. Centring on the policy's own samples makes an average policy
-  step worth 0, so ending an episode (worth 0 afterwards: GAE does not bootstrap on termination) is
-  neither rewarded nor punished relative to acting as the policy currently does; only steps that look
-  more (or less) expert-like than average earn positive (or negative) reward. The unit std keeps the
-  reward scale fixed while the critic's scale drifts.
+  penalty (b < 0) for every step survived; centring on the policy's own samples removes it, and the
+  unit std keeps the reward scale fixed while the critic's scale drifts.
+
+Termination (absorbing states, Kostrikov et al. 2019, "DAC"). Centring alone does not make termination
+neutral: a policy's last steps before a fall look least expert-like, so their rewards are negative and
+ending the episode early *avoids* them (on CartPole a centred WGAIL-GP learns to drop the pole). So the
+end of a terminated episode is an explicit input: every x carries an indicator column, 0 for real pairs
+and 1 for the *absorbing state* that follows a termination, x_abs = (s_final, ā, 1): the state the
+episode ended in (a fall, a crash), the expert's mean action (the agent no longer acts) and the flag.
+The discriminator is trained on one x_abs per terminated episode on each side (the expert's terminated
+episodes, with their last recorded state; the policy's terminations in the batch), and its reward r_abs
+goes through the same transform. The trainer then bootstraps each terminated step with the value of
+staying absorbed there forever, V_abs = r_abs / (1 − γ), instead of 0. Termination is thus worth exactly what the
+discriminator thinks of ending there: if the expert never ends that way (a fall, a collision), r_abs
+is low and termination is penalised; if the expert's episodes end so too, it is not. No constant
+bonus or penalty is added anywhere.
 """
 
 from __future__ import annotations
@@ -49,15 +60,17 @@ class DiscStats:
 
 
 class Discriminator(nn.Module):
-    def __init__(self, algo: str, input_dim: int, expert_inputs: np.ndarray, hidden: tuple[int, ...],
+    def __init__(self, algo: str, obs_dim: int, input_dim: int, expert_inputs: np.ndarray, hidden: tuple[int, ...],
                  lr: float, optimizer: str, steps: int, minibatch: int, weight_clip: float,
-                 gp_lambda: float, entropy_coef: float, reward_transform: str):
+                 gp_lambda: float, entropy_coef: float, reward_transform: str, input_clip: float = 10.0):
         super().__init__()
         if algo not in ("gail", "wgail", "wgail-gp"):
             raise ValueError(f"no discriminator for algo {algo!r}")
         if reward_transform == "neg_log_one_minus_d" and algo != "gail":
             raise ValueError("reward 'neg_log_one_minus_d' needs a probability: only algo 'gail' has one")
         self.algo = algo
+        self.obs_dim = obs_dim
+        self.input_clip = input_clip
         self.steps = steps
         self.minibatch = minibatch
         self.weight_clip = weight_clip
@@ -76,8 +89,16 @@ class Discriminator(nn.Module):
         self.optimizer = (torch.optim.Adam(params, lr=lr) if optimizer == "adam"
                           else torch.optim.RMSprop(params, lr=lr))
 
+    def absorbing_inputs(self, final_obs: torch.Tensor) -> torch.Tensor:
+        """x_abs = (s_final, ā, 1) for each row of ``final_obs``: ā is the expert's mean action."""
+        x = self.input_mean.expand(len(final_obs), -1).clone()
+        x[:, :self.obs_dim] = final_obs.reshape(len(final_obs), self.obs_dim)
+        x[:, -1] = 1.0
+        return x
+
     def standardize(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.input_mean) / self.input_std
+        # Clipped like the policy's inputs: far-off policy states must not dominate the critic's loss.
+        return ((x - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """f(x): GAIL's logit of D, or the critic's value, for raw (unstandardised) inputs."""
@@ -140,13 +161,13 @@ class Discriminator(nn.Module):
         return stats
 
     @torch.no_grad()
-    def reward(self, x_policy: torch.Tensor) -> np.ndarray:
-        """Per-step policy reward for the batch ``x_policy`` (see the module docstring)."""
-        f = self(x_policy).double()
+    def reward(self, x_policy: torch.Tensor, x_absorbing: torch.Tensor | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-step rewards for the policy batch ``x_policy``, and r_abs for each row of ``x_absorbing``."""
+        x_absorbing = x_policy[:0] if x_absorbing is None else x_absorbing
+        f = self(torch.cat([x_policy, x_absorbing])).double()
         score = F.softplus(f) if self.algo == "gail" else f  # gail: −log(1 − σ(f)) = softplus(f)
-        if self.reward_transform == "standardised":
-            score = (score - score.mean()) / (score.std() + 1e-8)
-        return score.numpy()
-
-    def optimizer_state(self) -> dict:
-        return self.optimizer.state_dict()
+        n = len(x_policy)
+        if self.reward_transform == "standardised":  # statistics of the real policy pairs only
+            score = (score - score[:n].mean()) / (score[:n].std() + 1e-8)
+        return score[:n].numpy(), score[n:].numpy()

@@ -41,7 +41,7 @@ from ngsim_gail.core.trpo import fit_value, trpo_step
 
 METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
                    "wasserstein", "kl", "entropy", "value_loss", "disc_expert_acc", "disc_policy_acc",
-                   "surrogate_gain", "line_search_steps", "episodes")
+                   "surrogate_gain", "line_search_steps", "episodes", "reward_absorbing")
 
 # Returns at which the thesis calls an env solved (scaled return 1); otherwise the expert's return is used.
 SOLVED_RETURNS = {"HalfCheetah": 4800.0, "Hopper": 3800.0}
@@ -67,13 +67,14 @@ def scaled_return(value: float, random_return: float, solved: float) -> float:
 
 
 def state_action_inputs(obs: np.ndarray, actions: np.ndarray, action_space: gym.Space) -> torch.Tensor:
-    """x = (s, a) rows for the discriminator; discrete actions one-hot."""
+    """x = (s, a, 0) rows for the discriminator; discrete actions one-hot; the last column is the
+    absorbing-state indicator (0 for every real pair)."""
     obs = np.asarray(obs, np.float32).reshape(len(obs), -1)
     if isinstance(action_space, gym.spaces.Discrete):
         acts = np.eye(int(action_space.n), dtype=np.float32)[np.asarray(actions, np.int64).reshape(-1)]
     else:
         acts = np.asarray(actions, np.float32).reshape(len(actions), -1)
-    return torch.from_numpy(np.concatenate([obs, acts], axis=1))
+    return torch.from_numpy(np.concatenate([obs, acts, np.zeros((len(obs), 1), np.float32)], axis=1))
 
 
 class RewardScaler:
@@ -134,10 +135,15 @@ class Trainer:
             data.check_env(config.env_id, tuple(obs_space.shape), tuple(self.action_space.shape or ()), expert)
             self.expert = data.first(config.expert_trajectories)
             self.expert_x = state_action_inputs(self.expert.observations, self.expert.actions, self.action_space)
-            self.disc = Discriminator(config.algo, self.expert_x.shape[1], self.expert_x.numpy(),
+            self.disc = Discriminator(config.algo, self.policy.obs_dim, self.expert_x.shape[1], self.expert_x.numpy(),
                                       config.discriminator_hidden, config.disc_lr, config.disc_optimizer,
                                       config.disc_steps, config.disc_minibatch, config.weight_clip,
-                                      config.gp_lambda, config.disc_entropy_coef, config.reward_transform)
+                                      config.gp_lambda, config.disc_entropy_coef, config.reward_transform,
+                                      config.obs_clip)
+            if config.use_absorbing:  # one absorbing sample per terminated expert episode (its last state)
+                last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
+                final = torch.as_tensor(self.expert.observations[last], dtype=torch.float32)
+                self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(final)])
 
         self.iteration = 0
         self.env_steps = 0
@@ -223,10 +229,19 @@ class Trainer:
         self.policy.obs_rms.update(obs)
 
         disc_stats = None
+        terminated, truncated = ro.terminated, ro.truncated
+        v_absorbing, r_absorbing = None, np.full(0, np.nan)
         if self.disc is not None:
             x_policy = state_action_inputs(ro.obs.reshape(T * N, -1), actions.numpy(), self.action_space)
-            disc_stats = self.disc.update(self.expert_x, x_policy, self.generator)
-            rewards = self.disc.reward(x_policy).reshape(T, N)
+            final = ro.next_obs[terminated] if cfg.use_absorbing else ro.next_obs[:0, 0]
+            x_absorbing = self.disc.absorbing_inputs(torch.from_numpy(final))
+            disc_stats = self.disc.update(self.expert_x, torch.cat([x_policy, x_absorbing]), self.generator)
+            rewards, r_absorbing = self.disc.reward(x_policy, x_absorbing)
+            rewards = rewards.reshape(T, N)
+            if cfg.use_absorbing:
+                # A terminated step leads to its absorbing state, worth r_abs at every later step.
+                v_absorbing = r_absorbing / (1.0 - cfg.gamma) if cfg.gamma < 1 else r_absorbing
+                truncated, terminated = truncated | terminated, np.zeros_like(terminated)
         elif self.reward_scaler is not None:
             rewards = self.reward_scaler.scale(ro.env_rewards, ro.terminated | ro.truncated)
         else:
@@ -238,7 +253,9 @@ class Trainer:
             values = self.value(self.policy.normalize(obs)).numpy().reshape(T, N)
             next_values = self.value(self.policy.normalize(torch.from_numpy(ro.next_obs.reshape(T * N, -1))))
             next_values = next_values.numpy().reshape(T, N)
-        adv, returns = compute_gae(rewards, values, next_values, ro.terminated, ro.truncated,
+        if v_absorbing is not None:
+            next_values[ro.terminated] = v_absorbing
+        adv, returns = compute_gae(rewards, values, next_values, terminated, truncated,
                                    cfg.gamma, cfg.gae_lambda)
         adv = adv.reshape(-1)
         if cfg.normalize_advantages:
@@ -270,6 +287,7 @@ class Trainer:
             "disc_policy_acc": disc_stats.policy_accuracy if disc_stats else float("nan"),
             "surrogate_gain": stats.surrogate_gain, "line_search_steps": stats.line_search_steps,
             "episodes": len(ro.episode_returns),
+            "reward_absorbing": float(r_absorbing.mean()) if r_absorbing.size else float("nan"),
         }
         return row
 
