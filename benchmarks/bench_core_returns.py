@@ -1,0 +1,81 @@
+"""Returns reached by finished (or running) runs: experts and imitation, per algorithm and env.
+
+For every run directory it prints what training reached (the mean training return, stochastic policy,
+over its last 10 iterations; the best such value; the env steps used) and an evaluation of the latest
+checkpoint on fresh episodes with the mean action (deterministic) and with sampled actions. Runs of the
+same algorithm and env are then averaged over seeds and compared with the expert's return (the
+``expert_return`` of the run's reference.json) and the thesis' scaled return (0 random, 1 solved).
+
+    .venv/bin/python benchmarks/bench_core_returns.py RUN_DIR... [--episodes 10]
+
+Targets of issue 4: expert TRPO on Hopper-v5 >= 3000 within 2M steps; GAIL and WGAIL-GP on Hopper-v5
+>= 0.9 of the expert's return; GAIL on HalfCheetah-v5 scaled >= 0.8 (mean of 3 seeds, 2M steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ngsim_gail.core.policies import load_policy
+from ngsim_gail.core.rollout import _make_one
+from ngsim_gail.core.trainer import scaled_return
+
+
+def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, seed: int = 10_000) -> float:
+    policy = load_policy(checkpoint)
+    env = _make_one(env_id, {})()
+    returns = []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        done, total = False, 0.0
+        while not done:
+            obs, r, term, trunc, _ = env.step(policy.act(np.asarray(obs, np.float32), deterministic))
+            total += float(r)
+            done = term or trunc
+        returns.append(total)
+    env.close()
+    return float(np.mean(returns))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dirs", nargs="+", type=Path)
+    ap.add_argument("--episodes", type=int, default=10)
+    args = ap.parse_args()
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    print(f"{'run':38s} {'steps':>9s} {'train(last10)':>13s} {'train best':>10s} {'eval det':>9s} "
+          f"{'eval stoch':>10s}")
+    for run in args.run_dirs:
+        cfg = json.loads((run / "config.json").read_text())
+        ref = json.loads((run / "reference.json").read_text())
+        m = pd.read_csv(run / "metrics.csv")
+        last10 = float(m["true_return"].tail(10).mean())
+        best = float(m["true_return"].rolling(10, min_periods=1).mean().max())
+        det = evaluate(run / "checkpoint.pt", cfg["env_id"], args.episodes, True)
+        sto = evaluate(run / "checkpoint.pt", cfg["env_id"], args.episodes, False)
+        print(f"{run.name:38s} {int(m['env_steps'].iloc[-1]):9d} {last10:13.1f} {best:10.1f} {det:9.1f} "
+              f"{sto:10.1f}")
+        groups[(cfg["algo"], cfg["env_id"])].append({"last10": last10, "det": det, "sto": sto, "ref": ref})
+    print()
+    for (algo, env), rows in sorted(groups.items()):
+        ref = rows[0]["ref"]
+        line = f"{algo:9s} {env:14s} seeds {len(rows)}:"
+        for key, label in (("last10", "train"), ("det", "eval det"), ("sto", "eval stoch")):
+            values = np.array([r[key] for r in rows])
+            line += f"  {label} {values.mean():7.1f} ± {values.std():6.1f}"
+            if ref.get("expert_return") is not None:
+                line += f" ({values.mean() / ref['expert_return']:.2f} of expert)"
+            line += f" [scaled {scaled_return(values.mean(), ref['random_return'], ref['solved_return']):.2f}]"
+        if ref.get("expert_return") is not None:
+            line += f"  expert {ref['expert_return']:.1f}"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
