@@ -1,10 +1,10 @@
 """Speed of the NgsimI80 environment against a bare libsumo replay of the same scene.
 
-Prints: env steps/s (ego + features + checks) and bare-replay steps/s measured alternately in
-the same process on the same scene, their ratio, the reset time, one 20-beam lidar scan against
+Prints: env steps/s (ego + features + checks) and bare-replay steps/s measured back to back, in
+pairs, in the same process on the same scene (the machine is shared and noisy), their ratio, the reset time, one 20-beam lidar scan against
 150 vehicles (numpy vs. a shapely reference), and the machine's load.
 
-    .venv/bin/python benchmarks/bench_env.py [--repeats 3] [--horizon 150] [--seed 0]
+    .venv/bin/python benchmarks/bench_env.py [--pairs 10] [--horizon 150] [--seed 0]
 
 Targets (issue 3): ratio >= 0.67, >= 500 env steps/s, reset <= 50 ms, lidar <= 150 us.
 """
@@ -102,11 +102,12 @@ def lidar_timing(scene, repeats: int = 2000):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=3, help="alternating env / bare runs")
+    parser.add_argument("--pairs", type=int, default=10, help="back-to-back (bare, env) episode pairs")
     parser.add_argument("--horizon", type=int, default=150, help="steps per episode")
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic SUMO traffic")
     args = parser.parse_args()
     print("config:", json.dumps(vars(args)))
+    print("load before (uptime):", os.popen("uptime").read().strip())
     t = time.perf_counter()
     frame = simulate_traffic(duration_s=args.horizon * 0.1 + 2.0, seed=args.seed)
     traj = Trajectories(frame)
@@ -118,25 +119,27 @@ def main() -> None:
     print(f"scene: {scene.name}: {scene.n_background} background vehicles, {min(counts)}-{max(counts)} "
           f"at once (mean {np.mean(counts):.1f}); built in {time.perf_counter() - t:.1f} s")
     bare, envs, resets = [], [], []
-    for rep in range(args.repeats + 1):  # the first round warms caches up and is not counted
-        env.close()  # the bare replay takes libsumo over
-        session = SumoSession()
-        runs = [(scene.horizon + 1) / bare_replay(session, scene) for _ in range(3)]
-        session.close()
-        episodes = [env_episode(env, ego_id, t0) for _ in range(3)]
-        if rep:
-            bare += runs
-            envs += [steps / loop_s for _, loop_s, steps in episodes]
-            resets += [reset_s for reset_s, _, _ in episodes[1:]]  # the first one starts SUMO
+    for pair in range(args.pairs + 1):  # pair 0 warms caches up and is not counted
+        # the bare replay reloads the env's own SUMO session, as every env reset does
+        b_rate = (scene.horizon + 1) / bare_replay(env._sumo, scene)
+        reset_s, loop_s, steps = env_episode(env, ego_id, t0)
+        if pair:
+            bare.append(b_rate)
+            envs.append(steps / loop_s)
+            resets.append(reset_s)
     env.close()
     reactive = NgsimI80Env(traj, ego_id=ego_id, t_start_s=t0, horizon=args.horizon, background="reactive",
                            driver="expert")
     react = [env_episode(reactive, ego_id, t0) for _ in range(3)]
     reactive.close()
     b, e = float(np.median(bare)), float(np.median(envs))
-    print(f"bare libsumo replay : {b:7.0f} steps/s  (runs: {', '.join(f'{x:.0f}' for x in bare)})")
-    print(f"env (expert driver) : {e:7.0f} steps/s  (runs: {', '.join(f'{x:.0f}' for x in envs)})")
-    print(f"ratio env / bare    : {e / b:7.2f}   (target >= 0.67; env target >= 500 steps/s)")
+    ratios = np.array(envs) / np.array(bare)
+    print(f"bare libsumo replay : {b:7.0f} steps/s median, {max(bare):.0f} best  "
+          f"(runs: {', '.join(f'{x:.0f}' for x in bare)})")
+    print(f"env (expert driver) : {e:7.0f} steps/s median, {max(envs):.0f} best  "
+          f"(runs: {', '.join(f'{x:.0f}' for x in envs)})")
+    print(f"ratio env / bare    : {float(np.median(ratios)):7.2f} median of {len(ratios)} back-to-back pairs "
+          f"(range {ratios.min():.2f}-{ratios.max():.2f}; target >= 0.67; env target >= 500 steps/s)")
     print(f"reset               : {1e3 * float(np.median(resets)):7.1f} ms median, "
           f"{1e3 * max(resets):.1f} ms max over {len(resets)} resets (target <= 50 ms)")
     print(f"env, reactive background (informative): "
@@ -144,7 +147,7 @@ def main() -> None:
     numpy_us, shapely_us, n = lidar_timing(scene)
     print(f"lidar 20 beams vs {n} vehicles: {numpy_us:.1f} us numpy (target <= 150), "
           f"{shapely_us:.0f} us shapely STRtree reference")
-    print("load (uptime):", os.popen("uptime").read().strip())
+    print("load after (uptime):", os.popen("uptime").read().strip())
 
 
 if __name__ == "__main__":
