@@ -193,8 +193,8 @@ class NgsimI80Env(gym.Env):
         self._k = k
         try:
             if self.driver != "sumo":
-                libsumo.vehicle.moveToXY(EGO, "", -1, self.ego_x, self.ego_y,
-                                         float(net.heading_to_sumo_angle(self.ego_heading)), 2)
+                angle_deg = (90.0 - math.degrees(self.ego_heading)) % 360.0  # SUMO's navigational angle
+                libsumo.vehicle.moveToXY(EGO, "", -1, self.ego_x, self.ego_y, angle_deg, 2)
             self._advance(k)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
