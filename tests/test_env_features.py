@@ -110,3 +110,18 @@ def test_braking_to_reverse_is_flagged():
                 break
         # 1.0 -> 0.5 -> 0.0 -> -0.5 m/s: reversing at the third step, which ends the episode
         assert flags == [0.0, 0.0, 1.0] and term
+
+
+def test_lane_angle_follows_the_curved_on_ramp():
+    # the Powell Street ramp's middle segment runs from (-59.66, -31.80) to (-19.78, -25.61)
+    angle = np.arctan2(-25.61 + 31.80, -19.78 + 59.66)
+    x0, y0 = -40.0, -31.80 + (-40.0 + 59.66) * np.tan(angle)
+    # place the front bumper so that the box centre sits on the centre line
+    fx, fy = x0 + 2.3 * np.cos(angle), y0 + 2.3 * np.sin(angle)
+    scene = straight_scene([{"id": 1, "x_m": fx, "y_m": fy, "speed_mps": 0.1, "heading_rad": angle}], 20)
+    with NgsimI80Env(scene, ego_id=1, horizon=5, driver="expert") as env:
+        obs, info = env.reset(seed=0)
+    assert obs[F["lane_angle_rad"]] == pytest.approx(angle, abs=2e-3)
+    assert obs[F["relative_heading_rad"]] == pytest.approx(0.0, abs=2e-3)
+    assert obs[F["lane_offset_m"]] == pytest.approx(0.0, abs=0.02)
+    assert info["lane_id"] == 7 and not obs[F["offroad"]]
