@@ -16,6 +16,10 @@ REPLAY_ROUTE = f"from_{net.EDGE_UP}"
 """Route given to replayed vehicles (``moveToXY`` with ``keepRoute=2`` ignores it)."""
 
 
+REPLAY_ACTION_STEP_S = 1.0
+"""SUMO action step length of replayed vehicles, s (their decisions are never used)."""
+
+
 class SimulationError(RuntimeError):
     """SUMO misbehaved during a scene (failed placement, teleport, vanished vehicle); the message
     names the scene, vehicle and time. Call ``reset()`` to start a new episode."""
@@ -42,7 +46,7 @@ def _failed(scene: Scene, k: int, vid: str, exc: Exception) -> SimulationError:
 
 def replay_step(scene: Scene, k: int, x_list: list, y_list: list) -> int:
     """Remove the vehicles gone since step ``k - 1``, add those appearing at step ``k``
-    (speed and lane-change models off) and place every vehicle of step ``k`` exactly at its
+    (speed and lane-change models off, decisions once a second) and place every vehicle of step ``k`` exactly at its
     recorded pose. ``x_list``/``y_list`` are ``scene.bg_x``/``bg_y`` as lists (cheaper per call).
     Returns the change in SUMO's vehicle count once the next simulation step has run."""
     v = libsumo.vehicle
@@ -58,6 +62,9 @@ def replay_step(scene: Scene, k: int, x_list: list, y_list: list) -> int:
             v.setWidth(vid, scene.bg_width[r])
             v.setSpeedMode(vid, 0)
             v.setLaneChangeMode(vid, 0)
+            # its own driving decisions are overridden every step: let SUMO make them once a
+            # second instead of every 0.1 s (cuts SUMO's step time about threefold)
+            v.setActionStepLength(vid, REPLAY_ACTION_STEP_S)
         rows = scene.bg_step_rows[k]
         move = v.moveToXY
         for vid, x, y, a in zip(ids[rows], x_list[rows], y_list[rows], scene.bg_angle_deg[rows]):
