@@ -1,0 +1,103 @@
+"""Which recorded vehicles a study uses: eligibility, a seeded train/test split by vehicle id,
+and clear errors for egos that are absent or recorded too briefly.
+
+Every episode of this package starts at the ego's first recorded frame and lasts ``horizon``
+steps of 0.1 s, so a vehicle is *eligible* when its recording is complete (no missing frames),
+covers ``horizon + 1`` frames and starts on a drivable lane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import sumo_networks as net
+from ngsim_gail.envs.lanes import lane_map
+from ngsim_gail.envs.scene import Trajectories
+from preprocessing.schema import FRAME_S
+
+SETS = ("train", "test", "all")
+
+
+class NgsimInputError(ValueError):
+    """Bad input to the NGSIM study (names the file, vehicle or field and what was expected)."""
+
+
+def load_trajectories(source: str | Path | pd.DataFrame | Trajectories) -> Trajectories:
+    """The env's checked trajectory table (raises :class:`NgsimInputError` on bad files)."""
+    if isinstance(source, Trajectories):
+        return source
+    try:
+        return Trajectories(source)
+    except ValueError as exc:  # SceneError
+        raise NgsimInputError(str(exc)) from exc
+
+
+def eligible_vehicles(traj: Trajectories, horizon: int) -> np.ndarray:
+    """Sorted ids of the vehicles whose first ``horizon`` steps can be replayed."""
+    cands = traj.candidates(horizon)
+    cands = cands[traj.starts_on_road(lane_map(str(net.I80_NET))).loc[cands].to_numpy()]
+    return np.sort(cands)
+
+
+def check_egos(traj: Trajectories, ego_ids, horizon: int) -> list[int]:
+    """``ego_ids`` as ints, or :class:`NgsimInputError` naming the first id that is absent or too
+    short for ``horizon`` steps."""
+    ids = [int(i) for i in ego_ids]
+    if not ids:
+        raise NgsimInputError(f"{traj.name}: no ego vehicle given")
+    known = traj.first_frame.index
+    absent = [i for i in ids if i not in known]
+    if absent:
+        raise NgsimInputError(f"{traj.name}: ego id(s) {absent[:5]} absent from the data "
+                              f"(ids range {int(known.min())}..{int(known.max())})")
+    ok = set(eligible_vehicles(traj, horizon).tolist())
+    for i in ids:
+        if i in ok:
+            continue
+        n, first, last = int(traj.n_frames[i]), int(traj.first_frame[i]), int(traj.last_frame[i])
+        if n < horizon + 1:
+            raise NgsimInputError(f"{traj.name}: trajectory of vehicle {i} is too short for the horizon: "
+                                  f"{n} frames ({n * FRAME_S:.1f} s), {horizon} steps need {horizon + 1}")
+        if n != last - first + 1:
+            raise NgsimInputError(f"{traj.name}: trajectory of vehicle {i} has missing frames "
+                                  f"({n} of {last - first + 1} between its first and last frame)")
+        raise NgsimInputError(f"{traj.name}: vehicle {i} does not start on a drivable lane")
+    return ids
+
+
+@dataclass(frozen=True)
+class Split:
+    """A seeded split of the eligible vehicles by id (``test_fraction`` of them held out)."""
+
+    train: tuple[int, ...]
+    test: tuple[int, ...]
+    seed: int
+    test_fraction: float
+
+    def ids(self, which: str, limit: int | None = None) -> list[int]:
+        if which not in SETS:
+            raise NgsimInputError(f"vehicle set must be one of {SETS}, got {which!r}")
+        ids = {"train": self.train, "test": self.test, "all": self.train + self.test}[which]
+        return list(ids if limit is None else ids[:int(limit)])
+
+    def to_dict(self) -> dict:
+        return {"seed": self.seed, "test_fraction": self.test_fraction,
+                "train": list(self.train), "test": list(self.test)}
+
+
+def split_vehicles(traj: Trajectories, horizon: int, seed: int, test_fraction: float = 0.2) -> Split:
+    """Shuffle the eligible vehicles with ``seed`` and hold out ``test_fraction`` of them."""
+    if not 0.0 < test_fraction < 1.0:
+        raise NgsimInputError(f"test fraction must lie in (0, 1), got {test_fraction}")
+    ids = eligible_vehicles(traj, horizon)
+    if len(ids) < 2:
+        raise NgsimInputError(f"{traj.name}: {len(ids)} vehicle(s) cover {horizon} steps from their first "
+                              "frame; a train/test split needs at least 2")
+    perm = np.random.default_rng(seed).permutation(ids)
+    n_test = max(1, int(round(test_fraction * len(ids))))
+    return Split(tuple(int(i) for i in perm[n_test:]), tuple(int(i) for i in perm[:n_test]),
+                 int(seed), float(test_fraction))

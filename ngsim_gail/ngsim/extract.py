@@ -1,0 +1,99 @@
+"""Expert data from recorded driving: each chosen vehicle's first ``horizon`` steps replayed with
+the ego in ``expert`` mode, (observation, action) pairs recorded with the env's own feature code.
+
+The action of step ``k`` is the recording's own ``(accel_mps2, turn_rate_radps)``, the finite
+differences of the cleaned speed and heading that the env's kinematic model integrates back to
+the recording (``info["expert_action"]``). Actions outside the env's action bounds are clipped
+(and counted): a policy could not take them either. The file is the core's expert format
+(:func:`ngsim_gail.core.expert_data.write_expert_data`) for ``NgsimI80Egos-v0``; a JSON sidecar
+``<file>.json`` records the configuration and the ego ids in episode order.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
+from ngsim_gail.envs.env import NgsimI80Env, feature_names
+from preprocessing.outputs import refuse_existing, write_json
+
+from .data import NgsimInputError, check_egos, load_trajectories
+from .egoenv import EGOS_ENV_ID, ENV_FAMILY
+
+
+@dataclass(frozen=True)
+class ExtractConfig:
+    trajectories: str
+    ego_ids: tuple[int, ...]
+    horizon: int = 100
+    background: str = "replay"
+    seed: int = 0
+
+
+def sidecar(path: str | Path) -> Path:
+    """The JSON record written next to an expert file."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def extract_experts(trajectories, ego_ids, out: str | Path, horizon: int = 100, background: str = "replay",
+                    seed: int = 0, force: bool = False, progress: bool = True) -> ExpertData:
+    """Replay ``ego_ids`` and write their (observation, action) pairs to ``out`` (see module doc)."""
+    out = Path(out)
+    refuse_existing([out, sidecar(out)], force)
+    traj = load_trajectories(trajectories)
+    ids = check_egos(traj, ego_ids, horizon)
+    env = NgsimI80Env(traj, horizon=horizon, driver="expert", background=background)
+    low, high = env.action_space.low.astype(float), env.action_space.high.astype(float)
+    obs_all, act_all, lengths, terminated, clipped = [], [], [], [], 0
+    try:
+        for ego in tqdm(ids, desc="extract experts", unit="vehicle", disable=not progress):
+            obs, info = env.reset(seed=seed, options={"ego_id": ego})
+            done, n = False, 0
+            while not done:
+                action = np.asarray(info["expert_action"], dtype=float)
+                safe = np.clip(action, low, high)
+                clipped += int(np.any(safe != action))
+                obs_all.append(obs)
+                act_all.append(safe)
+                obs, _, term, trunc, info = env.step(safe.astype(np.float32))
+                done, n = term or trunc, n + 1
+            lengths.append(n)
+            terminated.append(bool(term))
+    finally:
+        env.close()
+    write_expert_data(out, np.stack(obs_all), np.stack(act_all), np.asarray(lengths), EGOS_ENV_ID,
+                      episode_terminated=np.asarray(terminated), force=force)
+    cfg = ExtractConfig(str(getattr(traj, "name", trajectories)), tuple(ids), horizon, background, seed)
+    record = {"config": asdict(cfg), "episodes": len(ids), "steps": int(sum(lengths)),
+              "terminated_early": int(sum(terminated)), "clipped_actions": clipped}
+    write_json(sidecar(out), record)
+    return load_expert_data(out)
+
+
+def expert_ego_ids(path: str | Path) -> list[int]:
+    """Ego ids of an expert file, in episode order (from its sidecar)."""
+    side = sidecar(path)
+    if not side.is_file():
+        raise FileNotFoundError(f"{side}: missing; it lists the expert file's ego ids")
+    return [int(i) for i in json.loads(side.read_text())["config"]["ego_ids"]]
+
+
+def load_experts_for_env(path: str | Path, n_beams: int = 20) -> ExpertData:
+    """An expert file checked against the env's features (``n_beams`` lidar beams) and actions:
+    :class:`NgsimInputError` names the file and what differs."""
+    data = load_expert_data(path)
+    base = data.env_id.rpartition(":")[2]
+    if base not in ENV_FAMILY:
+        raise NgsimInputError(f"{path}: expert data is for env {data.env_id!r}, not one of {ENV_FAMILY}")
+    n_obs = len(feature_names(n_beams))
+    if tuple(data.obs_shape) != (n_obs,) or tuple(data.action_shape) != (2,):
+        raise NgsimInputError(f"{path}: expert data does not match the env's features: observations "
+                              f"{tuple(data.obs_shape)} and actions {tuple(data.action_shape)}, the env "
+                              f"with {n_beams} beams observes ({n_obs},) and acts with (2,)")
+    return data
