@@ -115,9 +115,9 @@ def simulate_traffic(duration_s: float = 20.0, warmup_s: float = 90.0, seed: int
     with tempfile.TemporaryDirectory(prefix="ngsim-scene-") as tmp:
         tmp = Path(tmp)
         (tmp / "demand.rou.xml").write_text(_demand_xml(total, flow_vph_per_lane, ramp_vph))
-        lanes = ",".join(f"{net.EDGE_DOWN}_{i}" for i in range(net.MAINLINE_LANES))
+        lanes = " ".join(f"{net.EDGE_DOWN}_{i}" for i in range(net.MAINLINE_LANES))
         (tmp / "slow.add.xml").write_text(
-            f'<additional><variableSpeedSign id="queue" lanes="{lanes.replace(",", " ")}">'
+            f'<additional><variableSpeedSign id="queue" lanes="{lanes}">'
             f'<step time="0" speed="{queue_speed_mps}"/></variableSpeedSign></additional>')
         fcd = tmp / "fcd.parquet"
         cmd = [str(SUMO_BINARY), "-n", str(net.I80_NET), "-r", str(tmp / "demand.rou.xml"),
@@ -125,7 +125,7 @@ def simulate_traffic(duration_s: float = 20.0, warmup_s: float = 90.0, seed: int
                "--begin", "0", "--seed", str(seed), "--time-to-teleport", "-1",
                "--collision.action", "warn", "--no-step-log", "true", "--no-warnings", "true",
                "--lateral-resolution", "0.8",
-               "--fcd-output", str(fcd)]
+               "--fcd-output", str(fcd), "--device.fcd.begin", str(warmup_s)]
         res = subprocess.run(cmd, capture_output=True, text=True)
         if res.returncode != 0:
             raise RuntimeError(f"SUMO failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
@@ -133,12 +133,14 @@ def simulate_traffic(duration_s: float = 20.0, warmup_s: float = 90.0, seed: int
     fcd_frame = fcd_frame[fcd_frame["time_s"] >= warmup_s - 1e-9]
     frame_no = np.round((fcd_frame["time_s"].to_numpy() - warmup_s) / FRAME_S).astype(np.int64)
     ids = pd.factorize(fcd_frame["vehicle_id"], sort=True)[0] + 1
-    dims = fcd_frame["vehicle_type"].map(_VTYPES).to_numpy()
+    sizes = pd.DataFrame.from_dict(_VTYPES, orient="index", columns=["length_m", "width_m", "v_class", "share"])
+    sizes = sizes.reindex(fcd_frame["vehicle_type"].to_numpy())
     df = pd.DataFrame({
         "vehicle_id": ids, "frame": frame_no,
         "x_m": fcd_frame["x_m"].to_numpy(), "y_m": fcd_frame["y_m"].to_numpy(),
         "heading_rad": fcd_frame["heading_rad"].to_numpy(), "speed_mps": fcd_frame["speed_mps"].to_numpy(),
-        "length_m": [d[0] for d in dims], "width_m": [d[1] for d in dims], "v_class": [d[2] for d in dims],
+        "length_m": sizes["length_m"].to_numpy(), "width_m": sizes["width_m"].to_numpy(),
+        "v_class": sizes["v_class"].to_numpy(),
     })
     return complete_schema(df)
 
