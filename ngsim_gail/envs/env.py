@@ -120,6 +120,7 @@ class NgsimI80Env(gym.Env):
         self.lanes = lane_map(self.net_file)
         self.beam_rel = geometry.beam_angles(self.n_beams)
         self.action_space = kinematics.action_space()
+        self._action_bounds = (self.action_space.low.tolist(), self.action_space.high.tolist())
         n_obs = len(CORE_FEATURES) + 2 * self.n_beams + len(FLAG_FEATURES)
         low = np.full(n_obs, -np.inf, dtype=np.float32)
         high = np.full(n_obs, np.inf, dtype=np.float32)
@@ -156,6 +157,7 @@ class NgsimI80Env(gym.Env):
         # centre distance within which the ego can touch the largest vehicle of the scene
         largest = float(np.hypot(scene.bg_length, scene.bg_width).max()) if len(scene.bg_ids) else 0.0
         self._touch_radius2 = (0.5 * (np.hypot(scene.ego_length, scene.ego_width) + largest)) ** 2
+        self._reach2 = (self.max_range_m + 0.5 * largest) ** 2
         self._k = 0
         self._count = 0
         self._arrived: set[str] = set()
@@ -305,18 +307,20 @@ class NgsimI80Env(gym.Env):
         ch, sh = math.cos(h), math.sin(h)
         ecx, ecy = self.ego_x - 0.5 * scene.ego_length * ch, self.ego_y - 0.5 * scene.ego_length * sh
         cx, cy, hd, ln, wd, vx, vy, ids = self._background_state(k)
-        reach = self.max_range_m + 15.0
-        d2 = (cx - ecx) ** 2 + (cy - ecy) ** 2
-        near = np.flatnonzero(d2 <= reach * reach)
-        cx, cy, hd, ln, wd, vx, vy, d2 = (a[near] for a in (cx, cy, hd, ln, wd, vx, vy, d2))
-        ranges, rates = geometry.lidar_scan((ecx, ecy), h, cx, cy, hd, ln, wd, vx, vy,
-                                            (spd * ch, spd * sh), self.beam_rel, self.max_range_m)
+        # one distance cull (lidar reach plus the longest vehicle's half-length) serves the
+        # lidar, the collision test and the leader search; positions relative to the ego centre
+        rx, ry = cx - ecx, cy - ecy
+        d2 = rx * rx + ry * ry
+        near = np.flatnonzero(d2 <= self._reach2)
+        rx, ry, hd, ln, wd, vx, vy, d2 = (a[near] for a in (rx, ry, hd, ln, wd, vx, vy, d2))
+        ranges, rates = geometry.lidar_scan_relative(h, rx, ry, hd, ln, wd, vx, vy, (spd * ch, spd * sh),
+                                                     self.beam_rel, self.max_range_m)
         off, left, right, lane_angle, lane_id, on_road = self.lanes.locate_point(ecx, ecy)
         rel = h - lane_angle
         rel = math.atan2(math.sin(rel), math.cos(rel))
         close = np.flatnonzero(d2 <= self._touch_radius2)  # only these can touch the ego
         collision = bool(close.size) and bool(geometry.boxes_overlap(
-            ecx, ecy, h, scene.ego_length, scene.ego_width, cx[close], cy[close], hd[close],
+            0.0, 0.0, h, scene.ego_length, scene.ego_width, rx[close], ry[close], hd[close],
             ln[close], wd[close]).any())
         offroad = (not on_road) or EGO in self._arrived
         reversing = spd < 0.0
@@ -327,7 +331,7 @@ class NgsimI80Env(gym.Env):
         obs[8 + nb:8 + 2 * nb] = rates
         obs[-3:] = (collision, offroad, reversing)
         self._beams = (np.array([ecx, ecy]), ranges)
-        gap, lead = _leader(ecx, ecy, lane_angle, off, 0.5 * (left + right), scene.ego_length, cx, cy, ln)
+        gap, lead = _leader(lane_angle, off, 0.5 * (left + right), scene.ego_length, rx, ry, ln)
         leader = int(ids[near[lead]]) if lead >= 0 else 0
         info = {
             "time_s": scene.time_of(k), "step": k, "ego_id": scene.ego_id,
@@ -361,12 +365,13 @@ class NgsimI80Env(gym.Env):
         if a.shape != (2,):
             raise ValueError(f"scene {name}: action at t={t:.1f} s must have shape (2,) "
                              f"(accel_mps2, turn_rate_radps), got shape {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"scene {name}: action {a.tolist()} at t={t:.1f} s is not finite")
-        low, high = self.action_space.low, self.action_space.high
-        if (a < low - 1e-6).any() or (a > high + 1e-6).any():
-            raise ValueError(f"scene {name}: action {a.tolist()} at t={t:.1f} s is outside the bounds "
-                             f"accel_mps2 in [{low[0]}, {high[0]}], turn_rate_radps in [{low[1]}, {high[1]}]")
+        accel, turn = a.tolist()
+        if not (math.isfinite(accel) and math.isfinite(turn)):
+            raise ValueError(f"scene {name}: action {[accel, turn]} at t={t:.1f} s is not finite")
+        (a_lo, w_lo), (a_hi, w_hi) = self._action_bounds
+        if not (a_lo - 1e-6 <= accel <= a_hi + 1e-6 and w_lo - 1e-6 <= turn <= w_hi + 1e-6):
+            raise ValueError(f"scene {name}: action {[accel, turn]} at t={t:.1f} s is outside the bounds "
+                             f"accel_mps2 in [{a_lo}, {a_hi}], turn_rate_radps in [{w_lo}, {w_hi}]")
         return a
 
     # ------------------------------------------------------------------ rendering
@@ -388,15 +393,15 @@ class NgsimI80Env(gym.Env):
                           title=f"{scene.name}  t={scene.time_of(k):.1f} s  driver={self.driver}")
 
 
-def _leader(ecx, ecy, lane_angle, ego_offset, half_width, ego_length, cx, cy, length):
+def _leader(lane_angle, ego_offset, half_width, ego_length, rx, ry, length):
     """Gap (m, front bumper to the leader's rear bumper; inf when none in range) and index (-1
-    when none) of the nearest vehicle ahead whose centre lies in the ego's lane."""
-    if len(cx) == 0:
+    when none) of the nearest vehicle ahead whose centre lies in the ego's lane; ``rx, ry`` are
+    the other centres relative to the ego's centre."""
+    if len(rx) == 0:
         return float("inf"), -1
-    c, s = np.cos(lane_angle), np.sin(lane_angle)
-    dx, dy = cx - ecx, cy - ecy
-    lon = dx * c + dy * s
-    lat = -dx * s + dy * c + ego_offset   # relative to the ego lane's centre line
+    c, s = math.cos(lane_angle), math.sin(lane_angle)
+    lon = rx * c + ry * s
+    lat = ry * c - rx * s + ego_offset   # relative to the ego lane's centre line
     ahead = (lon > 0.0) & (np.abs(lat) < half_width)
     if not ahead.any():
         return float("inf"), -1

@@ -46,26 +46,34 @@ def lidar_scan(origin_xy, ego_heading_rad, cx, cy, heading_rad, length_m, width_
     range rate (m/s) is the hit vehicle's velocity relative to the ego projected on the beam
     (positive: the hit point moves away), 0 without a hit.
 
-    The test is the slab method in each rectangle's own frame, for all (rectangle, beam) pairs
-    at once; rectangles whose bounding circle lies beyond ``max_range_m`` are culled first.
+    Rectangles whose bounding circle lies beyond ``max_range_m`` are culled, then
+    :func:`lidar_scan_relative` tests the rest.
     """
-    ox, oy = float(origin_xy[0]), float(origin_xy[1])
+    relx, rely = cx - float(origin_xy[0]), cy - float(origin_xy[1])
+    hl, hw = 0.5 * length_m, 0.5 * width_m
+    reach = max_range_m + np.sqrt(hl * hl + hw * hw)
+    idx = np.flatnonzero(relx * relx + rely * rely <= reach * reach)
+    return lidar_scan_relative(ego_heading_rad, relx[idx], rely[idx], heading_rad[idx], length_m[idx],
+                               width_m[idx], vx_mps[idx], vy_mps[idx], ego_v_xy, rel_angles_rad, max_range_m)
+
+
+def lidar_scan_relative(ego_heading_rad, relx, rely, heading_rad, length_m, width_m, vx_mps, vy_mps,
+                        ego_v_xy, rel_angles_rad, max_range_m: float = 100.0):
+    """:func:`lidar_scan` without culling, for rectangle centres ``(relx, rely)`` given relative
+    to the beams' origin (a caller that culls once for several features uses this).
+
+    The slab method in each rectangle's own frame, for all (rectangle, beam) pairs at once.
+    """
     angles = ego_heading_rad + rel_angles_rad
     dx, dy = np.cos(angles), np.sin(angles)
     n_beams = dx.shape[0]
     ranges = np.full(n_beams, max_range_m)
     rates = np.zeros(n_beams)
-    relx, rely = cx - ox, cy - oy
-    hl, hw = 0.5 * length_m, 0.5 * width_m
-    reach = max_range_m + np.sqrt(hl * hl + hw * hw)
-    idx = np.flatnonzero(relx * relx + rely * rely <= reach * reach)
-    if idx.size == 0:
+    if relx.shape[0] == 0:
         return ranges, rates
-    relx, rely = relx[idx], rely[idx]
-    c, s = np.cos(heading_rad[idx]), np.sin(heading_rad[idx])
-    # Ray origin and directions in each rectangle's frame: origin (n, 1), directions (n, beams).
-    # Each slab is entered/left at t = mid -+ half, with mid = -o / d and half = h / |d|.
-    c, s = c[:, None], s[:, None]
+    c, s = np.cos(heading_rad)[:, None], np.sin(heading_rad)[:, None]
+    # Ray directions in each rectangle's frame (n, beams). Each slab is entered/left at
+    # t = mid -+ half, with mid = (centre offset along the axis) / d and half = h / |d|.
     du, dv = c * dx + s * dy, c * dy - s * dx
     # a beam parallel to a slab (common: a car straight ahead in the same lane) gets a tiny
     # component instead of 0, so that 0 * inf never makes NaN
@@ -75,8 +83,8 @@ def lidar_scan(origin_xy, ego_heading_rad, cx, cy, heading_rad, length_m, width_
         inv_u, inv_v = 1.0 / du, 1.0 / dv
         mid_u = (relx[:, None] * c + rely[:, None] * s) * inv_u
         mid_v = (rely[:, None] * c - relx[:, None] * s) * inv_v
-        half_u = hl[idx][:, None] * np.abs(inv_u)
-        half_v = hw[idx][:, None] * np.abs(inv_v)
+        half_u = (0.5 * length_m)[:, None] * np.abs(inv_u)
+        half_v = (0.5 * width_m)[:, None] * np.abs(inv_v)
         t_enter = np.maximum(mid_u - half_u, mid_v - half_v)
         t_exit = np.minimum(mid_u + half_u, mid_v + half_v)
     t_hit = np.maximum(t_enter, 0.0)
@@ -85,7 +93,7 @@ def lidar_scan(origin_xy, ego_heading_rad, cx, cy, heading_rad, length_m, width_
     t_first = t_hit[first, np.arange(n_beams)]
     got = np.isfinite(t_first)
     ranges[got] = t_first[got]
-    veh = idx[first[got]]
+    veh = first[got]
     rates[got] = ((vx_mps[veh] - ego_v_xy[0]) * dx[got] + (vy_mps[veh] - ego_v_xy[1]) * dy[got])
     return ranges, rates
 
