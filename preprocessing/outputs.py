@@ -11,6 +11,9 @@ from typing import Iterable, Iterator
 
 from .errors import OutputExistsError
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 
 def refuse_existing(paths: Iterable[Path], force: bool) -> None:
     """Raise :class:`OutputExistsError` for the first of ``paths`` that exists, unless ``force``."""
@@ -31,6 +34,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
     tmp = Path(tmp)
     try:
         yield tmp
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600 files; give outputs the usual mode
         os.replace(tmp, path)
     finally:
         if tmp.exists():
