@@ -278,8 +278,9 @@ class NgsimI80Env(gym.Env):
 
     # ------------------------------------------------------------------ features
     def _background_state(self, k: int):
-        """Front-bumper-free box state of the other vehicles: centres, headings, sizes, velocities,
-        ids."""
+        """The other vehicles at step ``k`` as rectangles: centres (m), headings (rad), lengths and
+        widths (m), velocity components (m/s) and SUMO ids; from the recording (replay) or from
+        SUMO's context subscription around the ego (reactive)."""
         scene = self._scene
         if self.background == "replay":
             r = scene.bg_step_rows[k]
