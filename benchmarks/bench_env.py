@@ -41,15 +41,18 @@ def bare_replay(session: SumoSession, scene) -> float:
     return time.perf_counter() - start
 
 
-def env_episode(env: NgsimI80Env, ego_id: int, t0: float) -> tuple[float, float, int]:
-    """(reset seconds, step-loop seconds, steps) of one expert-driven episode."""
+def env_episode(env: NgsimI80Env, ego_id: int, t0: float, actions: np.ndarray | None = None
+                ) -> tuple[float, float, int]:
+    """(reset seconds, step-loop seconds, steps) of one episode; ``actions`` per step (zeros when
+    None, which the expert driver ignores)."""
     t = time.perf_counter()
     env.reset(seed=0, options={"ego_id": ego_id, "t_start_s": t0})
     reset_s = time.perf_counter() - t
-    action = np.zeros(2, dtype=np.float32)
+    if actions is None:
+        actions = np.zeros((env.horizon, 2), dtype=np.float32)
     steps = 0
     t = time.perf_counter()
-    while True:
+    for action in actions:
         _, _, terminated, truncated, _ = env.step(action)
         steps += 1
         if terminated or truncated:
@@ -127,7 +130,11 @@ def main() -> None:
             bare.append(b_rate)
             envs.append(steps / loop_s)
             resets.append(reset_s)
+    expert_actions = np.clip(scene.expert_actions(), env.action_space.low, env.action_space.high).astype(np.float32)
     env.close()
+    policy = NgsimI80Env(traj, ego_id=ego_id, t_start_s=t0, horizon=args.horizon, driver="policy")
+    pol = [env_episode(policy, ego_id, t0, expert_actions) for _ in range(3)]
+    policy.close()
     reactive = NgsimI80Env(traj, ego_id=ego_id, t_start_s=t0, horizon=args.horizon, background="reactive",
                            driver="expert")
     react = [env_episode(reactive, ego_id, t0) for _ in range(3)]
@@ -142,6 +149,8 @@ def main() -> None:
           f"(range {ratios.min():.2f}-{ratios.max():.2f}; target >= 0.67; env target >= 500 steps/s)")
     print(f"reset               : {1e3 * float(np.median(resets)):7.1f} ms median, "
           f"{1e3 * max(resets):.1f} ms max over {len(resets)} resets (target <= 50 ms)")
+    print(f"env, policy driver fed the expert's actions (informative): "
+          f"{float(np.median([s / t for _, t, s in pol])):.0f} steps/s, {pol[0][2]} steps")
     print(f"env, reactive background (informative): "
           f"{float(np.median([s / t for _, t, s in react])):.0f} steps/s")
     numpy_us, shapely_us, n = lidar_timing(scene)
