@@ -228,10 +228,10 @@ def test_absorbing_state_of_a_termination_the_expert_never_makes_is_rewarded_bel
     # episodes end in states far from the expert's (s = 3) and their absorbing samples carry indicator 1.
     expert = torch.cat([torch.randn(512, 3) * 0.5, torch.zeros(512, 1)], 1)
     policy = torch.cat([torch.randn(512, 3) + 1.0, torch.zeros(512, 1)], 1)
-    d = _disc("wgail-gp", expert, obs_dim=2, optimizer="adam", lr=1e-3, steps=200, minibatch=256)
-    x_abs = d.absorbing_inputs(torch.full((32, 2), 3.0))
-    assert (x_abs[:, :2] == 3).all() and (x_abs[:, -1] == 1).all()
-    assert torch.equal(x_abs[:, 2], d.input_mean[2].expand(32))  # the expert's mean action
+    d = _disc("wgail-gp", expert, obs_dim=2, optimizer="adam", lr=1e-3, steps=400, minibatch=256)
+    x_abs = d.absorbing_inputs(policy[:32], final_obs=torch.full((32, 2), 3.0))
+    assert (x_abs[:, :2] == 3).all() and torch.equal(x_abs[:, 2], policy[:32, 2])
+    assert (d.standardize(x_abs)[:, -1] == d.input_clip).all()  # as far out as inputs go
     d.update(expert, torch.cat([policy, x_abs]), gen)
     r, r_abs = d.reward(policy, x_abs)
     assert r_abs.shape == (32,) and (r_abs < r.mean()).all()

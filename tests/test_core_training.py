@@ -69,7 +69,7 @@ def test_wgail_gp_on_cartpole_imitates_beyond_random_and_penalises_falling(tmp_p
     assert metrics["true_return"].iloc[-1] > 4 * random_return
     assert metrics["wasserstein"].iloc[-5:].min() > 0
     # The expert never drops the pole: the learned absorbing state is worth less than an average step.
-    assert (metrics["reward_absorbing"].dropna().iloc[-5:] < 0).all()
+    assert metrics["reward_absorbing"].dropna().iloc[-10:].mean() < -0.3
 
 
 def _cli(*args: str) -> list[str]:

@@ -25,11 +25,14 @@ Termination (absorbing states, Kostrikov et al. 2019, "DAC"). Centring alone doe
 neutral: a policy's last steps before a fall look least expert-like, so their rewards are negative and
 ending the episode early *avoids* them (on CartPole a centred WGAIL-GP learns to drop the pole). So the
 end of a terminated episode is an explicit input: every x carries an indicator column, 0 for real pairs
-and 1 for the *absorbing state* that follows a termination, x_abs = (s_final, ā, 1): the state the
-episode ended in (a fall, a crash), the expert's mean action (the agent no longer acts) and the flag.
-The discriminator is trained on one x_abs per terminated episode on each side (the expert's terminated
-episodes, with their last recorded state; the policy's terminations in the batch), and its reward r_abs
-goes through the same transform. The trainer then bootstraps each terminated step with the value of
+and B for the *absorbing state* that follows a termination, x_abs = (s_final, a_t, B): the state the
+episode ended in (a fall, a crash), the action that led there, and the flag. B is the input clip (10 in
+standardised units), so x_abs lies as far from every real pair as the inputs allow: a Lipschitz critic
+(clipped or penalised) can only score x_abs very differently from real pairs if it is far from them
+(with B = 1 a WGAIL-GP critic on Hopper could not push r_abs below the policy's average and falling
+became a bonus). The discriminator is trained on one x_abs per terminated episode on each side (the
+expert's terminated episodes, with their last recorded pair; the policy's terminations in the batch),
+and its reward r_abs goes through the same transform. The trainer then bootstraps each terminated step with the value of
 staying absorbed there forever, V_abs = r_abs / (1 − γ), instead of 0. Termination is thus worth exactly what the
 discriminator thinks of ending there: if the expert never ends that way (a fall, a collision), r_abs
 is low and termination is penalised; if the expert's episodes end so too, it is not. No constant
@@ -89,11 +92,13 @@ class Discriminator(nn.Module):
         self.optimizer = (torch.optim.Adam(params, lr=lr) if optimizer == "adam"
                           else torch.optim.RMSprop(params, lr=lr))
 
-    def absorbing_inputs(self, final_obs: torch.Tensor) -> torch.Tensor:
-        """x_abs = (s_final, ā, 1) for each row of ``final_obs``: ā is the expert's mean action."""
-        x = self.input_mean.expand(len(final_obs), -1).clone()
-        x[:, :self.obs_dim] = final_obs.reshape(len(final_obs), self.obs_dim)
-        x[:, -1] = 1.0
+    def absorbing_inputs(self, x_last: torch.Tensor, final_obs: torch.Tensor | None = None) -> torch.Tensor:
+        """x_abs for terminated episodes from their last pairs ``x_last`` = (s_t, a_t, 0): the state
+        becomes the final one (when known) and the indicator ``input_clip``, as far out as any input."""
+        x = x_last.clone()
+        if final_obs is not None:
+            x[:, :self.obs_dim] = final_obs.reshape(len(x), self.obs_dim)
+        x[:, -1] = self.input_clip * self.input_std[-1] + self.input_mean[-1]  # standardised: +input_clip
         return x
 
     def standardize(self, x: torch.Tensor) -> torch.Tensor:

@@ -140,10 +140,9 @@ class Trainer:
                                       config.disc_steps, config.disc_minibatch, config.weight_clip,
                                       config.gp_lambda, config.disc_entropy_coef, config.reward_transform,
                                       config.obs_clip)
-            if config.use_absorbing:  # one absorbing sample per terminated expert episode (its last state)
+            if config.use_absorbing:  # one absorbing sample per terminated expert episode (its last pair)
                 last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
-                final = torch.as_tensor(self.expert.observations[last], dtype=torch.float32)
-                self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(final)])
+                self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(self.expert_x[last])])
 
         self.iteration = 0
         self.env_steps = 0
@@ -233,8 +232,9 @@ class Trainer:
         v_absorbing, r_absorbing = None, np.full(0, np.nan)
         if self.disc is not None:
             x_policy = state_action_inputs(ro.obs.reshape(T * N, -1), actions.numpy(), self.action_space)
-            final = ro.next_obs[terminated] if cfg.use_absorbing else ro.next_obs[:0, 0]
-            x_absorbing = self.disc.absorbing_inputs(torch.from_numpy(final))
+            ended = terminated.reshape(-1) if cfg.use_absorbing else np.zeros(T * N, bool)
+            x_absorbing = self.disc.absorbing_inputs(x_policy[ended], torch.from_numpy(ro.next_obs[terminated]
+                                                     if cfg.use_absorbing else ro.next_obs[:0, 0]))
             disc_stats = self.disc.update(self.expert_x, torch.cat([x_policy, x_absorbing]), self.generator)
             rewards, r_absorbing = self.disc.reward(x_policy, x_absorbing)
             rewards = rewards.reshape(T, N)
