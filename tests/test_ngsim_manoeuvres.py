@@ -2,6 +2,7 @@
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from ngsim_gail.ngsim.manoeuvres import find_overtakes
 
@@ -23,13 +24,18 @@ def _scene(fast_speed=15.0, slow_speed=10.0, change_at=100):
     return pd.concat([fast, slow], ignore_index=True)
 
 
-def test_finds_the_overtake_and_centres_the_window():
+def test_finds_the_overtake_with_a_quarter_of_the_window_before_the_change():
     found = find_overtakes(_scene(), steps=100)
     assert len(found) == 1
     o = found[0]
-    assert (o.vehicle_id, o.passed_vehicle_id, o.lane_change_frame, o.start_frame) == (1, 2, 100, 50)
-    # frame 149: the overtaker is at 15 * 14.9 = 223.5 m, the passed car at 15 + 10 * 14.9 = 164 m
-    assert abs(o.lead_at_end_m - 59.5) < 1e-9
+    assert (o.vehicle_id, o.passed_vehicle_id, o.lane_change_frame, o.start_frame) == (1, 2, 100, 75)
+    # frame 174: the overtaker is at 15 * 17.4 = 261 m, the passed car at 15 + 10 * 17.4 = 189 m
+    assert abs(o.lead_at_end_m - 72.0) < 1e-9
+
+
+def test_centred_window_when_asked():
+    o = find_overtakes(_scene(), steps=100, lead_in_frames=50)[0]
+    assert o.start_frame == 50 and abs(o.lead_at_end_m - 59.5) < 1e-9  # frame 149: 223.5 - 164
 
 
 def test_no_overtake_when_the_leader_is_not_passed():
@@ -40,8 +46,22 @@ def test_no_overtake_when_the_window_leaves_the_recording():
     assert find_overtakes(_scene(change_at=20), steps=100) == []
 
 
-def test_right_lane_change_is_not_an_overtake():
+def test_passing_on_the_right_counts_unless_only_left_is_asked():
     df = _scene()
     mask = df.vehicle_id == 1
     df.loc[mask, "lane"] = np.where(df.loc[mask, "frame"] < 100, 2, 3).astype("int8")
+    df.loc[df.vehicle_id == 2, "lane"] = 2
+    assert [o.vehicle_id for o in find_overtakes(df, steps=100)] == [1]
+    assert find_overtakes(df, steps=100, sides=("left",)) == []
+
+
+def test_changes_to_the_on_ramp_do_not_count_and_bad_arguments_are_named():
+    df = _scene()
+    mask = df.vehicle_id == 1
+    df.loc[mask, "lane"] = np.where(df.loc[mask, "frame"] < 100, 6, 7).astype("int8")
+    df.loc[df.vehicle_id == 2, "lane"] = 6
     assert find_overtakes(df, steps=100) == []
+    with pytest.raises(ValueError, match="sides"):
+        find_overtakes(df, sides=("up",))
+    with pytest.raises(ValueError, match="lead_in_frames"):
+        find_overtakes(df, steps=100, lead_in_frames=100)

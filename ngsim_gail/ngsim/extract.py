@@ -33,6 +33,7 @@ class ExtractConfig:
     horizon: int = 100
     background: str = "replay"
     seed: int = 0
+    t_start_s: float | None = None
 
 
 def sidecar(path: str | Path) -> Path:
@@ -42,18 +43,21 @@ def sidecar(path: str | Path) -> Path:
 
 
 def extract_experts(trajectories, ego_ids, out: str | Path, horizon: int = 100, background: str = "replay",
-                    seed: int = 0, force: bool = False, progress: bool = True) -> ExpertData:
-    """Replay ``ego_ids`` and write their (observation, action) pairs to ``out`` (see module doc)."""
+                    seed: int = 0, force: bool = False, progress: bool = True,
+                    t_start_s: float | None = None) -> ExpertData:
+    """Replay ``ego_ids`` and write their (observation, action) pairs to ``out`` (see module doc).
+
+    Episodes start at each ego's first frame, or at data time ``t_start_s`` (s) when given."""
     out = Path(out)
     refuse_existing([out, sidecar(out)], force)
     traj = load_trajectories(trajectories)
-    ids = check_egos(traj, ego_ids, horizon)
+    ids = check_egos(traj, ego_ids, horizon) if t_start_s is None else [int(i) for i in ego_ids]
     env = NgsimI80Env(traj, horizon=horizon, driver="expert", background=background)
     low, high = env.action_space.low.astype(float), env.action_space.high.astype(float)
     obs_all, act_all, lengths, terminated, clipped = [], [], [], [], 0
     try:
         for ego in tqdm(ids, desc="extract experts", unit="vehicle", disable=not progress):
-            obs, info = env.reset(seed=seed, options={"ego_id": ego})
+            obs, info = env.reset(seed=seed, options={"ego_id": ego, "t_start_s": t_start_s})
             done, n = False, 0
             while not done:
                 action = np.asarray(info["expert_action"], dtype=float)
@@ -69,7 +73,7 @@ def extract_experts(trajectories, ego_ids, out: str | Path, horizon: int = 100, 
         env.close()
     write_expert_data(out, np.stack(obs_all), np.stack(act_all), np.asarray(lengths), EGOS_ENV_ID,
                       episode_terminated=np.asarray(terminated), force=force)
-    cfg = ExtractConfig(str(getattr(traj, "name", trajectories)), tuple(ids), horizon, background, seed)
+    cfg = ExtractConfig(str(traj.name), tuple(ids), horizon, background, seed, t_start_s)
     record = {"config": asdict(cfg), "episodes": len(ids), "steps": int(sum(lengths)),
               "terminated_early": int(sum(terminated)), "clipped_actions": clipped}
     write_json(sidecar(out), record)

@@ -3,13 +3,16 @@
 Overtaking criterion (documented, because the thesis only says "a simple overtaking manoeuvre"):
 a window of ``steps`` consecutive frames of one vehicle holds an overtaking manoeuvre when
 
-1. the vehicle changes lane to the left exactly once inside the window, at frame ``f``
-   (NGSIM lane ids decrease to the left), and the change is not to or from the on-ramp;
+1. the vehicle changes lane exactly once inside the window, at frame ``f``, to the left or (by
+   default also) to the right — on US freeways passing on the right is legal and common, and the
+   thesis names both sides; changes to or from the on-ramp (lane 7) do not count;
 2. its leader just before the change (``leader_id`` at frame ``f - 1``) is still recorded at the
    window's last frame, and there the overtaker's front bumper is ahead of the former leader's
    front bumper (``x_m`` larger) — it has passed the vehicle it was following;
-3. the lane change sits in the middle half of the window, so the window shows the approach, the
-   change and the pass.
+3. the window starts ``lead_in_frames`` (default a quarter of the window) before the change, so it
+   shows the approach, the change and, in the remaining three quarters, the pass. (Centring the
+   change left only 5 s of a 10 s window to pass in; in congested I-80-like traffic almost no
+   lane change passes its former leader that fast.)
 
 Candidates are ranked by how far the overtaker ends up ahead of its former leader (largest first).
 """
@@ -32,25 +35,37 @@ class Overtake:
     """How far the overtaker's front is ahead of the passed vehicle's front at the window's end (m)."""
 
 
-def find_overtakes(traj: pd.DataFrame, steps: int = 100) -> list[Overtake]:
+SIDES = ("left", "right")
+
+
+def find_overtakes(traj: pd.DataFrame, steps: int = 100, sides: tuple[str, ...] = SIDES,
+                   lead_in_frames: int | None = None) -> list[Overtake]:
     """All windows of ``steps`` frames that hold an overtaking manoeuvre, best first.
 
     ``traj`` follows :data:`preprocessing.schema.CLEAN_COLUMNS` (only ``vehicle_id``, ``frame``,
-    ``x_m``, ``lane`` and ``leader_id`` are used).
+    ``x_m``, ``lane`` and ``leader_id`` are used). ``sides``: which lane changes count
+    (``"left"``, ``"right"``); ``lead_in_frames``: frames before the change (default ``steps // 4``).
     """
+    unknown = set(sides) - set(SIDES)
+    if unknown or not sides:
+        raise ValueError(f"sides must be a non-empty subset of {SIDES}, got {sides!r}")
+    lead_in = steps // 4 if lead_in_frames is None else int(lead_in_frames)
+    if not 0 <= lead_in < steps:
+        raise ValueError(f"lead_in_frames must lie in [0, {steps}), got {lead_in}")
     df = traj[["vehicle_id", "frame", "x_m", "lane", "leader_id"]].sort_values(["vehicle_id", "frame"])
     same_vehicle = df["vehicle_id"].eq(df["vehicle_id"].shift())
     prev_lane = df["lane"].shift()
     prev_leader = df["leader_id"].shift()
-    is_left_change = same_vehicle & (df["lane"] == prev_lane - 1) & (prev_lane <= 6)
-    changes = df.loc[is_left_change, ["vehicle_id", "frame"]].copy()
-    changes["passed_vehicle_id"] = prev_leader[is_left_change].astype("int64")
+    mainline = (prev_lane <= 6) & (df["lane"] <= 6)
+    is_change = same_vehicle & mainline & (
+        (("left" in sides) & (df["lane"] == prev_lane - 1)) | (("right" in sides) & (df["lane"] == prev_lane + 1)))
+    changes = df.loc[is_change, ["vehicle_id", "frame"]].copy()
+    changes["passed_vehicle_id"] = prev_leader[is_change].astype("int64")
     changes = changes[changes["passed_vehicle_id"] > 0]
     if changes.empty:
         return []
 
-    # Place the change in the middle of the window.
-    changes["start_frame"] = changes["frame"] - steps // 2
+    changes["start_frame"] = changes["frame"] - lead_in
     changes["end_frame"] = changes["start_frame"] + steps - 1
 
     # The window must lie inside the overtaker's own recording.

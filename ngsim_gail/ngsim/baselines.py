@@ -1,0 +1,110 @@
+"""Baseline drivers run through the same env as the learned policies, and policy checkpoints
+checked against the env.
+
+* constant velocity: the ego keeps its initial speed and heading (action ``(0, 0)``);
+* SUMO: SUMO's own car-following and lane-change models drive the ego (env ``driver="sumo"``);
+* behavioural cloning: the core's Gaussian MLP policy fitted by maximum likelihood to the
+  expert (observation, action) pairs, ``max_θ Σ log π_θ(a|s)``, saved as a core checkpoint
+  (:func:`ngsim_gail.core.policies.load_policy` reads it; GAIL training can start from it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from ngsim_gail.core.checkpoint import load_checkpoint, save_checkpoint
+from ngsim_gail.core.policies import Policy, load_policy, make_policy
+from ngsim_gail.envs.env import feature_names
+from ngsim_gail.envs.kinematics import action_space
+from gymnasium import spaces
+
+from .data import NgsimInputError
+from .egoenv import ENV_FAMILY, TRAIN_ENV_ID
+from .extract import load_experts_for_env
+from preprocessing.outputs import refuse_existing
+
+
+def constant_velocity(obs: np.ndarray) -> np.ndarray:
+    """Zero acceleration and turn rate: the ego holds its speed and heading."""
+    return np.zeros(2, dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class BCConfig:
+    """Maximum-likelihood fit of the policy to expert pairs."""
+
+    hidden: tuple[int, ...] = (100, 100)
+    epochs: int = 200
+    minibatch: int = 256
+    lr: float = 1e-3
+    init_log_std: float = -1.0
+    validation_fraction: float = 0.1
+    """Share of the expert *episodes* held out to report the validation log-likelihood."""
+    seed: int = 0
+
+
+def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_beams: int = 20,
+             force: bool = False, progress: bool = True) -> dict:
+    """Fit a Gaussian MLP policy to ``expert`` by maximum likelihood and save it to ``out``.
+
+    Returns the fit's summary (train / validation mean log-likelihood per pair).
+    """
+    out = Path(out)
+    refuse_existing([out], force)
+    data = load_experts_for_env(expert, n_beams)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    n_obs = len(feature_names(n_beams))
+    obs_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
+    policy = make_policy(obs_space, action_space(), cfg.hidden, cfg.init_log_std)
+    episode = np.repeat(np.arange(data.num_episodes), data.episode_lengths)
+    n_val = int(round(cfg.validation_fraction * data.num_episodes)) if data.num_episodes > 1 else 0
+    val_eps = rng.permutation(data.num_episodes)[:n_val]
+    is_val = np.isin(episode, val_eps)
+    obs = torch.as_tensor(data.observations, dtype=torch.float32)
+    act = torch.as_tensor(data.actions, dtype=torch.float32)
+    policy.obs_rms.update(obs[~is_val])
+    train_idx = np.flatnonzero(~is_val)
+    optimiser = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
+    bar = tqdm(range(cfg.epochs), desc="behavioural cloning", unit="epoch", disable=not progress)
+    for _ in bar:
+        perm = rng.permutation(train_idx)
+        for start in range(0, len(perm), cfg.minibatch):
+            idx = torch.as_tensor(perm[start:start + cfg.minibatch])
+            nll = -policy.distribution(obs[idx]).log_prob(act[idx]).mean()
+            optimiser.zero_grad()
+            nll.backward()
+            optimiser.step()
+        bar.set_postfix(nll=f"{float(nll):.3f}")
+    with torch.no_grad():
+        train_ll = float(policy.distribution(obs[~is_val]).log_prob(act[~is_val]).mean())
+        val_ll = float(policy.distribution(obs[is_val]).log_prob(act[is_val]).mean()) if is_val.any() else float("nan")
+    summary = {"train_log_likelihood": train_ll, "validation_log_likelihood": val_ll,
+               "pairs": int(len(obs)), "episodes": data.num_episodes,
+               "action_std": policy.log_std.exp().tolist()}
+    config = {"algo": "bc", "env_id": TRAIN_ENV_ID, "env_kwargs": {"n_beams": n_beams},
+              "expert": str(expert), **{k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()}}
+    save_checkpoint(out, {"config": config, "policy_spec": policy.spec(), "policy": policy.state_dict(),
+                          "iteration": cfg.epochs, "bc": summary})
+    return summary
+
+
+def load_env_policy(path: str | Path, n_beams: int = 20) -> Policy:
+    """A policy checkpoint (GAIL / WGAIL / WGAIL-GP / BC) checked against this env family, its
+    features and its actions; :class:`NgsimInputError` names what differs."""
+    ckpt = load_checkpoint(path)
+    env_id = str(ckpt.get("config", {}).get("env_id", "?"))
+    if env_id.rpartition(":")[2] not in ENV_FAMILY:
+        raise NgsimInputError(f"{path}: policy checkpoint of env {env_id!r}, not of {ENV_FAMILY}")
+    policy = load_policy(path)
+    n_obs = len(feature_names(n_beams))
+    act_dim = getattr(policy, "act_dim", None)
+    if policy.obs_dim != n_obs or act_dim != 2:
+        raise NgsimInputError(f"{path}: policy observes {policy.obs_dim} values and acts with {act_dim}; "
+                              f"the env with {n_beams} beams gives {n_obs} features and takes 2 actions")
+    return policy

@@ -1,0 +1,142 @@
+"""Evaluation of driver models on held-out vehicles with the field's metrics (Kuefler et al. 2017).
+
+For each model, against the human reference (the recording replayed through the same env):
+
+* RWSE of position, speed and lane offset at 0.5, 1, 2, 3, 4, 5 s (:mod:`.metrics`);
+* collision and off-road rates (share of rollouts), hard-brake rate (share of steps with
+  a < -3 m/s^2), lane changes per rollout;
+* KL divergence (100 bins, fixed ranges) of the humans' and the model's speed, acceleration,
+  jerk, turn rate and inverse time-to-collision.
+
+Accelerations, jerk and turn rates are the finite differences of the driven speed and heading,
+so all models (SUMO's included) are measured the same way. Outputs in ``out_dir``:
+``metrics.csv``, ``report.md``, ``rwse.png``, ``distributions.png``, ``config.json`` and
+``fcd/<model>/rollout-<n>.xml.gz`` (SUMO FCD of every rollout, indexed by
+``fcd/<model>/rollouts.csv``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from preprocessing.outputs import refuse_existing, write_json, write_text
+from preprocessing.schema import FRAME_S
+
+from . import metrics as M
+from .rollouts import Model, RolloutSet, run_model
+
+EVAL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps", "inv_ttc_per_s")
+
+
+def emergent(rs: RolloutSet) -> dict[str, np.ndarray]:
+    """Per-step samples of the emergent quantities, (vehicles, rollouts, steps) each."""
+    speed = rs.series["speed_mps"]
+    accel = np.diff(speed, axis=-1) / FRAME_S
+    dh = np.diff(rs.series["heading_rad"], axis=-1)
+    turn = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
+    return {"speed_mps": speed, "accel_mps2": accel, "jerk_mps3": np.diff(accel, axis=-1) / FRAME_S,
+            "turn_rate_radps": turn, "inv_ttc_per_s": rs.series["inv_ttc_per_s"]}
+
+
+def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
+    """One row of the results table (see module doc)."""
+    row: dict[str, float] = {"model": rs.model, "vehicles": len(rs.ego_ids), "rollouts": rs.steps.size}
+    ref = {k: human.series[k][:, 0] for k in ("x_m", "y_m", "speed_mps", "lane_offset_m")}
+    pos = M.rwse_by_horizon(np.stack([ref["x_m"], ref["y_m"]], -1),
+                            np.stack([rs.series["x_m"], rs.series["y_m"]], -1), FRAME_S)
+    for name, by_h in (("position", pos),
+                       ("speed", M.rwse_by_horizon(ref["speed_mps"], rs.series["speed_mps"], FRAME_S)),
+                       ("lane_offset", M.rwse_by_horizon(ref["lane_offset_m"], rs.series["lane_offset_m"], FRAME_S))):
+        for h, v in by_h.items():
+            row[f"rwse_{name}_{h:g}s"] = v
+    accel = emergent(rs)["accel_mps2"]
+    lanes = rs.series["lane_id"].reshape(-1, rs.series["lane_id"].shape[-1])
+    rates = M.event_rates((rs.end == "collision").reshape(-1), (rs.end == "offroad").reshape(-1),
+                          [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])],
+                          [l[np.isfinite(l)] for l in lanes])
+    row.update({"collision_rate": rates.collision, "offroad_rate": rates.offroad,
+                "hard_brake_rate": rates.hard_brake, "lane_changes_per_rollout": rates.lane_changes_per_rollout})
+    h_em, m_em = emergent(human), emergent(rs)
+    for q in EVAL_QUANTITIES:
+        row[f"kl_{q}"] = M.kl_divergence(h_em[q].reshape(-1), m_em[q].reshape(-1), q)
+    return row
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    trajectories: str
+    ego_ids: tuple[int, ...]
+    rollouts: int = 20
+    horizon: int = 100
+    background: str = "replay"
+    seed: int = 0
+    write_fcd: bool = True
+
+
+def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, force: bool = False,
+             progress: bool = True, extra_config: dict | None = None) -> pd.DataFrame:
+    """Roll out the human reference and every model on ``cfg.ego_ids``; write the outputs listed in
+    the module doc; return the results table (one row per model)."""
+    out = Path(out_dir)
+    refuse_existing([out / n for n in ("metrics.csv", "report.md", "config.json")], force)
+    if cfg.horizon < int(round(max(M.HORIZONS_S) / FRAME_S)):
+        from .data import NgsimInputError  # noqa: PLC0415
+        raise NgsimInputError(f"horizon {cfg.horizon} steps is shorter than the longest RWSE horizon "
+                              f"({max(M.HORIZONS_S)} s = {int(round(max(M.HORIZONS_S) / FRAME_S))} steps)")
+    sets: dict[str, RolloutSet] = {}
+    for model in [Model("human", "expert", deterministic=True, source="recording")] + list(models):
+        fcd = out / "fcd" / model.name if cfg.write_fcd else None
+        sets[model.name] = run_model(traj, model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon, cfg.background,
+                                     cfg.seed, fcd, progress=progress)
+    human = sets["human"]
+    table = pd.DataFrame([model_metrics(human, sets[m.name]) for m in models])
+    write_json(out / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {"driver": m.driver,
+               "source": m.source, "deterministic": m.deterministic} for m in models}, **(extra_config or {})})
+    write_text(out / "metrics.csv", table.to_csv(index=False))
+    from .plots import plot_distributions, plot_rwse  # noqa: PLC0415  (matplotlib only here)
+
+    plot_rwse(table, out / "rwse.png")
+    plot_distributions({k: emergent(v) for k, v in sets.items()}, out / "distributions.png")
+    write_text(out / "report.md", markdown_report(table, cfg))
+    return table
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return v
+    return "nan" if not math.isfinite(v) else (f"{v:.3f}" if abs(v) < 1000 else f"{v:.0f}")
+
+
+def markdown_table(frame: pd.DataFrame, columns: list[str], header: list[str] | None = None) -> str:
+    header = header or columns
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for _, r in frame.iterrows():
+        lines.append("| " + " | ".join(_fmt(r[c]) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def markdown_report(table: pd.DataFrame, cfg: EvalConfig) -> str:
+    hs = [f"{h:g}" for h in M.HORIZONS_S]
+    parts = [f"# Evaluation on {len(cfg.ego_ids)} held-out vehicles\n",
+             f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s from each vehicle's first frame, "
+             f"{cfg.rollouts} rollouts per vehicle (1 for deterministic models with replayed background), "
+             f"background `{cfg.background}`, seed {cfg.seed}. Reference: the recording replayed through "
+             "the same env. Rollouts that end early (collision, off-road) leave out later horizons.\n"]
+    for name, unit in (("position", "m"), ("speed", "m/s"), ("lane_offset", "m")):
+        cols = [f"rwse_{name}_{h}s" for h in hs]
+        parts.append(f"\n## RWSE of {name.replace('_', ' ')} ({unit})\n\n"
+                     + markdown_table(table, ["model"] + cols, ["model"] + [f"{h} s" for h in hs]) + "\n")
+    parts.append("\n## Event rates\n\n" + markdown_table(
+        table, ["model", "collision_rate", "offroad_rate", "hard_brake_rate", "lane_changes_per_rollout"],
+        ["model", "collision (per rollout)", "off-road (per rollout)", "hard brake (per step)",
+         "lane changes per rollout"]) + "\n")
+    parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
+        table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")
+    parts.append("\nPlots: `rwse.png` (RWSE against horizon), `distributions.png` (overlays). FCD of every "
+                 "rollout: `fcd/<model>/`.\n")
+    return "".join(parts)

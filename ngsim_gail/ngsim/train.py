@@ -1,0 +1,119 @@
+"""GAIL / WGAIL / WGAIL-GP (or TRPO) on I-80 with the core's trainer, on the training vehicles.
+
+The trainer runs ``NgsimI80Egos-v0`` (``NgsimI80-v0`` drawing its ego among the training
+vehicles; the held-out ones stay in the traffic as background) in ``num_envs`` processes
+(``AsyncVectorEnv``, one SUMO each). Its per-iteration line is extended with the env steps per
+second across the parallel envs and the share of wall time the workers spent inside the env
+(SUMO stepping and the feature code) against the rest (policy inference, inter-process
+transfer, discriminator and TRPO updates); the same figures go to ``timing.csv``.
+
+``init_policy`` starts the policy from a behavioural-cloning checkpoint of the same shape
+(common practice that spares GAIL its first, random-driving iterations); a resumed run takes
+its policy from its own checkpoint instead.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from ngsim_gail.core.cli import build_config
+from ngsim_gail.core.config import Config
+from ngsim_gail.core.policies import load_policy
+from ngsim_gail.core.trainer import Trainer
+
+from .data import NgsimInputError, check_egos, load_trajectories
+from .egoenv import TRAIN_ENV_ID
+from .extract import load_experts_for_env
+
+NGSIM_DEFAULTS = {"gamma": 0.95, "steps_per_iteration": 4000}
+"""Kuefler et al.'s NGSIM settings (γ 0.95, TRPO batches of 4000 steps); presets supply the rest."""
+
+
+class TimingLog:
+    """The trainer's log callback: adds throughput and time shares to each iteration line."""
+
+    def __init__(self, log: Callable[[str], None] = print, on_iteration: Callable[[Trainer, dict], None] | None = None):
+        self.log, self.on_iteration = log, on_iteration
+        self.trainer: Trainer | None = None
+        self.rows: list[dict] = []
+        self._wall = self._env = 0.0
+        self._steps = 0
+
+    def start(self, trainer: Trainer) -> None:
+        """Begin measuring (wall clock between iteration lines, env time per worker)."""
+        self.trainer, self._wall = trainer, time.perf_counter()
+        self._steps, self._env = trainer.env_steps, float(np.mean(trainer.envs.call("env_seconds")))
+
+    def __call__(self, line: str) -> None:
+        tr = self.trainer
+        if tr is None or not line.startswith("iter"):
+            self.log(line)
+            return
+        env_s = float(np.mean(tr.envs.call("env_seconds")))  # each worker's busy time inside the env
+        now = time.perf_counter()
+        wall, steps, env = now - self._wall, tr.env_steps - self._steps, env_s - self._env
+        self._wall, self._steps, self._env = now, tr.env_steps, env_s
+        row = {"iteration": tr.iteration, "env_steps": tr.env_steps, "wall_s": wall,
+               "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
+               "env_share": min(env / wall, 1.0) if wall > 0 else float("nan")}
+        self.rows.append(row)
+        if self.on_iteration is not None:
+            self.on_iteration(tr, row)
+        self.log(f"{line}  | {row['env_steps_per_s']:6.0f} env steps/s over {tr.cfg.num_envs} envs, "
+                 f"SUMO+features {100 * row['env_share']:4.1f}% / learning+inference+IPC "
+                 f"{100 * (1 - row['env_share']):4.1f}% of wall time")
+
+
+def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: int = 0,
+                 steps: int = 200_000, num_envs: int = 2, horizon: int = 100, background: str = "replay",
+                 expert_trajectories: int = 10**6, preset: str | None = None,
+                 overrides: list[str] | None = None) -> Config:
+    """The core config of a training run on I-80 (``overrides``: ``KEY=VALUE`` as ``--set``)."""
+    env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "ego_ids": [int(i) for i in ego_ids],
+                  "horizon": int(horizon), "background": background}
+    defaults = [f"{k}={v}" for k, v in NGSIM_DEFAULTS.items()]
+    cfg = build_config(algo, TRAIN_ENV_ID, seed, preset, steps, num_envs, "async",
+                       defaults + [f"expert_trajectories={expert_trajectories}"] + list(overrides or []))
+    return cfg.replace(env_kwargs=env_kwargs)
+
+
+def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, init_policy: str | Path | None = None,
+          resume: bool = False, force: bool = False, log: Callable[[str], None] = print,
+          on_iteration: Callable[[Trainer, dict], None] | None = None) -> Trainer:
+    """Run ``cfg`` to its step budget in ``run_dir`` (resumable); returns the finished trainer."""
+    kw = cfg.env_kwargs
+    traj = load_trajectories(kw["trajectories"])
+    check_egos(traj, kw["ego_ids"], kw.get("horizon", 100))
+    if expert is not None:
+        load_experts_for_env(expert, kw.get("n_beams", 20))
+    timing = TimingLog(log, on_iteration)
+    trainer = Trainer(cfg, run_dir, expert=expert, resume=resume, force=force, log=timing)
+    if init_policy is not None and not resume:
+        start = load_policy(init_policy)
+        shape = ("kind", "obs_dim", "act_dim", "hidden")
+        if [start.spec().get(k) for k in shape] != [trainer.policy.spec().get(k) for k in shape]:
+            trainer.sampler.close()
+            raise NgsimInputError(f"{init_policy}: policy {start.spec()} cannot start a run whose policy is "
+                                  f"{trainer.policy.spec()} (same hidden sizes needed)")
+        trainer.policy.load_state_dict(start.state_dict())
+    log(f"train {run_dir}: {cfg.algo} on {len(kw['ego_ids'])} training vehicles, {cfg.num_envs} SUMO "
+        f"processes, {cfg.total_env_steps} env steps, background {kw.get('background', 'replay')}")
+    timing.start(trainer)
+    trainer.train()
+    if timing.rows:
+        frame = pd.DataFrame(timing.rows)
+        from preprocessing.outputs import write_text  # noqa: PLC0415
+
+        path = Path(run_dir) / "timing.csv"
+        old = pd.read_csv(path) if resume and path.is_file() else None
+        if old is not None:
+            frame = pd.concat([old[old["iteration"] < frame["iteration"].min()], frame])
+        write_text(path, frame.to_csv(index=False))
+        log(f"train: mean {frame['env_steps_per_s'].mean():.0f} env steps/s, {100 * frame['env_share'].mean():.1f}% "
+            f"of wall time in SUMO+features over {len(frame)} iterations")
+    return trainer
