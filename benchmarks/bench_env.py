@@ -33,10 +33,9 @@ def bare_replay(session: SumoSession, scene) -> float:
     (:func:`~ngsim_gail.envs.replay.replay_step`) and SUMO steps, no ego, features or checks."""
     session.load(scene.t0_s, seed=0)
     add_routes()
-    xs, ys = scene.bg_x.tolist(), scene.bg_y.tolist()
     start = time.perf_counter()
     for k in range(scene.horizon + 1):
-        replay_step(scene, k, xs, ys)
+        replay_step(scene, k)
         libsumo.simulationStep()
     return time.perf_counter() - start
 
@@ -79,8 +78,7 @@ def lidar_timing(scene, repeats: int = 2000):
 
     r = scene.bg_step_rows[0]
     h, ln, wd = scene.bg_heading[r], scene.bg_length[r], scene.bg_width[r]
-    cx, cy = geometry.box_centres(scene.bg_x[r], scene.bg_y[r], h, ln)
-    vx, vy = scene.bg_speed[r] * np.cos(h), scene.bg_speed[r] * np.sin(h)
+    cx, cy, vx, vy = scene.bg_cx[r], scene.bg_cy[r], scene.bg_vx[r], scene.bg_vy[r]
     ecx, ecy = geometry.box_centres(scene.ego_x[0], scene.ego_y[0], scene.ego_heading[0], scene.ego_length)
     rel = geometry.beam_angles(20)
     times = []

@@ -152,7 +152,6 @@ class NgsimI80Env(gym.Env):
         self._sumo.load(scene.t0_s, seed=int(self.np_random.integers(2**31 - 1)),
                         extra=self.sumo_options, fcd_path=fcd, net_file=self.net_file)
         add_routes()
-        self._prepare_background(scene)
         self._expert = scene.expert_actions()
         # centre distance within which the ego can touch the largest vehicle of the scene
         largest = float(np.hypot(scene.bg_length, scene.bg_width).max()) if len(scene.bg_ids) else 0.0
@@ -212,13 +211,6 @@ class NgsimI80Env(gym.Env):
         super().close()
 
     # ------------------------------------------------------------------ SUMO side
-    def _prepare_background(self, scene: Scene) -> None:
-        """Per-row geometry of the background used by the features (replay mode)."""
-        self._bg_cx, self._bg_cy = geometry.box_centres(scene.bg_x, scene.bg_y, scene.bg_heading, scene.bg_length)
-        self._bg_vx = scene.bg_speed * np.cos(scene.bg_heading)
-        self._bg_vy = scene.bg_speed * np.sin(scene.bg_heading)
-        self._bg_x_list, self._bg_y_list = scene.bg_x.tolist(), scene.bg_y.tolist()
-
     def _insert_ego(self, scene: Scene) -> None:
         v = libsumo.vehicle
         x, y = float(scene.ego_x[0]), float(scene.ego_y[0])
@@ -248,7 +240,7 @@ class NgsimI80Env(gym.Env):
         expected = self._count + self._count_expected_delta
         self._count_expected_delta = 0
         if self.background == "replay":
-            expected += replay_step(scene, k, self._bg_x_list, self._bg_y_list)
+            expected += replay_step(scene, k)
         else:
             expected += reactive_step(scene, k)
         try:
@@ -284,8 +276,8 @@ class NgsimI80Env(gym.Env):
         scene = self._scene
         if self.background == "replay":
             r = scene.bg_step_rows[k]
-            return (self._bg_cx[r], self._bg_cy[r], scene.bg_heading[r], scene.bg_length[r],
-                    scene.bg_width[r], self._bg_vx[r], self._bg_vy[r], scene.bg_ids[r])
+            return (scene.bg_cx[r], scene.bg_cy[r], scene.bg_heading[r], scene.bg_length[r],
+                    scene.bg_width[r], scene.bg_vx[r], scene.bg_vy[r], scene.bg_ids[r])
         res = libsumo.vehicle.getContextSubscriptionResults(EGO) if EGO not in self._arrived else {}
         ids = [i for i in res if i != EGO]
         if not ids:

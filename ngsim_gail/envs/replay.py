@@ -44,11 +44,10 @@ def _failed(scene: Scene, k: int, vid: str, exc: Exception) -> SimulationError:
                            f"t={scene.time_of(k):.1f} s: {exc}")
 
 
-def replay_step(scene: Scene, k: int, x_list: list, y_list: list) -> int:
+def replay_step(scene: Scene, k: int) -> int:
     """Remove the vehicles gone since step ``k - 1``, add those appearing at step ``k``
     (speed and lane-change models off, decisions once a second) and place every vehicle of step ``k`` exactly at its
-    recorded pose. ``x_list``/``y_list`` are ``scene.bg_x``/``bg_y`` as lists (cheaper per call).
-    Returns the change in SUMO's vehicle count once the next simulation step has run."""
+    recorded pose. Returns the change in SUMO's vehicle count once the next simulation step has run."""
     v = libsumo.vehicle
     ids = scene.bg_ids
     vid = "?"
@@ -67,7 +66,7 @@ def replay_step(scene: Scene, k: int, x_list: list, y_list: list) -> int:
             v.setActionStepLength(vid, REPLAY_ACTION_STEP_S)
         rows = scene.bg_step_rows[k]
         move = v.moveToXY
-        for vid, x, y, a in zip(ids[rows], x_list[rows], y_list[rows], scene.bg_angle_deg[rows]):
+        for vid, x, y, a in zip(ids[rows], scene.bg_xs[rows], scene.bg_ys[rows], scene.bg_angle_deg[rows]):
             move(vid, "", -1, x, y, a, 2)
     except libsumo.TraCIException as exc:
         raise _failed(scene, k, vid, exc) from exc

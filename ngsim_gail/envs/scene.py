@@ -18,6 +18,7 @@ import pandas as pd
 import sumo_networks as net
 from preprocessing.schema import FRAME_S
 
+from .geometry import box_centres
 from .lanes import LaneMap
 
 REQUIRED_COLUMNS = ("vehicle_id", "frame", "time_s", "x_m", "y_m", "heading_rad", "speed_mps",
@@ -93,6 +94,11 @@ class Trajectories:
         self.lane = frame["lane"].to_numpy(np.int64)
         self.length = frame["length_m"].to_numpy(float)
         self.width = frame["width_m"].to_numpy(float)
+        # derived once for all rows, so that cutting a scene at reset is only slicing
+        self.sumo_id = self.vid.astype(str).astype(object)
+        self.angle_deg = net.heading_to_sumo_angle(self.heading)
+        self.cx, self.cy = box_centres(self.x, self.y, self.heading, self.length)
+        self.vx, self.vy = self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)
         per_vehicle = frame.groupby("vehicle_id")["frame"].agg(["min", "max", "size"])
         self.first_frame = per_vehicle["min"]
         self.last_frame = per_vehicle["max"]
@@ -139,7 +145,9 @@ class Scene:
 
     Step ``k`` (0..horizon) is frame ``start_frame + k``, at data time ``t0_s + 0.1 k``.
     ``bg_*`` hold background rows sorted by (step, vehicle), with ``bg_step_rows[k]`` the slice of
-    step ``k``; ``enter[k]`` / ``leave[k]`` list the row indices of vehicles appearing at step
+    step ``k``; ``bg_cx, bg_cy`` are rectangle centres (m), ``bg_vx, bg_vy`` velocities (m/s);
+    ``bg_ids``, ``bg_xs``, ``bg_ys`` and ``bg_angle_deg`` are Python lists for the per-vehicle
+    libsumo calls. ``enter[k]`` / ``leave[k]`` list the row indices of vehicles appearing at step
     ``k`` and the SUMO ids of those gone since step ``k - 1``.
     """
 
@@ -164,6 +172,12 @@ class Scene:
     bg_width: np.ndarray
     bg_lane: np.ndarray
     bg_angle_deg: list
+    bg_xs: list
+    bg_ys: list
+    bg_cx: np.ndarray
+    bg_cy: np.ndarray
+    bg_vx: np.ndarray
+    bg_vy: np.ndarray
     bg_step_rows: list
     enter: list
     leave: list
@@ -264,10 +278,11 @@ def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.
         ego_x=ex, ego_y=ey, ego_heading=heading[is_ego], ego_speed=col(traj.speed)[is_ego],
         ego_lane=col(traj.lane)[is_ego], ego_length=float(col(traj.length)[is_ego][0]),
         ego_width=float(col(traj.width)[is_ego][0]),
-        bg_ids=[str(v) for v in b_vid.tolist()], bg_x=bx, bg_y=by, bg_heading=heading[bg],
+        bg_ids=col(traj.sumo_id)[bg].tolist(), bg_x=bx, bg_y=by, bg_heading=heading[bg],
         bg_speed=col(traj.speed)[bg], bg_length=col(traj.length)[bg], bg_width=col(traj.width)[bg],
-        bg_lane=col(traj.lane)[bg],
-        bg_angle_deg=net.heading_to_sumo_angle(heading[bg]).tolist(),
+        bg_lane=col(traj.lane)[bg], bg_angle_deg=col(traj.angle_deg)[bg].tolist(),
+        bg_xs=bx.tolist(), bg_ys=by.tolist(), bg_cx=col(traj.cx)[bg], bg_cy=col(traj.cy)[bg],
+        bg_vx=col(traj.vx)[bg], bg_vy=col(traj.vy)[bg],
         bg_step_rows=step_rows, enter=enter, leave=leave,
     )
 
