@@ -158,7 +158,9 @@ def detect_layout(source: Source) -> Layout:
         _check_header(source, names, RAW_COLUMNS)
         return Layout(LAYOUT_CSV, names, 1)
     fields = first.split()
-    if fields and all(_is_number(f) for f in fields):
+    numeric = sum(_is_number(f) for f in fields)
+    # a raw TXT row, even one with a bad field (reported with its field by the reader)
+    if fields and (numeric == len(fields) or (len(fields) == len(RAW_COLUMNS) and numeric >= len(fields) - 3)):
         return Layout(LAYOUT_RAW_TXT, RAW_COLUMNS, 0)
     raise InputError(source.name, "an NGSIM trajectory file: 18 numeric whitespace-separated fields "
                      "(raw TXT) or a CSV header starting with Vehicle_ID", line=1,

@@ -151,6 +151,8 @@ def report_markdown(report: dict) -> str:
 def _hist(ax, raw, cleaned, limit, bins, label):
     for data, name, colour in ((raw, "raw", "tab:red"), (cleaned, "cleaned", "tab:blue")):
         data = data[np.isfinite(data)]
+        if data.size == 0:
+            continue
         ax.hist(np.clip(data, bins[0], bins[-1]), bins=bins, histtype="step", lw=1.5, color=colour,
                 label=name, density=True)
     for s in (-limit, limit):

@@ -333,6 +333,9 @@ def leaders_and_followers(frame: np.ndarray, lane: np.ndarray, x_m: np.ndarray,
                           ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per row: id of the vehicle ahead and behind in the same lane and frame (0 = none), and
     the row index of the one ahead (-1 = none). Vectorised: one sort by (frame, lane, x)."""
+    if len(frame) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty.copy(), empty.copy()
     order = np.lexsort((x_m, lane, frame))
     f, ln = frame[order], lane[order]
     same_next = np.r_[(f[1:] == f[:-1]) & (ln[1:] == ln[:-1]), False]
