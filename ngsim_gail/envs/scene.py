@@ -95,7 +95,8 @@ class Trajectories:
         self.length = frame["length_m"].to_numpy(float)
         self.width = frame["width_m"].to_numpy(float)
         # derived once for all rows, so that cutting a scene at reset is only slicing
-        self.sumo_id = self.vid.astype(str).astype(object)
+        ids, self._id_index = np.unique(self.vid, return_inverse=True)
+        self._id_str = ids.astype(str).astype(object)  # one SUMO id string per vehicle, not per row
         self.angle_deg = net.heading_to_sumo_angle(self.heading)
         self.cx, self.cy = box_centres(self.x, self.y, self.heading, self.length)
         self.vx, self.vy = self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)
@@ -278,7 +279,7 @@ def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.
         ego_x=ex, ego_y=ey, ego_heading=heading[is_ego], ego_speed=col(traj.speed)[is_ego],
         ego_lane=col(traj.lane)[is_ego], ego_length=float(col(traj.length)[is_ego][0]),
         ego_width=float(col(traj.width)[is_ego][0]),
-        bg_ids=col(traj.sumo_id)[bg].tolist(), bg_x=bx, bg_y=by, bg_heading=heading[bg],
+        bg_ids=traj._id_str[col(traj._id_index)[bg]].tolist(), bg_x=bx, bg_y=by, bg_heading=heading[bg],
         bg_speed=col(traj.speed)[bg], bg_length=col(traj.length)[bg], bg_width=col(traj.width)[bg],
         bg_lane=col(traj.lane)[bg], bg_angle_deg=col(traj.angle_deg)[bg].tolist(),
         bg_xs=bx.tolist(), bg_ys=by.tolist(), bg_cx=col(traj.cx)[bg], bg_cy=col(traj.cy)[bg],
