@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 import sumo_networks as net
 from preprocessing.schema import FRAME_S
@@ -53,9 +54,11 @@ class Trajectories:
             if not path.is_file():
                 raise SceneError(f"{self.name}: no such trajectory file")
             try:
-                frame = pd.read_parquet(path)
+                columns = pq.read_schema(path).names
             except Exception as exc:  # pyarrow raises several types for non-Parquet input
                 raise SceneError(f"{self.name}: not a readable Parquet file ({exc})") from exc
+            # read only what the simulation needs: a period holds over a million rows
+            frame = pd.read_parquet(path, columns=[c for c in REQUIRED_COLUMNS if c in columns])
         missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
         if missing:
             raise SceneError(f"{self.name}: missing column(s) {missing}; the cleaned schema "
