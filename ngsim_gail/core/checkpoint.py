@@ -32,6 +32,7 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     buffer = io.BytesIO()
     torch.save({"format": FORMAT, "version": VERSION, **state}, buffer)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(buffer.getvalue())

@@ -131,6 +131,7 @@ def write_expert_data(path: str | Path, observations: np.ndarray, actions: np.nd
     validate(data, path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
     try:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, observations=observations, actions=actions, rewards=rewards,

@@ -84,6 +84,7 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=out.stem, suffix=out.suffix)
     os.close(fd)
+    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
     try:
         fig.savefig(tmp, dpi=120)
         os.replace(tmp, out)

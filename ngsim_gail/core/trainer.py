@@ -344,6 +344,7 @@ def _config_diff(a: Config, b: Config) -> str:
 def _atomic_write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
     os.replace(tmp, path)
