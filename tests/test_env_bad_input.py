@@ -175,3 +175,14 @@ def test_a_sumo_teleport_is_an_error_not_silent():
         with pytest.raises(SimulationError, match=r"SUMO teleported \['ego'\] at t=1.1 s"):
             for _ in range(30):
                 env.step(ZERO)
+
+
+def test_action_bounds_are_configurable_and_checked():
+    with NgsimI80Env(three_car_scene(), ego_id=1, horizon=5, accel_bounds_mps2=(-3.0, 2.0),
+                     turn_rate_bounds_radps=(-0.1, 0.1)) as env:
+        assert env.action_space.low.tolist() == pytest.approx([-3.0, -0.1])
+        env.reset(seed=0)
+        with pytest.raises(ValueError, match=r"accel_mps2 in \[-3.0, 2.0\]"):
+            env.step(np.array([2.5, 0.0]))
+    with pytest.raises(ValueError, match="low < high"):
+        NgsimI80Env(three_car_scene(), accel_bounds_mps2=(1.0, -1.0))

@@ -92,6 +92,10 @@ class NgsimI80Env(gym.Env):
         SUMO has finished them (at the next reset or at ``close()``).
     render_mode:
         ``None`` or ``"rgb_array"`` (headless top-down frame).
+    sumo_options:
+        Extra SUMO options for every load; one named like a default replaces it.
+    accel_bounds_mps2, turn_rate_bounds_radps:
+        The action space's bounds (default (-5, 5) m/s^2 and (-0.5, 0.5) rad/s).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / FRAME_S))}
@@ -100,7 +104,9 @@ class NgsimI80Env(gym.Env):
                  horizon: int = 100, driver: str = "policy", background: str = "replay",
                  n_beams: int = 20, max_range_m: float = 100.0,
                  fcd_output: str | Path | None = None, render_mode: str | None = None,
-                 net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None):
+                 net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None,
+                 accel_bounds_mps2: tuple[float, float] = kinematics.ACCEL_BOUNDS_MPS2,
+                 turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS):
         if driver not in DRIVERS:
             raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
         if background not in BACKGROUNDS:
@@ -119,7 +125,7 @@ class NgsimI80Env(gym.Env):
         self.sumo_options = list(sumo_options or [])
         self.lanes = lane_map(self.net_file)
         self.beam_rel = geometry.beam_angles(self.n_beams)
-        self.action_space = kinematics.action_space()
+        self.action_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
         self._action_bounds = (self.action_space.low.tolist(), self.action_space.high.tolist())
         n_obs = len(CORE_FEATURES) + 2 * self.n_beams + len(FLAG_FEATURES)
         low = np.full(n_obs, -np.inf, dtype=np.float32)

@@ -26,10 +26,14 @@ TURN_RATE_BOUNDS_RADPS = (-0.5, 0.5)
 """Yaw-rate range, rad/s (a highway lane change needs well under 0.1 rad/s)."""
 
 
-def action_space() -> spaces.Box:
-    """Box(2): ``[accel_mps2, turn_rate_radps]`` within the bounds above."""
-    low = np.array([ACCEL_BOUNDS_MPS2[0], TURN_RATE_BOUNDS_RADPS[0]], dtype=np.float32)
-    high = np.array([ACCEL_BOUNDS_MPS2[1], TURN_RATE_BOUNDS_RADPS[1]], dtype=np.float32)
+def action_space(accel_bounds_mps2: tuple[float, float] = ACCEL_BOUNDS_MPS2,
+                 turn_rate_bounds_radps: tuple[float, float] = TURN_RATE_BOUNDS_RADPS) -> spaces.Box:
+    """Box(2): ``[accel_mps2, turn_rate_radps]`` within the given bounds (defaults above)."""
+    if not (accel_bounds_mps2[0] < accel_bounds_mps2[1] and turn_rate_bounds_radps[0] < turn_rate_bounds_radps[1]):
+        raise ValueError(f"action bounds must be (low, high) with low < high, got {accel_bounds_mps2} "
+                         f"and {turn_rate_bounds_radps}")
+    low = np.array([accel_bounds_mps2[0], turn_rate_bounds_radps[0]], dtype=np.float32)
+    high = np.array([accel_bounds_mps2[1], turn_rate_bounds_radps[1]], dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
