@@ -82,6 +82,19 @@ def test_driving_into_a_stopped_car_is_a_collision():
             env.step(np.zeros(2, dtype=np.float32))
 
 
+def test_flags_without_termination_run_to_the_horizon():
+    scene = straight_scene([{"id": 1, "x_m": 100.0, "y_m": LANE[4], "speed_mps": 10.0},
+                            {"id": 2, "x_m": 112.0, "y_m": LANE[4], "speed_mps": 0.0}], 40)
+    with NgsimI80Env(scene, ego_id=1, horizon=30, terminate_on_flags=False) as env:
+        env.reset(seed=0)
+        flags = []
+        for _ in range(30):
+            obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
+            flags.append(obs[F["collision"]])
+            assert not term
+        assert trunc and flags[7] == 1.0 and sum(flags) > 3  # hit at the 8th step, as above
+
+
 def test_steering_off_the_left_edge_is_offroad():
     scene = straight_scene([{"id": 1, "x_m": 300.0, "y_m": LANE[1], "speed_mps": 15.0}], 60)
     with NgsimI80Env(scene, ego_id=1, horizon=50) as env:

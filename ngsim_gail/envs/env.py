@@ -96,6 +96,10 @@ class NgsimI80Env(gym.Env):
         Extra SUMO options for every load; one named like a default replaces it.
     accel_bounds_mps2, turn_rate_bounds_radps:
         The action space's bounds (default (-5, 5) m/s^2 and (-0.5, 0.5) rad/s).
+    terminate_on_flags:
+        Whether a collision, off-road or reversing flag terminates the episode (default, as in
+        the thesis). ``False`` keeps the flags in the observation but runs to the horizon, e.g.
+        to extract expert data through NGSIM's recorded tracking overlaps.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / FRAME_S))}
@@ -106,7 +110,8 @@ class NgsimI80Env(gym.Env):
                  fcd_output: str | Path | None = None, render_mode: str | None = None,
                  net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None,
                  accel_bounds_mps2: tuple[float, float] = kinematics.ACCEL_BOUNDS_MPS2,
-                 turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS):
+                 turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
+                 terminate_on_flags: bool = True):
         if driver not in DRIVERS:
             raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
         if background not in BACKGROUNDS:
@@ -123,6 +128,7 @@ class NgsimI80Env(gym.Env):
         self.render_mode = render_mode
         self.net_file = str(net_file)
         self.sumo_options = list(sumo_options or [])
+        self.terminate_on_flags = bool(terminate_on_flags)
         self.lanes = lane_map(self.net_file)
         self.beam_rel = geometry.beam_angles(self.n_beams)
         self.action_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
@@ -206,7 +212,8 @@ class NgsimI80Env(gym.Env):
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
         obs, info = self._observe(k)
-        terminated = bool(obs[-3:].any())
+        # the ego leaving the network ends any episode: there is nothing left to drive
+        terminated = bool(obs[-3:].any()) if self.terminate_on_flags else EGO in self._arrived
         truncated = (k >= self.horizon) and not terminated
         self._ready = not (terminated or truncated)
         return obs, 0.0, terminated, truncated, info
