@@ -2,6 +2,9 @@
 
 Exit codes: 0 success, 2 bad input (unknown env / algo / preset, wrong or corrupt file, occupied run
 directory), 1 a run that diverged (NaN) or failed otherwise.
+
+``python -m ngsim_gail.core.cli`` runs the same commands without the other parts' parsers (sweeps
+launch their runs this way, so a run depends on nothing but the core).
 """
 
 from __future__ import annotations
@@ -189,3 +192,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--resume", action="store_true")
     sw.add_argument("--force", action="store_true")
     sw.set_defaults(func=_cmd_sweep)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ngsim-gail", description="The learning core's commands.")
+    register(parser.add_subparsers(dest="command", metavar="COMMAND"))
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

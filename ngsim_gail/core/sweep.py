@@ -1,6 +1,7 @@
 """A grid of runs, algorithms × envs × seeds: local parallel processes, or tasks on a Ray cluster.
 
-Every run is an ordinary ``ngsim-gail train`` (or ``expert train`` for ``trpo``) into
+Every run is an ordinary ``ngsim-gail train`` (or ``expert train`` for ``trpo``; launched as
+``python -m ngsim_gail.core.cli``) into
 ``OUT/ALGO-ENV-sSEED``, so a sweep's runs can be resumed, plotted and inspected one by one. Locally each
 run is a child process (``--workers`` at a time; its output goes to ``OUT/ALGO-ENV-sSEED.log``). With
 ``--ray-address`` each run is a Ray task (one CPU each) calling the same command line in a Ray worker:
@@ -78,7 +79,7 @@ def _run_local(runs: list[tuple[Path, list[str]]], workers: int) -> list[int]:
             i, (run_dir, argv) = pending.pop(0)
             run_dir.parent.mkdir(parents=True, exist_ok=True)
             log = open(run_dir.parent / f"{run_dir.name}.log", "w")
-            proc = subprocess.Popen([sys.executable, "-m", "ngsim_gail.cli", *argv], stdout=log,
+            proc = subprocess.Popen([sys.executable, "-m", "ngsim_gail.core.cli", *argv], stdout=log,
                                     stderr=subprocess.STDOUT)
             print(f"started {run_dir} (pid {proc.pid})", flush=True)
             running[i] = (proc, log)
@@ -93,7 +94,7 @@ def _run_local(runs: list[tuple[Path, list[str]]], workers: int) -> list[int]:
 
 
 def _cli_in_worker(argv: list[str]) -> int:
-    from ngsim_gail.cli import main
+    from ngsim_gail.core.cli import main
 
     return main(argv)
 
