@@ -76,3 +76,21 @@ def test_bad_checkpoint_and_trajectory_files_exit_2(traffic_parquet, tmp_path, c
     assert run("--trajectories", tmp_path / "none.parquet", "--random", "--driver", "expert",
                "--fcd-output", tmp_path / "x.xml", "--seed", 0) == 2
     assert "no such trajectory file" in capsys.readouterr().err
+
+
+def test_policy_emitting_nan_fails_cleanly_without_output(traffic, traffic_parquet, tmp_path, capsys):
+    import torch
+
+    from ngsim_gail.core.checkpoint import save_checkpoint
+    from ngsim_gail.core.policies import make_policy
+
+    with NgsimI80Env(traffic) as env:
+        policy = make_policy(env.observation_space, env.action_space, hidden=(8,))
+    with torch.no_grad():
+        next(policy.mean_net.parameters()).fill_(float("nan"))
+    ckpt = save_checkpoint(tmp_path / "nan.pt", {"policy_spec": policy.spec(), "policy": policy.state_dict()})
+    out = tmp_path / "nan.xml"
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", ckpt, "--fcd-output", out,
+               "--seed", 0, "--horizon", 10) == 2
+    assert "nan" in capsys.readouterr().err.lower()  # torch's or the env's check, both ValueErrors
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nan.pt"]  # no output, no leftovers

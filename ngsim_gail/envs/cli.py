@@ -87,23 +87,31 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         except (ValueError, OSError, KeyError) as exc:  # CheckpointError is a ValueError
             print(f"ngsim-gail rollout: --driver {args.driver}: {exc}", file=sys.stderr)
             return 2
+    # the env writes the FCD here; it becomes the output only once the episode has succeeded
+    partial = fcd.with_name(f".{fcd.stem}.rollout-{os.getpid()}{fcd.suffix}")
     try:
         env = NgsimI80Env(args.trajectories, horizon=args.horizon, driver=env_driver,
-                          background=args.background, fcd_output=fcd)
-    except SceneError as exc:
+                          background=args.background, fcd_output=partial)
+    except ValueError as exc:  # SceneError is a ValueError
         print(f"ngsim-gail rollout: {exc}", file=sys.stderr)
         return 2
+    code = 0
     try:
         summary = rollout(env, policy, args.seed, ego_id=None if args.random else args.ego,
                           t_start_s=args.t_start)
-    except (SceneError, ValueError) as exc:
+    except ValueError as exc:  # bad scene or action: SceneError is a ValueError
         print(f"ngsim-gail rollout: {exc}", file=sys.stderr)
-        return 2
+        code = 2
     except (SimulationError, SumoStartError) as exc:
         print(f"ngsim-gail rollout: {exc}", file=sys.stderr)
-        return 1
+        code = 1
     finally:
-        env.close()  # SUMO finishes the FCD file, which then moves into place
+        env.close()  # SUMO finishes the FCD file
+        if code:
+            partial.unlink(missing_ok=True)
+    if code:
+        return code
+    os.replace(partial, fcd)
     config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
     _write_json_atomic(record, {"config": config, "summary": summary, "fcd_output": str(fcd)})
     print(f"rollout: ego {summary['ego_id']} from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
