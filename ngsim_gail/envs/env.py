@@ -38,7 +38,7 @@ from preprocessing.schema import FRAME_S
 from . import geometry, kinematics
 from .lanes import lane_map
 from .replay import SimulationError, add_routes, reactive_step, replay_step
-from .scene import Scene, Trajectories, make_scene
+from .scene import MAX_OFFROAD_M, Scene, Trajectories, make_scene
 from .sumo import SumoSession
 
 EGO = "ego"
@@ -130,6 +130,7 @@ class NgsimI80Env(gym.Env):
         self.sumo_options = list(sumo_options or [])
         self.terminate_on_flags = bool(terminate_on_flags)
         self.lanes = lane_map(self.net_file)
+        self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road raster now, not in a reset
         self.beam_rel = geometry.beam_angles(self.n_beams)
         self.action_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
         self._action_bounds = (self.action_space.low.tolist(), self.action_space.high.tolist())
