@@ -1,8 +1,9 @@
 """Returns reached by finished (or running) runs: experts and imitation, per algorithm and env.
 
 For every run directory it prints what training reached (the mean training return, stochastic policy,
-over its last 10 iterations; the best such value; the env steps used) and an evaluation of the latest
-checkpoint on fresh episodes with the mean action (deterministic) and with sampled actions. Runs of the
+over its last 10 iterations; the best such 10-iteration mean; the env steps used) and an evaluation of
+the latest checkpoint (its env steps shown) on fresh episodes with the mean action (deterministic) and
+with sampled actions. Runs of the
 same algorithm and env are then averaged over seeds and compared with the expert's return (the
 ``expert_return`` of the run's reference.json) and the thesis' scaled return (0 random, 1 solved).
 
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.policies import load_policy
 from ngsim_gail.core.rollout import _make_one
 from ngsim_gail.core.trainer import scaled_return
@@ -49,8 +51,8 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=10)
     args = ap.parse_args()
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
-    print(f"{'run':38s} {'steps':>9s} {'train(last10)':>13s} {'train best':>10s} {'eval det':>9s} "
-          f"{'eval stoch':>10s}")
+    print(f"{'run':38s} {'steps':>9s} {'train(last10)':>13s} {'train best':>10s} {'ckpt steps':>10s} "
+          f"{'eval det':>9s} {'eval stoch':>10s}")
     for run in args.run_dirs:
         cfg = json.loads((run / "config.json").read_text())
         ref = json.loads((run / "reference.json").read_text())
@@ -59,8 +61,9 @@ def main() -> None:
         best = float(m["true_return"].rolling(10, min_periods=1).mean().max())
         det = evaluate(run / "checkpoint.pt", cfg["env_id"], args.episodes, True)
         sto = evaluate(run / "checkpoint.pt", cfg["env_id"], args.episodes, False)
-        print(f"{run.name:38s} {int(m['env_steps'].iloc[-1]):9d} {last10:13.1f} {best:10.1f} {det:9.1f} "
-              f"{sto:10.1f}")
+        ckpt_steps = load_checkpoint(run / "checkpoint.pt")["env_steps"]
+        print(f"{run.name:38s} {int(m['env_steps'].iloc[-1]):9d} {last10:13.1f} {best:10.1f} {ckpt_steps:10d} "
+              f"{det:9.1f} {sto:10.1f}")
         groups[(cfg["algo"], cfg["env_id"])].append({"last10": last10, "det": det, "sto": sto, "ref": ref})
     print()
     for (algo, env), rows in sorted(groups.items()):
