@@ -42,7 +42,6 @@ class BCConfig:
     epochs: int = 200
     minibatch: int = 256
     lr: float = 1e-3
-    init_log_std: float = -1.0
     validation_fraction: float = 0.1
     """Share of the expert *episodes* held out to report the validation log-likelihood."""
     seed: int = 0
@@ -58,10 +57,11 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     refuse_existing([out], force)
     data = load_experts_for_env(expert, n_beams)
     torch.manual_seed(cfg.seed)
+    torch.set_num_threads(1)  # small nets: threads only contend on a shared machine
     rng = np.random.default_rng(cfg.seed)
     n_obs = len(feature_names(n_beams))
     obs_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-    policy = make_policy(obs_space, action_space(), cfg.hidden, cfg.init_log_std)
+    policy = make_policy(obs_space, action_space(), cfg.hidden)
     episode = np.repeat(np.arange(data.num_episodes), data.episode_lengths)
     n_val = int(round(cfg.validation_fraction * data.num_episodes)) if data.num_episodes > 1 else 0
     val_eps = rng.permutation(data.num_episodes)[:n_val]
@@ -69,10 +69,13 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     obs = torch.as_tensor(data.observations, dtype=torch.float32)
     act = torch.as_tensor(data.actions, dtype=torch.float32)
     policy.obs_rms.update(obs[~is_val])
+    with torch.no_grad():  # start from the actions' own spread: the two dims differ by ~100x
+        policy.log_std.copy_(act[~is_val].std(0).clamp_min(1e-3).log())
     train_idx = np.flatnonzero(~is_val)
     optimiser = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
+    best, best_state, best_epoch = -np.inf, None, 0
     bar = tqdm(range(cfg.epochs), desc="behavioural cloning", unit="epoch", disable=not progress)
-    for _ in bar:
+    for epoch in bar:
         perm = rng.permutation(train_idx)
         for start in range(0, len(perm), cfg.minibatch):
             idx = torch.as_tensor(perm[start:start + cfg.minibatch])
@@ -80,12 +83,20 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
             optimiser.zero_grad()
             nll.backward()
             optimiser.step()
-        bar.set_postfix(nll=f"{float(nll):.3f}")
+        if is_val.any():  # early stopping: keep the epoch that best predicts unseen drivers
+            with torch.no_grad():
+                val = float(policy.distribution(obs[is_val]).log_prob(act[is_val]).mean())
+            if val > best:
+                best, best_epoch = val, epoch + 1
+                best_state = {k: v.clone() for k, v in policy.state_dict().items()}
+        bar.set_postfix(nll=f"{float(nll.detach()):.3f}", val_ll=f"{best:.3f}")
+    if best_state is not None:
+        policy.load_state_dict(best_state)
     with torch.no_grad():
         train_ll = float(policy.distribution(obs[~is_val]).log_prob(act[~is_val]).mean())
-        val_ll = float(policy.distribution(obs[is_val]).log_prob(act[is_val]).mean()) if is_val.any() else float("nan")
+        val_ll = best if is_val.any() else float("nan")
     summary = {"train_log_likelihood": train_ll, "validation_log_likelihood": val_ll,
-               "pairs": int(len(obs)), "episodes": data.num_episodes,
+               "pairs": int(len(obs)), "episodes": data.num_episodes, "best_epoch": best_epoch,
                "action_std": policy.log_std.exp().tolist()}
     config = {"algo": "bc", "env_id": TRAIN_ENV_ID, "env_kwargs": {"n_beams": n_beams},
               "expert": str(expert), **{k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()}}

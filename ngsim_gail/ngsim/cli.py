@@ -1,6 +1,6 @@
 """``ngsim-gail ngsim {extract,train,evaluate,thesis,study}``: the driver-imitation study.
 
-    ngsim-gail ngsim extract  --trajectories clean.parquet --set train --out runs/experts.npz
+    ngsim-gail ngsim extract  --trajectories clean.parquet --vehicle-set train --out runs/experts.npz
     ngsim-gail ngsim train    --trajectories clean.parquet --expert runs/experts.npz --algo wgail-gp
     ngsim-gail ngsim evaluate --trajectories clean.parquet --policy wgail-gp=runs/train/checkpoint.pt \\
                               --bc runs/bc.pt --out runs/eval
@@ -43,7 +43,7 @@ def _guarded(fn):
 
 
 def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
-    """Ego ids from ``--egos`` or from the seeded split (``--set``, ``--max-vehicles``)."""
+    """Ego ids from ``--egos`` or from the seeded split (``--vehicle-set``, ``--max-vehicles``)."""
     if getattr(args, "egos", None):
         try:
             return [int(v) for v in args.egos.split(",") if v.strip()]
@@ -61,9 +61,9 @@ def _add_common(p: argparse.ArgumentParser, default_set: str | None) -> None:
     p.add_argument("--background", choices=("replay", "reactive"), default="replay")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     if default_set is not None:
-        p.add_argument("--set", dest="vehicle_set", choices=SETS, default=default_set,
+        p.add_argument("--vehicle-set", dest="vehicle_set", choices=SETS, default=default_set,
                        help=f"which vehicles of the split (default {default_set})")
-        p.add_argument("--egos", help="comma-separated vehicle ids instead of --set")
+        p.add_argument("--egos", help="comma-separated vehicle ids instead of --vehicle-set")
         p.add_argument("--max-vehicles", type=int, default=None, help="use only the first N of the set")
 
 
@@ -79,6 +79,95 @@ def _cmd_extract(args: argparse.Namespace) -> int:
     return 0
 
 
+@_guarded
+def _cmd_bc(args: argparse.Namespace) -> int:
+    from .baselines import BCConfig, train_bc
+
+    hidden = tuple(int(h) for h in args.hidden.split(","))
+    summary = train_bc(args.expert, args.out, BCConfig(hidden=hidden, epochs=args.epochs, seed=args.seed),
+                       force=args.force)
+    print(f"bc: {summary['pairs']} pairs, validation log-likelihood {summary['validation_log_likelihood']:.3f} "
+          f"(best epoch {summary['best_epoch']}), action std {summary['action_std']} -> {args.out}")
+    return 0
+
+
+@_guarded
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .train import ngsim_config, train
+
+    traj = load_trajectories(args.trajectories)
+    ids = chosen_egos(args, traj, args.vehicle_set)
+    cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
+                       args.background, preset=args.preset, overrides=args.set)
+    out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
+    trainer = train(cfg, out, args.expert, init_policy=args.init_policy, resume=args.resume, force=args.force)
+    print(f"train: done, {trainer.env_steps} env steps in {trainer.iteration} iterations; checkpoint "
+          f"{trainer.ckpt_path}, timing {out}/timing.csv")
+    return 0
+
+
+def _policy_models(specs: list[str], deterministic: bool):
+    from .baselines import load_env_policy
+    from .rollouts import Model
+
+    models = []
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        if not sep:
+            name, path = "policy", spec
+        policy = load_env_policy(path)
+        models.append(Model(name, "policy", lambda o, p=policy: p.act(o, deterministic=deterministic),
+                            deterministic=deterministic, source=path))
+    return models
+
+
+@_guarded
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .baselines import constant_velocity
+    from .evaluate import EvalConfig, evaluate
+    from .rollouts import Model
+
+    traj = load_trajectories(args.trajectories)
+    ids = chosen_egos(args, traj, args.vehicle_set)
+    models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic)
+    models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
+               Model("sumo", "sumo", source="SUMO's car-following and lane-change models")]
+    names = [m.name for m in models]
+    if len(set(names)) != len(names):
+        raise NgsimInputError(f"model names must differ, got {names}")
+    from .data import check_egos
+
+    check_egos(traj, ids, args.horizon)
+    cfg = EvalConfig(args.trajectories, tuple(ids), args.rollouts, args.horizon, args.background, args.seed,
+                     not args.no_fcd)
+    table = evaluate(traj, models, cfg, args.out, force=args.force)
+    cols = ["model", "rwse_position_5s", "offroad_rate", "collision_rate", "kl_speed_mps", "kl_accel_mps2"]
+    print(table[cols].to_string(index=False))
+    print(f"evaluate: {args.out}/report.md, metrics.csv, rwse.png, distributions.png, fcd/")
+    return 0
+
+
+@_guarded
+def _cmd_thesis(args: argparse.Namespace) -> int:
+    from .thesis import ThesisConfig, run_thesis
+
+    cfg = ThesisConfig(seeds=tuple(args.seeds), iterations=args.iterations, steps_per_iteration=args.steps_per_iteration,
+                       num_envs=args.num_envs, horizon=args.horizon, background=args.background,
+                       overrides=tuple(args.set or ()))
+    curves = run_thesis(args.trajectories, args.out, cfg, force=args.force)
+    print(curves.groupby("algo")["position_error_m"].describe()[["mean", "min", "max"]].to_string())
+    print(f"thesis: {args.out}/figure_4_6.png, curves.csv, summary.md")
+    return 0
+
+
+@_guarded
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import run_study
+
+    run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force)
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``ngsim`` command group."""
     top = subparsers.add_parser("ngsim", help="driver imitation on NGSIM I-80 (extract, train, evaluate, "
@@ -91,3 +180,53 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_common(p, "train")
     p.add_argument("--out", required=True, help="expert file to write (.npz, the core's format)")
     p.set_defaults(func=_cmd_extract)
+
+    p = sub.add_parser("bc", help="fit the behavioural-cloning baseline to an expert file")
+    p.add_argument("--expert", required=True)
+    p.add_argument("--out", required=True, help="checkpoint to write (core format)")
+    p.add_argument("--hidden", default="100,100", help="hidden layer sizes (default 100,100)")
+    p.add_argument("--epochs", type=int, default=300)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_bc)
+
+    p = sub.add_parser("train", help="GAIL / WGAIL / WGAIL-GP on the training vehicles (parallel SUMO envs)")
+    _add_common(p, "train")
+    p.add_argument("--expert", required=True, help="expert file from 'ngsim extract'")
+    p.add_argument("--algo", default="wgail-gp", choices=("trpo", "gail", "wgail", "wgail-gp"))
+    p.add_argument("--preset", help="core preset (default per algo)")
+    p.add_argument("--steps", type=int, default=200_000, help="total env steps (default 200000)")
+    p.add_argument("--num-envs", type=int, default=2, help="parallel SUMO processes (default 2)")
+    p.add_argument("--init-policy", help="start from this policy checkpoint (e.g. 'ngsim bc')")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
+    p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")
+    p.add_argument("--resume", action="store_true")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="RWSE, event rates and KL of policies and baselines on held-out vehicles")
+    _add_common(p, "test")
+    p.add_argument("--policy", action="append", metavar="NAME=CHECKPOINT", help="learned policy (repeatable)")
+    p.add_argument("--bc", help="behavioural-cloning checkpoint ('ngsim bc')")
+    p.add_argument("--rollouts", type=int, default=20, help="rollouts per vehicle (default 20)")
+    p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampling")
+    p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("thesis", help="the thesis' single overtaking trajectory: GAIL vs WGAIL-GP (Fig. 4.6)")
+    _add_common(p, None)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--iterations", type=int, default=50)
+    p.add_argument("--steps-per-iteration", type=int, default=1000)
+    p.add_argument("--num-envs", type=int, default=2)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=_cmd_thesis)
+
+    p = sub.add_parser("study", help="the whole study: data, experts, BC, WGAIL-GP, evaluation, report")
+    p.add_argument("--out", default="runs/study", help="output directory (default runs/study)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--ngsim", nargs="+", metavar="FILE", help="real NGSIM files instead of synthetic data")
+    p.add_argument("--full", action="store_true", help="full sizes (900 s of data, 1M steps) instead of quick")
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_study)

@@ -1,0 +1,209 @@
+"""The end-to-end study in one call: :func:`run_study`.
+
+1. data: synthesise I-80-like raw NGSIM data with SUMO (or read the given real NGSIM files) and
+   clean it (:mod:`preprocessing`) into a cleaned-trajectory Parquet file;
+2. split the vehicles by id (seeded) into training and held-out test vehicles;
+3. extract expert (observation, action) pairs of the training vehicles;
+4. fit the behavioural-cloning baseline on them;
+5. train WGAIL-GP on the training vehicles (started from the BC policy), briefly when ``quick``;
+6. evaluate WGAIL-GP, BC, constant velocity and SUMO's own models on the held-out vehicles;
+7. write ``REPORT.md`` (every model's numbers and whether the target figures were reached),
+   plots, FCD files, and ``study.json`` (the full configuration).
+
+SUMO routes for the replay are built by the env itself at every reset (one route per entry
+edge, ``ngsim_gail.envs.replay.add_routes``), so no route file is needed in between.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import pandas as pd
+
+from preprocessing.outputs import write_json, write_text
+
+from .baselines import BCConfig, constant_velocity, load_env_policy, train_bc
+from .data import NgsimInputError, load_trajectories, split_vehicles
+from .evaluate import EvalConfig, evaluate, markdown_table
+from .extract import extract_experts
+from .rollouts import Model
+from .train import ngsim_config, train
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Sizes of the study; :meth:`quick` fits in about 10 minutes on a 2-core machine."""
+
+    synth_duration_s: float = 900.0
+    horizon: int = 100
+    test_fraction: float = 0.2
+    max_train_vehicles: int | None = None
+    max_test_vehicles: int | None = 50
+    rollouts: int = 20
+    bc_epochs: int = 300
+    policy_hidden: tuple[int, ...] = (100, 100)
+    train_steps: int = 1_000_000
+    steps_per_iteration: int = 4000
+    num_envs: int = 2
+    background: str = "replay"
+    deterministic_policies: bool = False
+    """Roll learned policies out with their mean action instead of sampling (Kuefler et al. sample)."""
+    write_fcd: bool = True
+
+    @classmethod
+    def quick(cls) -> "StudyConfig":
+        return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=10, rollouts=5,
+                   bc_epochs=100, train_steps=16_000, steps_per_iteration=2000)
+
+
+def _stage(log, k: int, n: int, text: str, t0: float) -> None:
+    log(f"[{k}/{n}] {text} (t={time.perf_counter() - t0:.0f} s)")
+
+
+def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, force: bool,
+                 progress: bool = True, log: Callable[[str], None] = print) -> Path:
+    """Cleaned-trajectory Parquet of the study: synthetic I-80 data, or the real NGSIM files
+    (their largest period: the env replays one period's time axis)."""
+    from preprocessing.ngsim_io import read_ngsim  # noqa: PLC0415
+    from preprocessing.outputs import atomic_path  # noqa: PLC0415
+    from preprocessing.pipeline import clean_periods  # noqa: PLC0415
+
+    data_dir.mkdir(parents=True, exist_ok=True)
+    if ngsim_files:
+        files = [Path(f) for f in ngsim_files]
+        missing = [str(f) for f in files if not f.exists()]
+        if missing:
+            raise NgsimInputError(f"NGSIM file(s) {missing} do not exist")
+    else:
+        from preprocessing.synth import SynthConfig, synthesise  # noqa: PLC0415
+
+        files = [synthesise(data_dir, SynthConfig(duration_s=duration_s, seed=seed), force=force,
+                            progress=progress)["raw"]]
+    periods = clean_periods(read_ngsim(files), progress=progress)
+    if not periods:
+        raise NgsimInputError(f"{[str(f) for f in files]}: no trajectory rows")
+    period, (cleaned, _) = max(periods.items(), key=lambda kv: len(kv[1][0]))
+    if len(periods) > 1:
+        log(f"study: {len(periods)} periods read; using {period} ({len(cleaned)} rows), the largest")
+    path = data_dir / f"trajectories-{period}.clean.parquet"
+    with atomic_path(path) as tmp:
+        cleaned.to_parquet(tmp, index=False)
+    return path
+
+
+def check_targets(table: pd.DataFrame, learned: str = "wgail-gp") -> list[tuple[str, bool, str]]:
+    """The issue's target figures: (statement, reached, the numbers behind it)."""
+    r = table.set_index("model")
+    g, bc, cv = r.loc[learned], r.loc["bc"], r.loc["constant-velocity"]
+    out = []
+    for col, what in (("rwse_position_5s", "position RWSE at 5 s"), ("offroad_rate", "off-road rate")):
+        ok = bool(g[col] < cv[col] and g[col] < bc[col])
+        out.append((f"{learned} beats constant velocity and BC on {what}", ok,
+                    f"{learned} {g[col]:.3f}, constant velocity {cv[col]:.3f}, BC {bc[col]:.3f}"))
+    for col, what in (("kl_speed_mps", "speed"), ("kl_accel_mps2", "acceleration")):
+        out.append((f"{learned}'s KL divergence for {what} is below BC's", bool(g[col] < bc[col]),
+                    f"{learned} {g[col]:.3f}, BC {bc[col]:.3f}"))
+    return out
+
+
+def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool = True, force: bool = False,
+              config: StudyConfig | None = None, progress: bool = True,
+              log: Callable[[str], None] = print) -> dict[str, Path]:
+    """Run the whole study into ``out_dir`` (see module doc); returns the paths of its outputs.
+
+    ``config`` overrides the sizes (default :meth:`StudyConfig.quick` when ``quick``, else the full
+    study). Refuses an ``out_dir`` holding a finished study unless ``force``.
+    """
+    out = Path(out_dir)
+    cfg = config or (StudyConfig.quick() if quick else StudyConfig())
+    if ngsim_files and config is None and quick:
+        cfg = replace(cfg, synth_duration_s=0.0)
+    if (out / "study.json").exists() and not force:
+        raise FileExistsError(f"{out} holds a study (study.json); pass --force to run it again")
+    if force:
+        for sub in ("eval", "train"):
+            shutil.rmtree(out / sub, ignore_errors=True)
+    t0, n = time.perf_counter(), 7
+    source = "real NGSIM files " + ", ".join(map(str, ngsim_files)) if ngsim_files else \
+        f"{cfg.synth_duration_s:.0f} s of synthetic I-80 traffic (SUMO, corrupted like raw NGSIM)"
+    _stage(log, 1, n, f"data: {source}, cleaning", t0)
+    clean_path = prepare_data(out / "data", seed, ngsim_files, cfg.synth_duration_s, force, progress, log)
+    traj = load_trajectories(clean_path)
+    split = split_vehicles(traj, cfg.horizon, seed, cfg.test_fraction)
+    train_ids, test_ids = split.ids("train", cfg.max_train_vehicles), split.ids("test", cfg.max_test_vehicles)
+    write_json(out / "split.json", split.to_dict())
+    _stage(log, 2, n, f"split: {len(split.train)} training / {len(split.test)} held-out vehicles; using "
+                      f"{len(train_ids)} / {len(test_ids)}", t0)
+    _stage(log, 3, n, "extract experts of the training vehicles", t0)
+    experts = out / "experts.npz"
+    data = extract_experts(traj, train_ids, experts, cfg.horizon, cfg.background, seed, force=True,
+                           progress=progress)
+    _stage(log, 4, n, f"behavioural cloning on {len(data.observations)} pairs", t0)
+    bc_path = out / "bc.pt"
+    bc = train_bc(experts, bc_path, BCConfig(hidden=cfg.policy_hidden, epochs=cfg.bc_epochs, seed=seed),
+                  force=True, progress=progress)
+    log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
+        f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
+    _stage(log, 5, n, f"train WGAIL-GP for {cfg.train_steps} env steps, started from BC", t0)
+    core = ngsim_config("wgail-gp", clean_path, train_ids, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
+                        cfg.background, overrides=[f"policy_hidden={list(cfg.policy_hidden)}",
+                                                   f"steps_per_iteration={cfg.steps_per_iteration}",
+                                                   "checkpoint_every=5"])
+    trainer = train(core, out / "train", experts, init_policy=bc_path, force=True,
+                    log=lambda line: log("    " + line))
+    _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)
+    models = []
+    for name, path in (("wgail-gp", trainer.ckpt_path), ("bc", bc_path)):
+        policy = load_env_policy(path)
+        models.append(Model(name, "policy", lambda o, p=policy: p.act(o, deterministic=cfg.deterministic_policies),
+                            deterministic=cfg.deterministic_policies, source=str(path)))
+    models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
+               Model("sumo", "sumo", source="SUMO Krauss car following + LC2013 lane changing")]
+    ecfg = EvalConfig(str(clean_path), tuple(test_ids), cfg.rollouts, cfg.horizon, cfg.background, seed,
+                      cfg.write_fcd)
+    table = evaluate(traj, models, ecfg, out / "eval", force=True, progress=progress,
+                     extra_config={"study": asdict(cfg), "seed": seed})
+    _stage(log, 7, n, "report", t0)
+    targets = check_targets(table)
+    timing = pd.read_csv(out / "train" / "timing.csv")
+    report = _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing,
+                     time.perf_counter() - t0)
+    paths = {"report": out / "REPORT.md", "metrics": out / "eval" / "metrics.csv",
+             "eval_report": out / "eval" / "report.md", "rwse_plot": out / "eval" / "rwse.png",
+             "distributions_plot": out / "eval" / "distributions.png", "fcd": out / "eval" / "fcd",
+             "checkpoint": trainer.ckpt_path, "bc": bc_path, "experts": experts, "trajectories": clean_path}
+    write_text(paths["report"], report)
+    write_json(out / "study.json", {"config": asdict(cfg), "seed": seed, "ngsim_files": list(map(str, ngsim_files or [])),
+                                    "outputs": {k: str(v) for k, v in paths.items()},
+                                    "wall_time_s": round(time.perf_counter() - t0, 1)})
+    for statement, ok, numbers in targets:
+        log(f"    target {'REACHED' if ok else 'NOT reached'}: {statement} ({numbers})")
+    log(f"study done in {time.perf_counter() - t0:.0f} s: report {paths['report']}, table {paths['metrics']}, "
+        f"plots {paths['rwse_plot']} and {paths['distributions_plot']}, FCD files in {paths['fcd']}")
+    return paths
+
+
+def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing, wall_s) -> str:
+    cols = ["model", "rwse_position_1s", "rwse_position_3s", "rwse_position_5s", "rwse_speed_5s",
+            "rwse_lane_offset_5s", "collision_rate", "offroad_rate", "hard_brake_rate", "kl_speed_mps",
+            "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps", "kl_inv_ttc_per_s"]
+    lines = [
+        "# NGSIM I-80 driver-imitation study\n",
+        f"Data: {source}. Seed {seed}. {len(split.train)} training and {len(split.test)} held-out vehicles "
+        f"(split by vehicle id); {len(train_ids)} used for experts / training, {len(test_ids)} evaluated with "
+        f"{cfg.rollouts} rollouts of {cfg.horizon} steps each ({'mean actions' if cfg.deterministic_policies else 'sampled actions'} "
+        f"for learned policies). Total wall time {wall_s:.0f} s.\n",
+        f"BC: validation log-likelihood {bc['validation_log_likelihood']:.3f} per pair (best epoch "
+        f"{bc['best_epoch']}). WGAIL-GP: {cfg.train_steps} env steps from the BC policy, "
+        f"{timing['env_steps_per_s'].mean():.0f} env steps/s over {cfg.num_envs} SUMO processes, "
+        f"{100 * timing['env_share'].mean():.0f}% of training wall time in SUMO + features.\n",
+        "## Target figures\n"]
+    lines += [f"- {'reached' if ok else '**not reached**'}: {s} ({nums})" for s, ok, nums in targets]
+    lines += ["\n## Results (held-out vehicles)\n", markdown_table(table, cols), "",
+              "Full table: `eval/metrics.csv`; every horizon: `eval/report.md`; plots: `eval/rwse.png`, "
+              "`eval/distributions.png`; FCD of every rollout: `eval/fcd/<model>/`.\n"]
+    return "\n".join(lines)

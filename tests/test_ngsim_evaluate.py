@@ -1,0 +1,60 @@
+"""Evaluation end to end on real SUMO rollouts: the recording scores zero against itself,
+constant velocity does not; every output is written, nothing is overwritten without force."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ngsim_gail.envs import read_fcd
+from ngsim_gail.ngsim.baselines import constant_velocity
+from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories
+from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
+from ngsim_gail.ngsim.rollouts import Model
+from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
+
+
+@pytest.fixture(scope="module")
+def evaluated(study_parquet, tmp_path_factory):
+    traj = load_trajectories(study_parquet)
+    ids = tuple(eligible_vehicles(traj, 50)[:3].tolist())
+    out = tmp_path_factory.mktemp("eval")
+    models = [Model("replay", "expert", deterministic=True),
+              Model("constant-velocity", "policy", constant_velocity, deterministic=True),
+              Model("sumo", "sumo")]
+    cfg = EvalConfig(str(study_parquet), ids, rollouts=2, horizon=50, seed=0)
+    return traj, cfg, out, evaluate(traj, models, cfg, out, progress=False)
+
+
+def test_recording_scores_zero_against_itself_and_constant_velocity_does_not(evaluated):
+    _, _, _, table = evaluated
+    r = table.set_index("model")
+    for h in ("0.5", "1", "2", "3", "4", "5"):
+        assert r.loc["replay", f"rwse_position_{h}s"] == pytest.approx(0.0, abs=1e-9)
+        assert r.loc["replay", f"rwse_speed_{h}s"] == pytest.approx(0.0, abs=1e-9)
+    assert r.loc["replay", "kl_speed_mps"] == pytest.approx(0.0, abs=1e-9)
+    assert r.loc["replay", "collision_rate"] == 0.0 and r.loc["replay", "offroad_rate"] == 0.0
+    cv = [r.loc["constant-velocity", f"rwse_position_{h}s"] for h in ("0.5", "1", "2", "5")]
+    assert cv[0] > 0 and np.all(np.diff([v for v in cv if np.isfinite(v)]) > 0)  # error grows with horizon
+    assert r.loc["constant-velocity", "kl_accel_mps2"] > 1.0  # zero acceleration is not human
+    assert (r.loc["sumo", "rollouts"], r.loc["replay", "rollouts"]) == (6, 3)
+
+
+def test_outputs_are_written_and_fcd_files_readable(evaluated):
+    traj, cfg, out, table = evaluated
+    for name in ("metrics.csv", "report.md", "rwse.png", "distributions.png", "config.json"):
+        assert (out / name).stat().st_size > 0, name
+    assert pd.read_csv(out / "metrics.csv").shape[0] == 3
+    assert "RWSE of position" in (out / "report.md").read_text()
+    index = pd.read_csv(out / "fcd" / "sumo" / "rollouts.csv")
+    assert len(index) == 6 and set(index["ego_id"]) == set(cfg.ego_ids)
+    fcd = read_fcd(out / "fcd" / "sumo" / index["fcd_file"].iloc[0])
+    assert "ego" in set(fcd["vehicle_id"]) and fcd["time_s"].nunique() == 51
+    with pytest.raises(FileExistsError, match="--force"):
+        evaluate(traj, [], cfg, out, progress=False)
+
+
+def test_horizon_shorter_than_five_seconds_is_refused(study_parquet, tmp_path):
+    traj = load_trajectories(study_parquet)
+    cfg = EvalConfig(str(study_parquet), (1,), rollouts=1, horizon=30)
+    with pytest.raises(NgsimInputError, match="shorter than the longest RWSE horizon"):
+        evaluate(traj, [], cfg, tmp_path, progress=False)
