@@ -1,0 +1,28 @@
+"""The end-to-end study at toy size: synthetic I-80 data through cleaning, experts, BC,
+WGAIL-GP and evaluation to a report, in one call."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from ngsim_gail.ngsim.study import StudyConfig, check_targets, run_study
+
+
+@pytest.mark.slow
+def test_run_study_writes_report_table_plots_and_fcd(tmp_path):
+    cfg = StudyConfig(synth_duration_s=40.0, max_train_vehicles=4, max_test_vehicles=2, rollouts=1, bc_epochs=2,
+                      policy_hidden=(32,), train_steps=200, steps_per_iteration=200, num_envs=1)
+    lines = []
+    paths = run_study(tmp_path, seed=1, config=cfg, progress=False, log=lines.append)
+    assert [ln[:5] for ln in lines if ln.startswith("[")] == [f"[{k}/7]" for k in range(1, 8)]
+    table = pd.read_csv(paths["metrics"])
+    assert list(table["model"]) == ["wgail-gp", "bc", "constant-velocity", "sumo"]
+    report = paths["report"].read_text()
+    assert "## Target figures" in report and report.count("wgail-gp") >= 4
+    assert len(check_targets(table)) == 4
+    assert sum(1 for _ in paths["fcd"].rglob("rollout-*.xml.gz")) == 2 + 2 + 2 + 2 + 2  # human + 4 models
+    assert json.loads((tmp_path / "study.json").read_text())["config"]["train_steps"] == 200
+    assert (tmp_path / "train" / "timing.csv").is_file() and paths["rwse_plot"].stat().st_size > 0
+    with pytest.raises(FileExistsError, match="--force"):
+        run_study(tmp_path, seed=1, config=cfg, progress=False, log=lines.append)
