@@ -121,40 +121,50 @@ def symmetric_kernel_filter(values: np.ndarray, g: Groups, weights: np.ndarray) 
         inside = half >= j
         num += np.where(inside, w[j] * (shifted(x, j, 0.0) + shifted(x, -j, 0.0)), 0.0)
         den += np.where(inside, 2.0 * w[j], 0.0)
-    return num / den
+    with np.errstate(invalid="ignore", divide="ignore"):  # den = 0 only for an all-zero window
+        return num / den
 
 
-def local_linear_kernel_filter(values: np.ndarray, g: Groups, weights: np.ndarray) -> np.ndarray:
-    """Kernel-weighted local linear fit, evaluated at each row (weight ``weights[|j|]`` at offset j).
+def local_polynomial_filter(values: np.ndarray, g: Groups, weights: np.ndarray, degree: int = 1,
+                            chunk: int = 50_000) -> np.ndarray:
+    """Kernel-weighted local polynomial fit of ``degree``, evaluated at each row.
 
-    In the interior it equals the symmetric weighted average. Near a trajectory's ends the window
-    is cut to the samples that exist, and the straight-line fit keeps the estimate unbiased for a
-    vehicle moving steadily, with the full smoothing strength: shrinking the window instead
-    (Thiemann et al. 2008) leaves the first and last samples nearly raw, which explodes when
-    differentiated to accelerations.
+    Offset ``j`` (frames) gets weight ``weights[|j|]``; the window is cut to the samples of the
+    same trajectory. Degree 1 in the interior equals the weighted moving average; near the ends
+    the fit keeps a steadily moving vehicle unbiased with the full smoothing strength (shrinking
+    the window instead, as Thiemann et al. 2008 do, leaves the end samples nearly raw, which
+    explodes when differentiated). Degree 2 is also unbiased for constant acceleration.
+
+    Rows with the whole window inside their trajectory share one equivalent kernel (a single
+    vectorised convolution); only the rows near the ends solve their own small normal equations.
     """
     x = np.asarray(values, dtype=float)
     w = np.asarray(weights, dtype=float)
-    s0 = np.full_like(x, w[0])
-    s1 = np.zeros_like(x)
-    s2 = np.zeros_like(x)
-    t0 = w[0] * x
-    t1 = np.zeros_like(x)
-    for j in range(1, w.size):
-        for sign in (1, -1):
-            k = sign * j
-            inside = (g.pos + k >= 0) & (g.pos + k < g.size)
-            wk = np.where(inside, w[j], 0.0)
-            xk = shifted(x, k, 0.0)
-            s0 += wk
-            s1 += wk * k
-            s2 += wk * k * k
-            t0 += wk * xk
-            t1 += wk * k * xk
-    det = s0 * s2 - s1 * s1
-    with np.errstate(invalid="ignore", divide="ignore"):
-        fit = (s2 * t0 - s1 * t1) / det
-    return np.where(det > 1e-12, fit, t0 / s0)
+    reach = w.size - 1
+    offsets = np.arange(-reach, reach + 1)
+    kernel_w = w[np.abs(offsets)]
+    vander = np.vander(offsets, degree + 1, increasing=True).astype(float)
+    normal = vander.T @ (kernel_w[:, None] * vander)
+    equivalent = np.linalg.solve(normal, vander.T * kernel_w)[0]  # fit at offset 0 = sum e_j x_j
+    out = symmetric_kernel_filter(x, g, equivalent[reach:])
+    edge = np.flatnonzero((g.pos < reach) | (g.size - 1 - g.pos < reach))
+    for lo in range(0, edge.size, chunk):
+        rows = edge[lo:lo + chunk]
+        idx = rows[:, None] + offsets[None, :]
+        inside = (g.pos[rows, None] + offsets >= 0) & (g.pos[rows, None] + offsets < g.size[rows, None])
+        wk = np.where(inside, kernel_w, 0.0)
+        xk = x[np.clip(idx, 0, x.size - 1)]
+        a = np.einsum("rk,kp,kq->rpq", wk, vander, vander)
+        b = np.einsum("rk,kp,rk->rp", wk, vander, xk)
+        det = np.linalg.det(a)
+        ok = np.abs(det) > 1e-9 * a[:, 0, 0] ** (degree + 1)
+        wsum = wk.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):  # too short for the fit: weighted mean
+            fit = np.where(wsum > 0, (wk * xk).sum(axis=1) / wsum, x[rows])
+        if ok.any():
+            fit[ok] = np.linalg.solve(a[ok], b[ok][..., None])[:, 0, 0]
+        out[rows] = fit
+    return out
 
 
 def dilate(mask: np.ndarray, g: Groups, radius: int) -> np.ndarray:

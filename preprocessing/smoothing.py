@@ -8,6 +8,10 @@
   ``mode="interp"`` edge handling (a polynomial fitted to the first/last window).
 * ``butterworth``: first-order Butterworth low-pass at 1 Hz applied forwards and backwards
   (zero phase), the filter of Montanino & Punzo (2015), TR-B 80.
+* ``local_quadratic``: a local quadratic regression with Gaussian weights (std 1.2 s), the
+  pipeline's default. It is unbiased for constant acceleration, so it can smooth more strongly
+  than the others for the same position error; on the synthetic data it gives the lowest
+  position, speed and acceleration errors of the four (``benchmarks/bench_preprocessing_fidelity.py``).
 """
 
 from __future__ import annotations
@@ -17,17 +21,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from .grouped import Groups, local_linear_kernel_filter, symmetric_kernel_filter
+from .grouped import Groups, local_polynomial_filter, symmetric_kernel_filter
 from .schema import FRAME_S
 
-SMOOTHERS: tuple[str, ...] = ("sema", "savgol", "butterworth", "none")
+SMOOTHERS: tuple[str, ...] = ("local_quadratic", "sema", "savgol", "butterworth", "none")
 
 
 @dataclass(frozen=True)
 class SmootherConfig:
     """Which smoother to apply to positions, and its parameters (published defaults)."""
 
-    method: str = "sema"
+    method: str = "local_quadratic"
     sema_width_s: float = 0.5
     """Thiemann et al.'s T for positions, seconds; the window reaches 3T on each side."""
     sema_passes: int = 1
@@ -38,6 +42,8 @@ class SmootherConfig:
     savgol_order: int = 3
     butter_cutoff_hz: float = 1.0
     butter_order: int = 1
+    lq_width_s: float = 1.2
+    """Standard deviation of the local quadratic fit's Gaussian weights, seconds (window 3 std)."""
 
     def __post_init__(self):
         if self.method not in SMOOTHERS:
@@ -55,9 +61,18 @@ def smooth(values: np.ndarray, g: Groups, cfg: SmootherConfig) -> np.ndarray:
         return np.asarray(out, dtype=float)
     if cfg.method == "savgol":
         return savgol(values, g, cfg.savgol_window, cfg.savgol_order)
+    if cfg.method == "local_quadratic":
+        return local_quadratic(values, g, cfg.lq_width_s)
     if cfg.method == "butterworth":
         return butterworth(values, g, cfg.butter_cutoff_hz, cfg.butter_order)
     return np.asarray(values, dtype=float).copy()
+
+
+def local_quadratic(values: np.ndarray, g: Groups, width_s: float = 1.2, dt_s: float = FRAME_S) -> np.ndarray:
+    """Local quadratic regression with Gaussian weights of std ``width_s`` (window +-3 std)."""
+    reach = max(2, int(round(3.0 * width_s / dt_s)))
+    weights = np.exp(-0.5 * (np.arange(reach + 1) * dt_s / width_s) ** 2)
+    return local_polynomial_filter(values, g, weights, degree=2)
 
 
 def sema_weights(width_s: float, dt_s: float = FRAME_S) -> np.ndarray:
@@ -70,9 +85,9 @@ def sema(values: np.ndarray, g: Groups, width_s: float = 0.5) -> np.ndarray:
     """Symmetric exponential moving average (Thiemann et al. 2008) with width ``width_s``.
 
     Near the ends of a trajectory the same kernel is used in a local linear fit over the samples
-    that exist (see :func:`~preprocessing.grouped.local_linear_kernel_filter`).
+    that exist (see :func:`~preprocessing.grouped.local_polynomial_filter`).
     """
-    return local_linear_kernel_filter(values, g, sema_weights(width_s))
+    return local_polynomial_filter(values, g, sema_weights(width_s), degree=1)
 
 
 def savgol(values: np.ndarray, g: Groups, window: int = 21, order: int = 3) -> np.ndarray:

@@ -16,7 +16,7 @@ import pandas as pd
 import sumo_networks as net
 
 from .grouped import (Groups, angle_gradient, dilate, forward_fill, gradient, interpolate_rows,
-                      local_linear_kernel_filter, segment_sum, symmetric_kernel_filter)
+                      local_polynomial_filter, segment_sum, symmetric_kernel_filter)
 from .schema import FRAME_S
 from .smoothing import SmootherConfig, savgol, smooth
 
@@ -25,8 +25,8 @@ from .smoothing import SmootherConfig, savgol, smooth
 class CleanConfig:
     """Parameters of every cleaning step, with their defaults and units."""
 
-    smoother: SmootherConfig = field(default_factory=lambda: SmootherConfig(method="sema", sema_passes=2))
-    """Default: Thiemann's sEMA (T = 0.5 s) applied twice; see docs/preprocessing.md for why."""
+    smoother: SmootherConfig = field(default_factory=SmootherConfig)
+    """Default: local quadratic regression, Gaussian weights of 1.2 s (see docs/preprocessing.md)."""
     split_gap_frames: int = 10
     """A jump of more than this many frames inside one Vehicle_ID starts a new trajectory."""
     split_speed_mps: float = 60.0
@@ -159,7 +159,7 @@ def remove_outliers(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, d
     for col in ("x_m", "y_m"):
         v = df[col].to_numpy().astype(float)
         for _ in range(cfg.outlier_passes):
-            resid = v - local_linear_kernel_filter(v, g, kernel)
+            resid = v - local_polynomial_filter(v, g, kernel, degree=1)
             scale = 1.4826 * np.median(np.abs(resid)) if resid.size else 0.0
             bad = np.abs(resid) > max(cfg.outlier_sigmas * scale, cfg.outlier_min_m)
             if not bad.any():
