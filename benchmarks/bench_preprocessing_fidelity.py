@@ -1,0 +1,89 @@
+"""Fidelity of the cleaning against the synthetic data's truth (issue 2's first figure).
+
+Simulates one I-80-like period in SUMO (900 s, about 1.2 million rows), corrupts it with NGSIM's
+errors, then cleans it with each smoother (published defaults, repair step off, so the smoother
+alone is compared) and with the default pipeline, and prints the RMSE of position, speed and
+acceleration against the truth, with the issue's criteria:
+
+* default acceleration RMSE <= 1/4 of the raw data's and <= Savitzky-Golay (21, 3)'s;
+* default position RMSE <= the raw data's.
+
+    .venv/bin/python benchmarks/bench_preprocessing_fidelity.py [--duration-s 900] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from preprocessing.ngsim_io import to_network_frame
+from preprocessing.pipeline import clean
+from preprocessing.smoothing import SmootherConfig
+from preprocessing.steps import CleanConfig
+from preprocessing.synth import SynthConfig, corrupt, simulate
+
+
+def rmse(df: pd.DataFrame, truth: pd.DataFrame, speed: str, accel: str) -> dict[str, float]:
+    d = df.drop_duplicates(["source_id", "frame"]).merge(truth, on=["source_id", "frame"])
+    return {
+        "rows_compared": int(len(d)),
+        "position_m": float(np.sqrt(np.mean((d["x_m"] - d["t_x_m"]) ** 2 + (d["y_m"] - d["t_y_m"]) ** 2))),
+        "speed_mps": float(np.sqrt(np.mean((d[speed] - d["t_speed_mps"]) ** 2))),
+        "accel_mps2": float(np.sqrt(np.mean((d[accel] - d["t_accel_mps2"]) ** 2))),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration-s", type=float, default=900.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=Path, help="also write the figures here")
+    args = ap.parse_args()
+
+    cfg = SynthConfig(duration_s=args.duration_s, seed=args.seed)
+    t0 = time.perf_counter()
+    truth = simulate(cfg, progress=False)
+    raw, corrupt_id = corrupt(truth, cfg)
+    print(f"synthetic data: {len(raw):,} raw rows, {truth['true_id'].nunique():,} vehicles, "
+          f"SUMO + corruption {time.perf_counter() - t0:.1f} s (seed {args.seed})")
+    truth_cols = truth.assign(source_id=corrupt_id)[["source_id", "frame", "x_m", "y_m", "speed_mps", "accel_mps2"]]
+    truth_cols = truth_cols.rename(columns={c: f"t_{c}" for c in ("x_m", "y_m", "speed_mps", "accel_mps2")})
+    si = to_network_frame(raw)
+
+    results = {"raw (v_Vel, v_Acc as given)": rmse(si, truth_cols, "raw_speed_mps", "raw_accel_mps2")}
+    variants = [
+        ("sEMA, Thiemann T=0.5 s", CleanConfig(smoother=SmootherConfig(method="sema")), ("repair",)),
+        ("Savitzky-Golay (21, 3)", CleanConfig(smoother=SmootherConfig(method="savgol")), ("repair",)),
+        ("Butterworth 1st order 1 Hz", CleanConfig(smoother=SmootherConfig(method="butterworth")), ("repair",)),
+        ("local quadratic, Gauss 1.2 s", CleanConfig(smoother=SmootherConfig(method="local_quadratic")), ("repair",)),
+        ("default pipeline", CleanConfig(), ()),
+    ]
+    for name, ccfg, skip in variants:
+        cleaned, _ = clean(si, ccfg, skip, progress=False)
+        results[name] = rmse(cleaned, truth_cols, "speed_mps", "accel_mps2")
+
+    print(f"\n{'data':32s} {'position RMSE m':>16s} {'speed RMSE m/s':>15s} {'accel RMSE m/s2':>16s}")
+    for name, r in results.items():
+        print(f"{name:32s} {r['position_m']:16.3f} {r['speed_mps']:15.3f} {r['accel_mps2']:16.3f}")
+    raw_r, sg, default = results["raw (v_Vel, v_Acc as given)"], results["Savitzky-Golay (21, 3)"], results["default pipeline"]
+    checks = {
+        "default accel RMSE / raw accel RMSE <= 0.25": default["accel_mps2"] / raw_r["accel_mps2"],
+        "default accel RMSE / Savitzky-Golay(21,3) accel RMSE <= 1": default["accel_mps2"] / sg["accel_mps2"],
+        "default position RMSE / raw position RMSE <= 1": default["position_m"] / raw_r["position_m"],
+    }
+    limits = [0.25, 1.0, 1.0]
+    print()
+    for (label, ratio), limit in zip(checks.items(), limits):
+        print(f"{label:58s} ratio {ratio:.3f}  {'PASS' if ratio <= limit else 'FAIL'}")
+    if args.json:
+        args.json.write_text(json.dumps({"config": vars(args) | {"json": str(args.json)}, "rmse": results,
+                                         "ratios": checks}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""Speed and peak memory of cleaning one I-80 period (issue 2's second figure: 1.2 million rows
+in <= 60 s and <= 4 GB).
+
+The input is a full 900-s SUMO synthetic period written as raw NGSIM TXT (no tiling: SUMO makes
+about 1.2 million rows in well under a minute). Reading + validation, the cleaning pipeline and
+writing the Parquet are timed in a fresh subprocess, whose peak resident memory is reported. As a
+baseline measured in the same run, the same file is parsed with a bare ``pandas.read_csv``.
+The machine is shared: the load average is printed before and after.
+
+    .venv/bin/python benchmarks/bench_preprocessing_speed.py [--duration-s 900] [--input FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def measure(path: Path) -> dict:
+    """Runs in the subprocess: read, clean, write; returns timings and peak memory."""
+    import pandas as pd
+
+    from preprocessing.cli import write_parquet
+    from preprocessing.ngsim_io import read_ngsim
+    from preprocessing.pipeline import clean_periods
+    from preprocessing.schema import RAW_COLUMNS
+
+    t0 = time.perf_counter()
+    baseline = pd.read_csv(path, sep=r"\s+", header=None, names=list(RAW_COLUMNS))
+    t_base = time.perf_counter() - t0
+    n_rows = len(baseline)
+    del baseline
+    t0 = time.perf_counter()
+    raw = read_ngsim([path])
+    t_read = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    results = clean_periods(raw, progress=False)
+    t_clean = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        for period, (cleaned, steps) in results.items():
+            write_parquet(cleaned, Path(tmp) / f"{period}.parquet", steps, {})
+    t_write = time.perf_counter() - t0
+    steps = {s["step"]: s["seconds"] for _, (_, st) in results.items() for s in st}
+    return {"rows": n_rows, "cleaned_rows": sum(len(c) for c, _ in results.values()),
+            "baseline_read_csv_s": t_base, "read_validate_s": t_read, "clean_s": t_clean,
+            "write_parquet_s": t_write, "step_seconds": steps,
+            "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration-s", type=float, default=900.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--input", type=Path, help="use this NGSIM file instead of synthesising one")
+    ap.add_argument("--measure", type=Path, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.measure:
+        print(json.dumps(measure(args.measure)))
+        return
+
+    print(f"load average before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
+          f"({os.cpu_count()} CPUs)")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = args.input
+        if path is None:
+            from preprocessing.synth import SynthConfig, synthesise
+            t0 = time.perf_counter()
+            path = synthesise(Path(tmp), SynthConfig(duration_s=args.duration_s, seed=args.seed), progress=False)["raw"]
+            print(f"input: full SUMO synthetic period, {args.duration_s:.0f} s, written in {time.perf_counter() - t0:.1f} s "
+                  f"({path.stat().st_size / 1e6:.0f} MB)")
+        out = subprocess.run([sys.executable, __file__, "--measure", str(path)], capture_output=True,
+                             text=True, check=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+    total = r["read_validate_s"] + r["clean_s"]
+    print(f"rows: {r['rows']:,} raw -> {r['cleaned_rows']:,} cleaned")
+    print(f"baseline pandas.read_csv       {r['baseline_read_csv_s']:7.2f} s")
+    print(f"read + validate + SI frame     {r['read_validate_s']:7.2f} s  ({r['read_validate_s'] / r['baseline_read_csv_s']:.2f}x baseline)")
+    print(f"cleaning pipeline              {r['clean_s']:7.2f} s  ({r['clean_s'] / r['baseline_read_csv_s']:.2f}x baseline)")
+    print("   " + ", ".join(f"{k} {v:.2f}" for k, v in r["step_seconds"].items()))
+    print(f"write Parquet                  {r['write_parquet_s']:7.2f} s")
+    print(f"read + clean                   {total:7.2f} s  -> {r['rows'] / total:,.0f} rows/s   "
+          f"{'PASS' if total <= 60 else 'FAIL'} (<= 60 s)")
+    print(f"peak memory (subprocess RSS)   {r['peak_rss_gb']:7.2f} GB  {'PASS' if r['peak_rss_gb'] <= 4 else 'FAIL'} (<= 4 GB)")
+    print(f"load average after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
