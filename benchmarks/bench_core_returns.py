@@ -25,22 +25,15 @@ import pandas as pd
 
 from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.policies import load_policy
-from ngsim_gail.core.rollout import _make_one
+from ngsim_gail.core.rollout import make_env_fn, run_episode
 from ngsim_gail.core.trainer import scaled_return
 
 
 def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, seed: int = 10_000) -> float:
     policy = load_policy(checkpoint)
-    env = _make_one(env_id, {})()
-    returns = []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        done, total = False, 0.0
-        while not done:
-            obs, r, term, trunc, _ = env.step(policy.act(np.asarray(obs, np.float32), deterministic))
-            total += float(r)
-            done = term or trunc
-        returns.append(total)
+    env = make_env_fn(env_id, {})()
+    act = lambda obs: policy.act(np.asarray(obs, np.float32), deterministic)  # noqa: E731
+    returns = [run_episode(env, act, seed + k).total_return for k in range(episodes)]
     env.close()
     return float(np.mean(returns))
 

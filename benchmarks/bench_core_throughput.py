@@ -28,7 +28,7 @@ import torch
 from ngsim_gail.core.config import Config
 from ngsim_gail.core.expert_data import write_expert_data
 from ngsim_gail.core.policies import make_policy
-from ngsim_gail.core.rollout import Sampler, make_vector_env
+from ngsim_gail.core.rollout import Sampler, make_vector_env, run_episode
 from ngsim_gail.core.trainer import Trainer
 
 ENV = "Hopper-v5"
@@ -61,18 +61,12 @@ def sampling_rate(num_envs: int, steps: int) -> float:
 def stand_in_expert(path: Path) -> Path:
     env = gym.make(ENV)
     env.action_space.seed(0)
-    obs_l, act_l, lengths = [], [], []
-    while sum(lengths) < 18_000:
-        obs, _ = env.reset(seed=len(lengths))
-        done, n = False, 0
-        while not done:
-            a = env.action_space.sample()
-            nxt, _, term, trunc, _ = env.step(a)
-            obs_l.append(obs)
-            act_l.append(a)
-            obs, done, n = nxt, term or trunc, n + 1
-        lengths.append(n)
-    return write_expert_data(path, np.array(obs_l), np.array(act_l), np.array(lengths), ENV)
+    episodes = []
+    while sum(len(e.rewards) for e in episodes) < 18_000:
+        episodes.append(run_episode(env, lambda _obs: env.action_space.sample(), len(episodes)))
+    return write_expert_data(path, np.concatenate([e.observations for e in episodes]),
+                             np.concatenate([e.actions for e in episodes]), [len(e.rewards) for e in episodes],
+                             ENV)
 
 
 def full_rate(preset: str, expert: Path | None, num_envs: int, iterations: int, work: Path) -> dict:

@@ -15,6 +15,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
 from ngsim_gail.core.config import Config
 from ngsim_gail.core.expert_data import write_expert_data
+from ngsim_gail.core.rollout import run_episode
 
 # Tiny nets: more threads than one per xdist worker only oversubscribe the 2 CI cores.
 torch.set_num_threads(1)
@@ -29,22 +30,12 @@ def cartpole_controller(obs: np.ndarray) -> int:
 def write_cartpole_expert(path: Path, episodes: int = 4, seed: int = 0) -> Path:
     """Roll the controller out in the real CartPole-v1 and write an expert file."""
     env = gym.make("CartPole-v1")
-    obs_all, act_all, rew_all, lengths, terminated = [], [], [], [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        done, n = False, 0
-        while not done:
-            a = cartpole_controller(obs)
-            nxt, r, term, trunc, _ = env.step(a)
-            obs_all.append(obs)
-            act_all.append(a)
-            rew_all.append(r)
-            obs, done, n = nxt, term or trunc, n + 1
-        lengths.append(n)
-        terminated.append(term)
+    episodes = [run_episode(env, cartpole_controller, seed + k) for k in range(episodes)]
     env.close()
-    return write_expert_data(path, np.array(obs_all), np.array(act_all), np.array(lengths), "CartPole-v1",
-                             rewards=np.array(rew_all), episode_terminated=np.array(terminated))
+    return write_expert_data(path, np.concatenate([e.observations for e in episodes]),
+                             np.concatenate([e.actions for e in episodes]), [len(e.rewards) for e in episodes],
+                             "CartPole-v1", rewards=np.concatenate([e.rewards for e in episodes]),
+                             episode_terminated=[e.terminated for e in episodes])
 
 
 def small_config(**overrides) -> Config:

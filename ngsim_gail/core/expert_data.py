@@ -22,13 +22,14 @@ it); :func:`load_expert_data` reads one with ``allow_pickle=False`` and checks i
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ngsim_gail.core.atomic import atomic_write_bytes
 
 FORMAT_VERSION = 1
 REQUIRED = ("observations", "actions", "rewards", "episode_lengths", "episode_terminated",
@@ -129,21 +130,13 @@ def write_expert_data(path: str | Path, observations: np.ndarray, actions: np.nd
     data = ExpertData(observations, actions, rewards, lengths, terminated, str(env_id),
                       tuple(observations.shape[1:]), tuple(actions.shape[1:]))
     validate(data, path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, observations=observations, actions=actions, rewards=rewards,
-                     episode_lengths=lengths, episode_terminated=terminated,
-                     episode_returns=data.episode_returns, env_id=np.array(str(env_id)),
-                     obs_shape=np.array(data.obs_shape, np.int64),
-                     action_shape=np.array(data.action_shape, np.int64),
-                     mean_return=np.array(data.mean_return), format_version=np.array(FORMAT_VERSION))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buffer = io.BytesIO()
+    np.savez(buffer, observations=observations, actions=actions, rewards=rewards,
+             episode_lengths=lengths, episode_terminated=terminated,
+             episode_returns=data.episode_returns, env_id=np.array(str(env_id)),
+             obs_shape=np.array(data.obs_shape, np.int64), action_shape=np.array(data.action_shape, np.int64),
+             mean_return=np.array(data.mean_return), format_version=np.array(FORMAT_VERSION))
+    atomic_write_bytes(path, buffer.getvalue())
     return path
 
 

@@ -10,7 +10,7 @@ from tqdm import tqdm
 from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.core.policies import load_policy
-from ngsim_gail.core.rollout import _make_one, resolve_env_id
+from ngsim_gail.core.rollout import make_env_fn, resolve_env_id, run_episode
 
 
 def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, seed: int = 12345,
@@ -24,26 +24,18 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
     resolve_env_id(env_id)
     env_kwargs = ckpt["config"].get("env_kwargs", {}) if env_id == ckpt["config"]["env_id"] else {}
     policy = load_policy(checkpoint)
-    env = _make_one(env_id, env_kwargs)()
+    env = make_env_fn(env_id, env_kwargs)()
     if int(np.prod(env.observation_space.shape)) != policy.obs_dim:
         raise ValueError(f"{checkpoint}: policy observes {policy.obs_dim} values, {env_id} gives "
                          f"{env.observation_space.shape}")
-    obs_list, act_list, rew_list, lengths, terminated = [], [], [], [], []
+    act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)  # noqa: E731
     try:
-        for k in tqdm(range(trajectories), desc=f"expert {env_id}", unit="traj"):
-            obs, _ = env.reset(seed=seed + k)
-            done, n = False, 0
-            while not done:
-                action = policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)
-                next_obs, r, term, trunc, _ = env.step(action)
-                obs_list.append(np.asarray(obs, np.float32))
-                act_list.append(np.asarray(action))
-                rew_list.append(float(r))
-                obs, done, n = next_obs, term or trunc, n + 1
-            lengths.append(n)
-            terminated.append(bool(term))
+        episodes = [run_episode(env, act, seed + k)
+                    for k in tqdm(range(trajectories), desc=f"expert {env_id}", unit="traj")]
     finally:
         env.close()
-    write_expert_data(out, np.stack(obs_list), np.stack(act_list), np.asarray(lengths), env_id,
-                      rewards=np.asarray(rew_list), episode_terminated=np.asarray(terminated), force=force)
+    write_expert_data(out, np.concatenate([e.observations for e in episodes]),
+                      np.concatenate([e.actions for e in episodes]), [len(e.rewards) for e in episodes],
+                      env_id, rewards=np.concatenate([e.rewards for e in episodes]),
+                      episode_terminated=[e.terminated for e in episodes], force=force)
     return load_expert_data(out)

@@ -8,8 +8,6 @@ dotted line.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from ngsim_gail.core.atomic import atomic_output  # noqa: E402
 
 COLORS = {"gail": "tab:blue", "wgail": "tab:purple", "wgail-gp": "tab:orange", "trpo": "tab:gray"}
 
@@ -81,14 +81,9 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=out.stem, suffix=out.suffix)
-    os.close(fd)
-    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
     try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, out)
+        with atomic_output(out) as tmp:
+            fig.savefig(tmp, dpi=120, format=out.suffix.lstrip(".") or "png")
     finally:
         plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
     return out

@@ -27,46 +27,44 @@ class EnvIdError(ValueError):
     """The env id is not registered in Gymnasium."""
 
 
+def _import_env_modules(env_id: str) -> str:
+    """Import what registers ``env_id`` (``module:Id``'s module, else this project's env modules);
+    return the bare id."""
+    module, _, name = env_id.rpartition(":")
+    if module:
+        importlib.import_module(module)
+    elif name not in gym.registry:
+        for candidate in ENV_MODULES:
+            try:
+                importlib.import_module(candidate)
+            except ModuleNotFoundError:
+                continue
+    return name
+
+
 def resolve_env_id(env_id: str) -> gym.envs.registration.EnvSpec:
     """The EnvSpec of ``env_id`` (``module:Id`` imports ``module``), or a clear :class:`EnvIdError`."""
-    module, _, name = env_id.rpartition(":")
     try:
-        if module:
-            importlib.import_module(module)
-        try:
-            return gym.spec(name)
-        except gym.error.Error:
-            for candidate in ENV_MODULES:
-                try:
-                    importlib.import_module(candidate)
-                except ModuleNotFoundError:
-                    continue
-            return gym.spec(name)
+        return gym.spec(_import_env_modules(env_id))
     except (gym.error.Error, ModuleNotFoundError) as exc:
         raise EnvIdError(f"unknown env id {env_id!r}: {exc}. Use a registered Gymnasium id "
                          f"(e.g. Hopper-v5, Pendulum-v1) or module:Id to import the module that "
                          f"registers it") from exc
 
 
-def _make_one(env_id: str, kwargs: dict):
+def make_env_fn(env_id: str, kwargs: dict | None = None):
+    """A thunk making one env; AsyncVectorEnv runs it in a worker process, which registers the env itself."""
+    kwargs = dict(kwargs or {})
+
     def thunk() -> gym.Env:
-        module, _, _name = env_id.rpartition(":")
-        if module:  # each async worker process must register the env itself
-            importlib.import_module(module)
-        else:
-            for candidate in ENV_MODULES:
-                try:
-                    importlib.import_module(candidate)
-                except ModuleNotFoundError:
-                    pass
-        return gym.make(env_id.rpartition(":")[2], **kwargs)
+        return gym.make(_import_env_modules(env_id), **kwargs)
     return thunk
 
 
 def make_vector_env(env_id: str, num_envs: int, kind: str = "sync", env_kwargs: dict | None = None
                     ) -> gym.vector.VectorEnv:
     resolve_env_id(env_id)
-    fns = [_make_one(env_id, dict(env_kwargs or {})) for _ in range(num_envs)]
+    fns = [make_env_fn(env_id, dict(env_kwargs or {})) for _ in range(num_envs)]
     if kind == "sync":
         return gym.vector.SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
     if kind == "async":
@@ -156,22 +154,40 @@ class Sampler:
         self.envs.close()
 
 
-def random_policy_return(env_id: str, episodes: int, seed: int, env_kwargs: dict | None = None,
-                         max_steps: int = 10_000) -> float:
+@dataclass
+class Episode:
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+
+    @property
+    def total_return(self) -> float:
+        return float(self.rewards.sum())
+
+
+def run_episode(env: gym.Env, act, seed: int, max_steps: int = 10_000) -> Episode:
+    """One episode of a single env with ``act(obs) -> action``; ``max_steps`` guards envs without a limit."""
+    obs, _ = env.reset(seed=seed)
+    observations, actions, rewards = [], [], []
+    terminated = truncated = False
+    while not (terminated or truncated) and len(rewards) < max_steps:
+        action = act(obs)
+        next_obs, r, terminated, truncated, _ = env.step(action)
+        observations.append(np.asarray(obs, np.float32))
+        actions.append(np.asarray(action))
+        rewards.append(float(r))
+        obs = next_obs
+    return Episode(np.stack(observations), np.stack(actions), np.asarray(rewards), bool(terminated))
+
+
+def random_policy_return(env_id: str, episodes: int, seed: int, env_kwargs: dict | None = None) -> float:
     """Mean return of uniformly random actions: the 0 of the thesis' scaled return."""
-    env = _make_one(env_id, dict(env_kwargs or {}))()
+    env = make_env_fn(env_id, dict(env_kwargs or {}))()
     env.action_space.seed(seed)
-    returns = []
     try:
-        for k in range(episodes):
-            env.reset(seed=seed + k)
-            total, done, steps = 0.0, False, 0
-            while not done and steps < max_steps:  # guard envs without a time limit
-                _, r, terminated, truncated, _ = env.step(env.action_space.sample())
-                total += float(r)
-                done = terminated or truncated
-                steps += 1
-            returns.append(total)
+        returns = [run_episode(env, lambda _obs: env.action_space.sample(), seed + k).total_return
+                   for k in range(episodes)]
     finally:
         env.close()
     return float(np.mean(returns))

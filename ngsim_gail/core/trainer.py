@@ -19,8 +19,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -30,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from ngsim_gail.core.atomic import atomic_write_text
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
@@ -152,9 +151,9 @@ class Trainer:
             self._restore(resume_state)
         else:
             self.reference = self._reference()
-            _atomic_write_text(self.run_dir / "config.json", config.to_json() + "\n")
-            _atomic_write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
-            _atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
+            atomic_write_text(self.run_dir / "config.json", config.to_json() + "\n")
+            atomic_write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
+            atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
 
     # ------------------------------------------------------------------------------------------------
     def _prepare_run_dir(self, resume: bool, force: bool) -> dict | None:
@@ -341,20 +340,11 @@ def _config_diff(a: Config, b: Config) -> str:
     return ", ".join(f"{k} ({da[k]!r} vs {db[k]!r})" for k in da if da[k] != db[k])
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.chmod(tmp, 0o644)  # mkstemp's 0600 would survive os.replace
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def _truncate_metrics(path: Path, iteration: int) -> None:
     """Drop metric rows after the checkpoint's iteration (they will be recomputed identically)."""
     if not path.is_file():
-        _atomic_write_text(path, ",".join(METRICS_COLUMNS) + "\n")
+        atomic_write_text(path, ",".join(METRICS_COLUMNS) + "\n")
         return
     lines = path.read_text().splitlines()
     keep = [lines[0]] + [ln for ln in lines[1:] if ln and int(ln.split(",", 1)[0]) <= iteration]
-    _atomic_write_text(path, "\n".join(keep) + "\n")
+    atomic_write_text(path, "\n".join(keep) + "\n")
