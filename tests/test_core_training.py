@@ -189,3 +189,34 @@ def test_nan_reward_stops_with_clear_message_and_keeps_last_good_checkpoint(tmp_
     assert ckpt["iteration"] == 3
     assert all(torch.isfinite(t).all() for t in ckpt["policy"].values())
     assert len(pd.read_csv(run / "metrics.csv")) == 3
+
+
+def test_async_vector_env_samples_exactly_what_sync_does():
+    from ngsim_gail.core.policies import make_policy
+    from ngsim_gail.core.rollout import Sampler, make_vector_env
+
+    rollouts = []
+    for kind in ("sync", "async"):
+        envs = make_vector_env("Pendulum-v1", 2, kind)
+        torch.manual_seed(0)  # same policy weights, same action noise
+        policy = make_policy(envs.single_observation_space, envs.single_action_space, hidden=(8,))
+        sampler = Sampler(envs)
+        sampler.reset(7)
+        rollouts.append(sampler.collect(policy, 250))  # Pendulum truncates at 200: crosses an episode end
+        sampler.close()
+    sync, async_ = rollouts
+    np.testing.assert_array_equal(sync.obs, async_.obs)
+    np.testing.assert_array_equal(sync.next_obs, async_.next_obs)
+    assert sync.truncated[199].all() and not sync.terminated.any()
+    assert not np.array_equal(sync.next_obs[199], sync.obs[200])  # final obs kept, not the reset one
+    assert sync.episode_lengths == [200, 200]
+
+
+def test_gaussian_policy_checkpoint_acts_on_numpy_within_bounds(tmp_path):
+    Trainer(small_config(env_id="Pendulum-v1", total_env_steps=512), tmp_path / "run", log=quiet).train()
+    policy = load_policy(tmp_path / "run" / "checkpoint.pt")
+    one = policy.act(np.array([1.0, 0.0, 0.5], np.float32), deterministic=True)
+    batch = policy.act(np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32) * 100, deterministic=False)
+    assert one.shape == (1,) and batch.shape == (5, 1)
+    assert np.all(np.abs(batch) <= 2.0)  # Pendulum's torque bound
+    assert policy.obs_rms.count.item() > 500  # the observation statistics travelled with the policy
