@@ -45,9 +45,11 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     trainer = train(cfg, tmp / "run", tmp / "experts.npz", init_policy=tmp / "bc.pt", log=lines.append)
     assert trainer.env_steps == 400 and trainer.cfg.vector_env == "async"
     iteration_lines = [ln for ln in lines if ln.startswith("iter")]
-    assert len(iteration_lines) == 2 and all("env steps/s" in ln and "SUMO+features" in ln for ln in iteration_lines)
+    assert len(iteration_lines) == 2 and all("env steps/s" in ln and "SUMO+features" in ln and "learning" in ln for ln in iteration_lines)
     timing = pd.read_csv(tmp / "run" / "timing.csv")
     assert (timing["env_steps_per_s"] > 0).all() and timing["env_share"].between(0, 1).all()
+    assert (timing["env_share"] <= timing["sampling_share"] + 0.05).all()  # the envs run inside sampling
+    assert np.allclose(timing["sampling_share"] + timing["learning_share"], 1.0)
     policy = load_env_policy(trainer.ckpt_path)
     assert policy.obs_dim == 51 and policy.hidden == (32, 32)
     # resume: two more iterations continue the same run

@@ -43,7 +43,9 @@ class BCConfig:
     minibatch: int = 256
     lr: float = 1e-3
     validation_fraction: float = 0.1
-    """Share of the expert *episodes* held out to report the validation log-likelihood."""
+    """Share of the expert *episodes* held out for the validation log-likelihood (early stopping)."""
+    patience: int = 20
+    """Stop after this many epochs without a better validation log-likelihood."""
     seed: int = 0
 
 
@@ -89,6 +91,8 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
             if val > best:
                 best, best_epoch = val, epoch + 1
                 best_state = {k: v.clone() for k, v in policy.state_dict().items()}
+            elif epoch + 1 - best_epoch >= cfg.patience:
+                break
         bar.set_postfix(nll=f"{float(nll.detach()):.3f}", val_ll=f"{best:.3f}")
     if best_state is not None:
         policy.load_state_dict(best_state)

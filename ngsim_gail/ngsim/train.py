@@ -3,9 +3,10 @@
 The trainer runs ``NgsimI80Egos-v0`` (``NgsimI80-v0`` drawing its ego among the training
 vehicles; the held-out ones stay in the traffic as background) in ``num_envs`` processes
 (``AsyncVectorEnv``, one SUMO each). Its per-iteration line is extended with the env steps per
-second across the parallel envs and the share of wall time the workers spent inside the env
-(SUMO stepping and the feature code) against the rest (policy inference, inter-process
-transfer, discriminator and TRPO updates); the same figures go to ``timing.csv``.
+second across the parallel envs and three shares of the wall time: inside the env in the
+workers (SUMO stepping and feature code, mean over workers), sampling in all (the main process
+waiting for the envs, policy inference, inter-process transfer) and learning (discriminator,
+TRPO and value updates, checkpoints); the same figures go to ``timing.csv``.
 
 ``init_policy`` starts the policy from a behavioural-cloning checkpoint of the same shape
 (common practice that spares GAIL its first, random-driving iterations); a resumed run takes
@@ -45,9 +46,22 @@ class TimingLog:
         self._steps = 0
 
     def start(self, trainer: Trainer) -> None:
-        """Begin measuring (wall clock between iteration lines, env time per worker)."""
+        """Begin measuring (wall clock between iteration lines, env time per worker, sampling time)."""
         self.trainer, self._wall = trainer, time.perf_counter()
         self._steps, self._env = trainer.env_steps, float(np.mean(trainer.envs.call("env_seconds")))
+        self._sampling = 0.0
+        collect = trainer.sampler.collect
+
+        def timed_collect(*args, **kwargs):
+            # The core's trainer reports no per-phase times; timing its sampler call from outside
+            # splits an iteration into sampling (envs + inference + transfer) and learning.
+            t0 = time.perf_counter()
+            try:
+                return collect(*args, **kwargs)
+            finally:
+                self._sampling += time.perf_counter() - t0
+
+        trainer.sampler.collect = timed_collect
 
     def __call__(self, line: str) -> None:
         tr = self.trainer
@@ -57,16 +71,19 @@ class TimingLog:
         env_s = float(np.mean(tr.envs.call("env_seconds")))  # each worker's busy time inside the env
         now = time.perf_counter()
         wall, steps, env = now - self._wall, tr.env_steps - self._steps, env_s - self._env
+        sampling, self._sampling = self._sampling, 0.0
         self._wall, self._steps, self._env = now, tr.env_steps, env_s
+        share = (lambda x: min(x / wall, 1.0)) if wall > 0 else (lambda x: float("nan"))
         row = {"iteration": tr.iteration, "env_steps": tr.env_steps, "wall_s": wall,
                "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
-               "env_share": min(env / wall, 1.0) if wall > 0 else float("nan")}
+               "env_share": share(env), "sampling_share": share(sampling),
+               "learning_share": share(wall - sampling)}
         self.rows.append(row)
         if self.on_iteration is not None:
             self.on_iteration(tr, row)
-        self.log(f"{line}  | {row['env_steps_per_s']:6.0f} env steps/s over {tr.cfg.num_envs} envs, "
-                 f"SUMO+features {100 * row['env_share']:4.1f}% / learning+inference+IPC "
-                 f"{100 * (1 - row['env_share']):4.1f}% of wall time")
+        self.log(f"{line}  | {row['env_steps_per_s']:6.0f} env steps/s over {tr.cfg.num_envs} envs; wall time: "
+                 f"SUMO+features {100 * row['env_share']:4.1f}% (in the workers), sampling in all "
+                 f"{100 * row['sampling_share']:4.1f}%, learning {100 * row['learning_share']:4.1f}%")
 
 
 def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: int = 0,
@@ -114,6 +131,8 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, init_poli
         if old is not None:
             frame = pd.concat([old[old["iteration"] < frame["iteration"].min()], frame])
         write_text(path, frame.to_csv(index=False))
-        log(f"train: mean {frame['env_steps_per_s'].mean():.0f} env steps/s, {100 * frame['env_share'].mean():.1f}% "
-            f"of wall time in SUMO+features over {len(frame)} iterations")
+        log(f"train: mean {frame['env_steps_per_s'].mean():.0f} env steps/s; of the wall time "
+            f"{100 * frame['env_share'].mean():.1f}% in SUMO+features, {100 * frame['sampling_share'].mean():.1f}% "
+            f"sampling in all (envs, policy inference, inter-process waits), "
+            f"{100 * frame['learning_share'].mean():.1f}% learning, over {len(frame)} iterations")
     return trainer
