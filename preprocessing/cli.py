@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 
 from .errors import InputError, OutputExistsError
 from .ngsim_io import read_ngsim
-from .outputs import atomic_path, refuse_existing, write_json
+from .outputs import atomic_path, json_default, refuse_existing, write_json
 from .pipeline import REQUIRED_STEPS, STEPS, clean_periods, config_dict
 from .quality import REPORT_FILES, build_report, load_steps, write_report
 from .routes import check_routes, write_routes
@@ -53,8 +53,8 @@ def report_dir(out_dir: Path, period: str) -> Path:
 def write_parquet(cleaned, path: Path, steps: list[dict], config: dict) -> None:
     table = pa.Table.from_pandas(cleaned, preserve_index=False)
     meta = dict(table.schema.metadata or {})
-    meta[b"ngsim_gail.steps"] = json.dumps(steps, default=float).encode()
-    meta[b"ngsim_gail.config"] = json.dumps(config, default=str).encode()
+    meta[b"ngsim_gail.steps"] = json.dumps(steps, default=json_default).encode()
+    meta[b"ngsim_gail.config"] = json.dumps(config, default=json_default).encode()
     with atomic_path(path) as tmp:
         pq.write_table(table.replace_schema_metadata(meta), tmp)
 
@@ -65,7 +65,7 @@ def do_clean(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple[st
     """Read, clean and write every period of ``inputs``; returns the written paths per period."""
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    raw = read_ngsim(inputs, period)
+    raw = read_ngsim(inputs, period, progress=progress)
     if raw.empty:
         raise InputError(inputs[0], f"rows of period {period}" if period else "I-80 rows", got="none")
     periods = sorted(raw["period"].unique())

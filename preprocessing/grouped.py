@@ -229,6 +229,12 @@ def _segment_running_max(idx: np.ndarray, g: Groups) -> np.ndarray:
     return np.where(out >= 0, out, -1)
 
 
+def count_changes(values: np.ndarray, g: Groups) -> int:
+    """How often ``values`` changes from one row to the next inside a trajectory."""
+    v = np.asarray(values)
+    return int(((v[1:] != v[:-1]) & ~g.first[1:]).sum()) if v.size else 0
+
+
 def segment_sum(values: np.ndarray, g: Groups) -> np.ndarray:
     """Sum of ``values`` per trajectory."""
     return np.add.reduceat(np.asarray(values, dtype=float), g.start) if g.start.size else np.zeros(0)

@@ -28,6 +28,7 @@ from zoneinfo import ZoneInfo
 
 import numpy as np
 import pandas as pd
+from tqdm.auto import tqdm
 
 import sumo_networks as net
 
@@ -322,13 +323,16 @@ def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np
     raise InputError(source.name, expected, line=line, field=col, got=got)
 
 
-def read_source(source: Source, period: str | None = None) -> pd.DataFrame:
+def read_source(source: Source, period: str | None = None, progress: bool = False) -> pd.DataFrame:
     """Read one validated source into the SI network-frame layout of :data:`RAW_SI_COLUMNS`."""
     layout = detect_layout(source)
     parts = []
     n_rows = 0
+    bar = tqdm(desc=f"read {Path(source.name).name}", unit=" rows", unit_scale=True, leave=False,
+               disable=not progress or layout.kind != LAYOUT_COMBINED)  # the only slow layout
     for offset, block in _frames(source, layout, NEEDED_COLUMNS):
         n_rows += len(block)
+        bar.update(len(block))
         file_rows = offset + np.arange(len(block))
         if layout.kind == LAYOUT_COMBINED:
             keep = block["Location"].astype(str).str.strip().str.lower().isin(I80_LOCATIONS).to_numpy()
@@ -338,6 +342,7 @@ def read_source(source: Source, period: str | None = None) -> pd.DataFrame:
         if period is not None:
             si = si[si["period"] == period]
         parts.append(si)
+    bar.close()
     if n_rows == 0:
         raise InputError(source.name, "NGSIM trajectory rows", line=layout.header_lines + 1,
                          got="no data rows")
@@ -349,12 +354,12 @@ def _empty_si() -> pd.DataFrame:
     return pd.DataFrame({c: pd.Series(dtype=t) for c, t in RAW_SI_COLUMNS.items()})
 
 
-def read_ngsim(paths: Iterable[Path], period: str | None = None) -> pd.DataFrame:
+def read_ngsim(paths: Iterable[Path], period: str | None = None, progress: bool = False) -> pd.DataFrame:
     """Read and validate NGSIM files (any layout, plain/gzip/zip) into SI network-frame rows.
 
     ``period`` (e.g. ``"0400-0415"``) keeps only that period. Raises :class:`InputError`.
     """
-    parts = [read_source(src, period) for p in paths for src in sources(Path(p))]
+    parts = [read_source(src, period, progress) for p in paths for src in sources(Path(p))]
     out = pd.concat(parts, ignore_index=True) if parts else _empty_si()
     return out.astype(RAW_SI_COLUMNS)
 

@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .grouped import Groups, backward_difference  # noqa: E402
+from .grouped import Groups, backward_difference, count_changes  # noqa: E402
 from .outputs import atomic_path, write_json, write_text  # noqa: E402
 from .schema import FRAME_S  # noqa: E402
 
@@ -69,8 +69,7 @@ def indicators(view: pd.DataFrame) -> dict:
     window = pd.DataFrame({"key": g.code, "w": g.pos // 10, "c": change})
     full = g.pos < (g.size // 10) * 10  # only complete 1-s windows
     per_window = window[full].groupby(["key", "w"])["c"].sum()
-    lane = view["lane"].to_numpy()
-    lane_changes = int(((lane[1:] != lane[:-1]) & ~g.first[1:]).sum())
+    lane_changes = count_changes(view["lane"].to_numpy(), g)
     hours = len(view) * FRAME_S / 3600.0
     return {
         "rows": int(len(view)),

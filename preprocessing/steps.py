@@ -15,7 +15,8 @@ import pandas as pd
 
 import sumo_networks as net
 
-from .grouped import (Groups, angle_gradient, dilate, forward_fill, gradient, interpolate_rows,
+from .grouped import (Groups, angle_gradient, count_changes, dilate, forward_fill, gradient,
+                      interpolate_rows,
                       local_polynomial_filter, segment_sum, symmetric_kernel_filter)
 from .schema import FRAME_S
 from .smoothing import SmootherConfig, savgol, smooth
@@ -305,19 +306,14 @@ def lanes_from_position(x_m: np.ndarray, y_m: np.ndarray, g: Groups, hysteresis_
     return forward_fill(lane, sure, g).astype(np.int8)
 
 
-def _changes(values: np.ndarray, g: Groups) -> int:
-    v = np.asarray(values)
-    return int(((v[1:] != v[:-1]) & ~g.first[1:]).sum()) if v.size else 0
-
-
 def derive_lanes(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
     """Lane ids re-derived from the (smoothed) lateral position with hysteresis."""
     g = _groups(df)
     lane = lanes_from_position(df["x_m"].to_numpy(), df["y_m"].to_numpy(), g, cfg.lane_hysteresis_m)
     raw = df["raw_lane"].to_numpy()
     return df.assign(lane=lane), {
-        "raw_lane_changes": _changes(raw, g),
-        "lane_changes": _changes(lane, g),
+        "raw_lane_changes": count_changes(raw, g),
+        "lane_changes": count_changes(lane, g),
         "rows_lane_changed": int((lane != raw).sum()),
         "rows_lane_7": int((lane == net.RAMP_LANE_ID).sum()),
         "rows_lane_9": int((lane == net.SHOULDER_LANE_ID).sum()),

@@ -117,9 +117,23 @@ def _routes_xml(cfg: SynthConfig) -> str:
 def simulate(cfg: SynthConfig, progress: bool = True) -> pd.DataFrame:
     """Run SUMO and return the truth: one row per vehicle and 0.1 s frame inside the study area.
 
-    Columns: sumo_id, frame, x_m, y_m, speed_mps, accel_mps2, length_m, width_m, v_class.
+    Columns: sumo_id, true_id, frame, x_m, y_m, speed_mps, accel_mps2, length_m, width_m,
+    v_class, lane. libsumo holds one simulation per process and a second start silently replaces
+    the first, so when this process already runs one (an environment, say) the simulation runs in
+    a fresh child process instead.
     """
-    import libsumo as traci  # one simulation per process: started and closed here
+    import libsumo
+
+    if libsumo.simulation.isLoaded():
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            return pool.submit(_simulate_here, cfg, progress).result()
+    return _simulate_here(cfg, progress)
+
+
+def _simulate_here(cfg: SynthConfig, progress: bool) -> pd.DataFrame:
+    import libsumo as traci  # started and closed here
     from libsumo import constants as tc
 
     with tempfile.TemporaryDirectory() as tmp:

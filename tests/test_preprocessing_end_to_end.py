@@ -144,3 +144,17 @@ def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypat
     assert cfg["seed"] == 2 and cfg["synth"]["seed"] == 2
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--quiet"]) == 2
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--quiet", "--force"]) == 0
+
+
+def test_synth_leaves_a_running_libsumo_simulation_alone():
+    import libsumo
+    from preprocessing.synth import simulate
+    libsumo.start(["sumo", "-n", str(net.I80_NET), "--step-length", "0.1", "--no-step-log", "true"])
+    try:
+        for _ in range(7):
+            libsumo.simulationStep()
+        truth = simulate(SynthConfig(duration_s=20.0, warmup_s=20.0, seed=5), progress=False)
+        assert len(truth) > 1000
+        assert libsumo.simulation.isLoaded() and abs(libsumo.simulation.getTime() - 0.7) < 1e-9
+    finally:
+        libsumo.close()
