@@ -133,8 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, required=True, help="output folder")
     s.add_argument("--duration-s", type=float, default=SynthConfig.duration_s,
                    help="recorded seconds (default 900 = one NGSIM period, about 1.2 million rows)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--period", default=SynthConfig.period, help="period label the timestamps get")
+    s.add_argument("--seed", type=int, default=0, help="seed of the simulation and the corruption")
+    s.add_argument("--period", default=SynthConfig.period, help="period label the timestamps get (default 0400-0415)")
     s.add_argument("--force", action="store_true", help="overwrite existing outputs")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_synth)
@@ -143,34 +143,44 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                        description="Clean each I-80 period found in INPUT (recognised from Global_Time) "
                                    "with a pipeline of steps: " + ", ".join(STEPS) + ".")
-    c.add_argument("inputs", nargs="+", type=Path, metavar="INPUT")
+    c.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                   help="NGSIM files: raw TXT, official CSV or combined portal CSV; plain, .gz or .zip")
     c.add_argument("--out", type=Path, required=True, help="output folder")
-    c.add_argument("--period", help="clean only this period, e.g. 0400-0415")
-    c.add_argument("--smoother", choices=SMOOTHERS, default=CleanConfig().smoother.method)
-    c.add_argument("--sema-width-s", type=float, default=CleanConfig().smoother.sema_width_s)
-    c.add_argument("--sema-passes", type=int, default=CleanConfig().smoother.sema_passes)
-    c.add_argument("--savgol-window", type=int, default=SmootherConfig.savgol_window)
-    c.add_argument("--savgol-order", type=int, default=SmootherConfig.savgol_order)
-    c.add_argument("--butter-cutoff-hz", type=float, default=SmootherConfig.butter_cutoff_hz)
+    c.add_argument("--period", help="clean only this period, e.g. 0400-0415; every period found when omitted")
+    c.add_argument("--smoother", choices=SMOOTHERS, default=CleanConfig().smoother.method,
+                   help="position smoother (see docs/preprocessing.md)")
+    c.add_argument("--lq-width-s", type=float, default=SmootherConfig.lq_width_s,
+                   help="local_quadratic: std of the Gaussian weights, s")
+    c.add_argument("--sema-width-s", type=float, default=SmootherConfig.sema_width_s,
+                   help="sema: Thiemann et al.'s T, s")
+    c.add_argument("--sema-passes", type=int, default=SmootherConfig.sema_passes, help="sema: passes")
+    c.add_argument("--savgol-window", type=int, default=SmootherConfig.savgol_window,
+                   help="savgol: window, frames (odd)")
+    c.add_argument("--savgol-order", type=int, default=SmootherConfig.savgol_order, help="savgol: order")
+    c.add_argument("--butter-cutoff-hz", type=float, default=SmootherConfig.butter_cutoff_hz,
+                   help="butterworth: cut-off frequency, Hz")
     c.add_argument("--skip", action="append", default=[], metavar="STEP",
                    choices=[s for s in STEPS if s not in REQUIRED_STEPS],
-                   help="switch a step off (repeatable)")
-    c.add_argument("--min-frames", type=int, default=CleanConfig.min_frames)
-    c.add_argument("--split-gap-frames", type=int, default=CleanConfig.split_gap_frames)
-    c.add_argument("--no-report", action="store_true")
-    c.add_argument("--no-routes", action="store_true")
+                   help="switch a step off (repeatable); one of: "
+                        + ", ".join(s for s in STEPS if s not in REQUIRED_STEPS))
+    c.add_argument("--min-frames", type=int, default=CleanConfig.min_frames,
+                   help="drop trajectories shorter than this many 0.1-s frames")
+    c.add_argument("--split-gap-frames", type=int, default=CleanConfig.split_gap_frames,
+                   help="split a Vehicle_ID where its frames jump by more than this")
+    c.add_argument("--no-report", action="store_true", help="do not write the quality report")
+    c.add_argument("--no-routes", action="store_true", help="do not write SUMO routes")
     c.add_argument("--force", action="store_true", help="overwrite existing outputs")
-    c.add_argument("--quiet", action="store_true")
+    c.add_argument("--quiet", action="store_true", help="no progress bars")
     c.set_defaults(func=_clean)
 
     r = sub.add_parser("report", help="raw-versus-cleaned quality report (JSON, Markdown, PNG)",
                        description="Compare INPUT (raw NGSIM files) with the cleaned Parquet files in "
                                    "--cleaned, period by period.")
-    r.add_argument("inputs", nargs="+", type=Path, metavar="INPUT")
+    r.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="the raw NGSIM files that were cleaned")
     r.add_argument("--cleaned", type=Path, required=True, help="folder written by 'clean'")
     r.add_argument("--out", type=Path, help="output folder (default: the --cleaned folder)")
-    r.add_argument("--period")
-    r.add_argument("--force", action="store_true")
+    r.add_argument("--period", help="only this period")
+    r.add_argument("--force", action="store_true", help="overwrite existing report files")
     r.set_defaults(func=_report)
     return parser
 
@@ -185,7 +195,8 @@ def _synth(args) -> int:
 
 def _clean(args) -> int:
     base = CleanConfig()
-    smoother = replace(base.smoother, method=args.smoother, sema_width_s=args.sema_width_s,
+    smoother = replace(base.smoother, method=args.smoother, lq_width_s=args.lq_width_s,
+                       sema_width_s=args.sema_width_s,
                        sema_passes=args.sema_passes, savgol_window=args.savgol_window,
                        savgol_order=args.savgol_order, butter_cutoff_hz=args.butter_cutoff_hz)
     cfg = replace(base, smoother=smoother, min_frames=args.min_frames, split_gap_frames=args.split_gap_frames)

@@ -96,6 +96,9 @@ def sources(path: Path) -> list[Source]:
                        if not m.is_dir() and not m.filename.startswith("__MACOSX/")]
         if not members:
             raise InputError(path, "a zip holding NGSIM trajectory files", line=1, got="an empty zip")
+        # the official zips also hold documentation: keep the data files when there are any
+        data = [m for m in members if m.lower().endswith((".txt", ".csv"))]
+        members = data or members
 
         def opener(member):
             def _open():

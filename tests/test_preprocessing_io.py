@@ -56,6 +56,16 @@ def test_every_layout_reads_the_same_rows(small_synth, raw_table, tmp_path, layo
     pd.testing.assert_frame_equal(got, expected, check_exact=False, rtol=1e-9)
 
 
+def test_zip_members_that_are_not_data_are_ignored(raw_table, tmp_path):
+    import zipfile
+    path = tmp_path / "i80.zip"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("docs/data-dictionary.pdf", b"%PDF-1.4 not data")
+        zf.writestr("trajectories-0400-0415.csv", raw_table.head(300).to_csv(index=False))
+    assert [s.name for s in sources(path)] == [f"{path}!trajectories-0400-0415.csv"]
+    assert len(read_ngsim([path])) == 300
+
+
 def test_combined_csv_parses_only_the_needed_columns(raw_table, tmp_path):
     path = write_combined(raw_table, tmp_path / "combined.csv")
     text = path.read_text().splitlines()
