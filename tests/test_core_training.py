@@ -220,3 +220,13 @@ def test_gaussian_policy_checkpoint_acts_on_numpy_within_bounds(tmp_path):
     assert one.shape == (1,) and batch.shape == (5, 1)
     assert np.all(np.abs(batch) <= 2.0)  # Pendulum's torque bound
     assert policy.obs_rms.count.item() > 500  # the observation statistics travelled with the policy
+
+
+def test_force_with_a_bad_expert_file_keeps_the_existing_run(tmp_path):
+    expert = write_cartpole_expert(tmp_path / "cartpole.npz", episodes=1)
+    run = tmp_path / "run"
+    Trainer(small_config(algo="gail", total_env_steps=512), run, expert=expert, log=quiet).train()
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    with pytest.raises(ExpertDataError):
+        Trainer(small_config(algo="gail", env_id="Acrobot-v1"), run, expert=expert, force=True, log=quiet)
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before

@@ -32,7 +32,7 @@ from ngsim_gail.core.atomic import atomic_write_text
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
-from ngsim_gail.core.expert_data import ExpertData, load_expert_data
+from ngsim_gail.core.expert_data import ExpertData, ExpertDataError, load_expert_data
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, make_policy
 from ngsim_gail.core.rollout import EpisodeWindow, Sampler, make_vector_env, random_policy_return
@@ -104,7 +104,8 @@ class Trainer:
         self.metrics_path = self.run_dir / "metrics.csv"
         torch.set_num_threads(config.torch_threads)
 
-        resume_state = self._prepare_run_dir(resume, force)
+        # Every check comes before anything is deleted or written (bad input loses nothing).
+        resume_state = self._check_run_dir(resume, force)
         if resume_state is not None:
             saved = Config.from_dict(resume_state["config"])
             if saved != config:
@@ -112,10 +113,24 @@ class Trainer:
                                   f"{_config_diff(saved, config)}")
             if expert is None and resume_state.get("expert_path"):
                 expert = resume_state["expert_path"]
-
+        self.expert_path = None if expert is None else str(Path(expert).resolve())
+        self.expert: ExpertData | None = None
+        if config.algo in IMITATION_ALGOS:
+            if expert is None:
+                raise ConfigError(f"algo {config.algo!r} needs an expert file (--expert)")
+            data = load_expert_data(expert)
         self.envs = make_vector_env(config.env_id, config.num_envs, config.vector_env, config.env_kwargs)
-        self.sampler = Sampler(self.envs)
         obs_space, self.action_space = self.envs.single_observation_space, self.envs.single_action_space
+        if config.algo in IMITATION_ALGOS:
+            try:
+                data.check_env(config.env_id, tuple(obs_space.shape), tuple(self.action_space.shape or ()),
+                               expert)
+            except ExpertDataError:
+                self.envs.close()
+                raise
+            self.expert = data.first(config.expert_trajectories)
+        self.sampler = Sampler(self.envs)
+
         torch.manual_seed(config.seed)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.policy = make_policy(obs_space, self.action_space, config.policy_hidden, config.init_log_std,
@@ -123,22 +138,14 @@ class Trainer:
         self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
         self.reward_scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_reward else None
-
-        self.expert_path = None if expert is None else str(Path(expert).resolve())
-        self.expert: ExpertData | None = None
         self.disc: Discriminator | None = None
-        if config.algo in IMITATION_ALGOS:
-            if expert is None:
-                raise ConfigError(f"algo {config.algo!r} needs an expert file (--expert)")
-            data = load_expert_data(expert)
-            data.check_env(config.env_id, tuple(obs_space.shape), tuple(self.action_space.shape or ()), expert)
-            self.expert = data.first(config.expert_trajectories)
+        if self.expert is not None:
             self.expert_x = state_action_inputs(self.expert.observations, self.expert.actions, self.action_space)
-            self.disc = Discriminator(config.algo, self.policy.obs_dim, self.expert_x.shape[1], self.expert_x.numpy(),
-                                      config.discriminator_hidden, config.disc_lr, config.disc_optimizer,
-                                      config.disc_steps, config.disc_minibatch, config.weight_clip,
-                                      config.gp_lambda, config.disc_entropy_coef, config.reward_transform,
-                                      config.obs_clip)
+            self.disc = Discriminator(config.algo, self.policy.obs_dim, self.expert_x.shape[1],
+                                      self.expert_x.numpy(), config.discriminator_hidden, config.disc_lr,
+                                      config.disc_optimizer, config.disc_steps, config.disc_minibatch,
+                                      config.weight_clip, config.gp_lambda, config.disc_entropy_coef,
+                                      config.reward_transform, config.obs_clip)
             if config.use_absorbing:  # one absorbing sample per terminated expert episode (its last pair)
                 last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
                 self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(self.expert_x[last])])
@@ -150,25 +157,28 @@ class Trainer:
         if resume_state is not None:
             self._restore(resume_state)
         else:
+            self._clear_run_dir()
             self.reference = self._reference()
             atomic_write_text(self.run_dir / "config.json", config.to_json() + "\n")
             atomic_write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
             atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
 
     # ------------------------------------------------------------------------------------------------
-    def _prepare_run_dir(self, resume: bool, force: bool) -> dict | None:
+    def _check_run_dir(self, resume: bool, force: bool) -> dict | None:
+        """The checkpoint to resume from, or None for a fresh run; refuses an occupied directory."""
         if resume:
             if not self.ckpt_path.is_file():
                 raise RunDirError(f"{self.run_dir}: nothing to resume (no checkpoint.pt)")
             return load_checkpoint(self.ckpt_path)
-        if self.run_dir.exists() and any(self.run_dir.iterdir()):
-            if not force:
-                raise RunDirError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
-                                  f"--force to start over")
-            for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
-                (self.run_dir / name).unlink(missing_ok=True)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.run_dir.exists() and any(self.run_dir.iterdir()) and not force:
+            raise RunDirError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
+                              f"--force to start over")
         return None
+
+    def _clear_run_dir(self) -> None:
+        for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
+            (self.run_dir / name).unlink(missing_ok=True)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
 
     def _reference(self) -> dict[str, Any]:
         cfg = self.cfg
