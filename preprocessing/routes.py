@@ -8,6 +8,7 @@ edge to the end of the network.
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 from functools import lru_cache
@@ -111,8 +112,10 @@ def check_routes(route_path: Path, end_s: float | None = None, timeout_s: float 
         end_s = (max(departs) if departs else 0.0) + 1.0
     cmd = [str(sumo_binary()), "-n", str(net.I80_NET), "-r", str(route_path), "--end", f"{end_s:.1f}",
            "--step-length", "0.1", "--no-step-log", "true", "--time-to-teleport", "-1",
-           "--collision.action", "warn", "--duration-log.disable", "true"]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+           "--collision.action", "warn", "--duration-log.disable", "true", "--xml-validation", "always"]
+    import sumo
+    env = {**os.environ, "SUMO_HOME": sumo.SUMO_HOME}  # so sumo validates the file against its XSD
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, env=env)
     lines = [ln for ln in (res.stderr + res.stdout).splitlines() if ln.strip()]
     problems = [ln for ln in lines if ln.startswith("Error")
                 or (ln.startswith("Warning") and ROUTE_WARNING.search(ln) and not DYNAMICS_WARNING.search(ln))]
