@@ -21,7 +21,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from preprocessing.grouped import Groups, gradient
 from preprocessing.ngsim_io import to_network_frame
+from preprocessing.quality import cleaned_view, indicators, raw_view
 from preprocessing.pipeline import clean
 from preprocessing.smoothing import SmootherConfig
 from preprocessing.steps import CleanConfig
@@ -66,6 +68,7 @@ def main() -> None:
     for name, ccfg, skip in variants:
         cleaned, _ = clean(si, ccfg, skip, progress=False)
         results[name] = rmse(cleaned, truth_cols, "speed_mps", "accel_mps2")
+    default_cleaned = cleaned
 
     print(f"\n{'data':32s} {'position RMSE m':>16s} {'speed RMSE m/s':>15s} {'accel RMSE m/s2':>16s}")
     for name, r in results.items():
@@ -80,9 +83,22 @@ def main() -> None:
     print()
     for (label, ratio), limit in zip(checks.items(), limits):
         print(f"{label:58s} ratio {ratio:.3f}  {'PASS' if ratio <= limit else 'FAIL'}")
+    # the report's indicators for raw, cleaned and the truth itself (what "clean" looks like here)
+    g = Groups.from_ids(truth["true_id"].to_numpy())
+    truth_view = pd.DataFrame({"key": truth["true_id"], "frame": truth["frame"], "x_m": truth["x_m"],
+                               "y_m": truth["y_m"], "speed_mps": truth["speed_mps"],
+                               "accel_mps2": truth["accel_mps2"], "lane": truth["lane"],
+                               "jerk_mps3": gradient(truth["accel_mps2"].to_numpy(), truth["frame"].to_numpy() * 0.1, g)})
+    table = {"raw": indicators(raw_view(si)), "default pipeline": indicators(cleaned_view(default_cleaned)),
+             "truth": indicators(truth_view)}
+    print(f"\n{'indicator':44s} {'raw':>9s} {'cleaned':>9s} {'truth':>9s}")
+    for key in ("share_abs_accel_gt_3", "share_abs_jerk_gt_15", "jerk_sign_changes_per_s",
+                "share_1s_windows_multiple_jerk_sign_changes", "rms_speed_minus_ds_dt_mps",
+                "lane_changes_per_vehicle_hour"):
+        print(f"{key:44s} " + " ".join(f"{table[c][key]:9.3f}" for c in table))
     if args.json:
         args.json.write_text(json.dumps({"config": vars(args) | {"json": str(args.json)}, "rmse": results,
-                                         "ratios": checks}, indent=2))
+                                         "ratios": checks, "indicators": table}, indent=2))
 
 
 if __name__ == "__main__":
