@@ -35,7 +35,8 @@ from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.expert_data import ExpertData, ExpertDataError, load_expert_data
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, make_policy
-from ngsim_gail.core.rollout import EpisodeWindow, Sampler, make_vector_env, random_policy_return
+from ngsim_gail.core.rollout import (EpisodeWindow, Sampler, make_vector_env, random_policy_return,
+                                     resolve_env_id)
 from ngsim_gail.core.trpo import fit_value, trpo_step
 
 METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
@@ -105,6 +106,7 @@ class Trainer:
         torch.set_num_threads(config.torch_threads)
 
         # Every check comes before anything is deleted or written (bad input loses nothing).
+        resolve_env_id(config.env_id)
         resume_state = self._check_run_dir(resume, force)
         if resume_state is not None:
             saved = Config.from_dict(resume_state["config"])
@@ -119,6 +121,9 @@ class Trainer:
             if expert is None:
                 raise ConfigError(f"algo {config.algo!r} needs an expert file (--expert)")
             data = load_expert_data(expert)
+        if resume_state is None:  # before the vector env: one-simulator-per-process envs cannot overlap
+            used = data.first(config.expert_trajectories).mean_return if config.algo in IMITATION_ALGOS else None
+            self.reference = self._reference(used)
         self.envs = make_vector_env(config.env_id, config.num_envs, config.vector_env, config.env_kwargs)
         obs_space, self.action_space = self.envs.single_observation_space, self.envs.single_action_space
         if config.algo in IMITATION_ALGOS:
@@ -158,7 +163,6 @@ class Trainer:
             self._restore(resume_state)
         else:
             self._clear_run_dir()
-            self.reference = self._reference()
             atomic_write_text(self.run_dir / "config.json", config.to_json() + "\n")
             atomic_write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
             atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
@@ -180,9 +184,9 @@ class Trainer:
             (self.run_dir / name).unlink(missing_ok=True)
         self.run_dir.mkdir(parents=True, exist_ok=True)
 
-    def _reference(self) -> dict[str, Any]:
+    def _reference(self, expert_return: float | None) -> dict[str, Any]:
+        """Returns for the scaled return: a random policy's (0), and the expert's / solved (1)."""
         cfg = self.cfg
-        expert_return = self.expert.mean_return if self.expert is not None else None
         random_ret = random_policy_return(cfg.env_id, 10, cfg.seed, cfg.env_kwargs)
         return {"env_id": cfg.env_id, "random_return": random_ret, "expert_return": expert_return,
                 "solved_return": solved_return(cfg.env_id, expert_return)}
