@@ -21,6 +21,8 @@ def test_run_study_writes_report_table_plots_and_fcd(tmp_path):
     report = paths["report"].read_text()
     assert "## Target figures" in report and report.count("wgail-gp") >= 4
     assert len(check_targets(table)) == 4
+    mean = pd.read_csv(paths["metrics_mean"])  # learned policies again with their mean actions
+    assert list(mean["model"]) == ["wgail-gp", "bc", "constant-velocity"] and (mean["rollouts"] == 2).all()
     assert sum(1 for _ in paths["fcd"].rglob("rollout-*.xml.gz")) == 2 + 2 + 2 + 2 + 2  # human + 4 models
     assert json.loads((tmp_path / "study.json").read_text())["config"]["train_steps"] == 200
     assert (tmp_path / "train" / "timing.csv").is_file() and paths["rwse_plot"].stat().st_size > 0

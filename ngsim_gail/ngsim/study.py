@@ -36,7 +36,7 @@ from .train import ngsim_config, train
 
 @dataclass(frozen=True)
 class StudyConfig:
-    """Sizes of the study; :meth:`quick` fits in about 10 minutes on a 2-core machine."""
+    """Sizes of the study; :meth:`quick` takes about 5-6 minutes on this shared 2-core machine."""
 
     synth_duration_s: float = 900.0
     horizon: int = 100
@@ -50,14 +50,15 @@ class StudyConfig:
     steps_per_iteration: int = 4000
     num_envs: int = 2
     background: str = "replay"
-    deterministic_policies: bool = False
-    """Roll learned policies out with their mean action instead of sampling (Kuefler et al. sample)."""
+    mean_action_table: bool = True
+    """Also evaluate the learned policies with their mean action (one rollout per vehicle, as they
+    are then deterministic); the main table samples their actions, as Kuefler et al. do."""
     write_fcd: bool = True
 
     @classmethod
     def quick(cls) -> "StudyConfig":
-        return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=10, rollouts=5,
-                   bc_epochs=100, train_steps=16_000, steps_per_iteration=2000)
+        return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=20, rollouts=5,
+                   bc_epochs=100, train_steps=60_000, steps_per_iteration=2000)
 
 
 def _stage(log, k: int, n: int, text: str, t0: float) -> None:
@@ -125,7 +126,7 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     if (out / "study.json").exists() and not force:
         raise FileExistsError(f"{out} holds a study (study.json); pass --force to run it again")
     if force:
-        for sub in ("eval", "train"):
+        for sub in ("eval", "eval-mean", "train"):
             shutil.rmtree(out / sub, ignore_errors=True)
     t0, n = time.perf_counter(), 7
     source = "real NGSIM files " + ", ".join(map(str, ngsim_files)) if ngsim_files else \
@@ -156,38 +157,51 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     trainer = train(core, out / "train", experts, init_policy=bc_path, force=True,
                     log=lambda line: log("    " + line))
     _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)
-    models = []
-    for name, path in (("wgail-gp", trainer.ckpt_path), ("bc", bc_path)):
-        policy = load_env_policy(path)
-        models.append(Model(name, "policy", lambda o, p=policy: p.act(o, deterministic=cfg.deterministic_policies),
-                            deterministic=cfg.deterministic_policies, source=str(path)))
-    models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
-               Model("sumo", "sumo", source="SUMO Krauss car following + LC2013 lane changing")]
+    policies = {"wgail-gp": (trainer.ckpt_path, load_env_policy(trainer.ckpt_path)),
+                "bc": (bc_path, load_env_policy(bc_path))}
+
+    def learned(deterministic: bool) -> list[Model]:
+        return [Model(name, "policy", lambda o, p=policy: p.act(o, deterministic=deterministic),
+                      deterministic=deterministic, source=str(path)) for name, (path, policy) in policies.items()]
+
+    cv = Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline")
+    models = learned(False) + [cv, Model("sumo", "sumo", source="SUMO Krauss car following + LC2013 lane changing")]
     ecfg = EvalConfig(str(clean_path), tuple(test_ids), cfg.rollouts, cfg.horizon, cfg.background, seed,
                       cfg.write_fcd)
     table = evaluate(traj, models, ecfg, out / "eval", force=True, progress=progress,
-                     extra_config={"study": asdict(cfg), "seed": seed})
+                     extra_config={"study": asdict(cfg), "seed": seed, "actions": "sampled"})
+    table_mean = None
+    if cfg.mean_action_table:
+        log("    and with the learned policies' mean actions")
+        table_mean = evaluate(traj, learned(True) + [cv], replace(ecfg, write_fcd=False), out / "eval-mean",
+                              force=True, progress=progress,
+                              extra_config={"study": asdict(cfg), "seed": seed, "actions": "mean"})
     _stage(log, 7, n, "report", t0)
     targets = check_targets(table)
+    targets_mean = check_targets(table_mean) if table_mean is not None else []
     timing = pd.read_csv(out / "train" / "timing.csv")
     report = _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing,
-                     time.perf_counter() - t0)
+                     time.perf_counter() - t0, table_mean, targets_mean)
     paths = {"report": out / "REPORT.md", "metrics": out / "eval" / "metrics.csv",
              "eval_report": out / "eval" / "report.md", "rwse_plot": out / "eval" / "rwse.png",
              "distributions_plot": out / "eval" / "distributions.png", "fcd": out / "eval" / "fcd",
              "checkpoint": trainer.ckpt_path, "bc": bc_path, "experts": experts, "trajectories": clean_path}
+    if table_mean is not None:
+        paths["metrics_mean"] = out / "eval-mean" / "metrics.csv"
     write_text(paths["report"], report)
     write_json(out / "study.json", {"config": asdict(cfg), "seed": seed, "ngsim_files": list(map(str, ngsim_files or [])),
                                     "outputs": {k: str(v) for k, v in paths.items()},
                                     "wall_time_s": round(time.perf_counter() - t0, 1)})
-    for statement, ok, numbers in targets:
-        log(f"    target {'REACHED' if ok else 'NOT reached'}: {statement} ({numbers})")
+    for label, found in (("sampled actions", targets), ("mean actions", targets_mean)):
+        for statement, ok, numbers in found:
+            log(f"    target {'REACHED' if ok else 'NOT reached'} ({label}): {statement} ({numbers})")
     log(f"study done in {time.perf_counter() - t0:.0f} s: report {paths['report']}, table {paths['metrics']}, "
         f"plots {paths['rwse_plot']} and {paths['distributions_plot']}, FCD files in {paths['fcd']}")
     return paths
 
 
-def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing, wall_s) -> str:
+def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing, wall_s,
+            table_mean=None, targets_mean=()) -> str:
     cols = ["model", "rwse_position_1s", "rwse_position_3s", "rwse_position_5s", "rwse_speed_5s",
             "rwse_lane_offset_5s", "collision_rate", "offroad_rate", "hard_brake_rate", "kl_speed_mps",
             "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps", "kl_inv_ttc_per_s"]
@@ -195,15 +209,23 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         "# NGSIM I-80 driver-imitation study\n",
         f"Data: {source}. Seed {seed}. {len(split.train)} training and {len(split.test)} held-out vehicles "
         f"(split by vehicle id); {len(train_ids)} used for experts / training, {len(test_ids)} evaluated with "
-        f"{cfg.rollouts} rollouts of {cfg.horizon} steps each ({'mean actions' if cfg.deterministic_policies else 'sampled actions'} "
-        f"for learned policies). Total wall time {wall_s:.0f} s.\n",
+        f"{cfg.rollouts} rollouts of {cfg.horizon} steps each (learned policies sample their actions). "
+        f"Total wall time {wall_s:.0f} s.\n",
         f"BC: validation log-likelihood {bc['validation_log_likelihood']:.3f} per pair (best epoch "
         f"{bc['best_epoch']}). WGAIL-GP: {cfg.train_steps} env steps from the BC policy, "
         f"{timing['env_steps_per_s'].mean():.0f} env steps/s over {cfg.num_envs} SUMO processes, "
-        f"{100 * timing['env_share'].mean():.0f}% of training wall time in SUMO + features.\n",
-        "## Target figures\n"]
+        f"of the training wall time {100 * timing['env_share'].mean():.0f}% inside SUMO + features (workers), "
+        f"{100 * timing['sampling_share'].mean():.0f}% sampling in all, {100 * timing['learning_share'].mean():.0f}% "
+        "learning.\n",
+        "## Target figures (sampled actions, the main evaluation)\n"]
     lines += [f"- {'reached' if ok else '**not reached**'}: {s} ({nums})" for s, ok, nums in targets]
-    lines += ["\n## Results (held-out vehicles)\n", markdown_table(table, cols), "",
+    lines += ["\n## Results (held-out vehicles, sampled actions)\n", markdown_table(table, cols), ""]
+    if table_mean is not None:
+        lines += ["\n## Target figures with the learned policies' mean actions\n"]
+        lines += [f"- {'reached' if ok else '**not reached**'}: {s} ({nums})" for s, ok, nums in targets_mean]
+        lines += ["\n## Results with mean actions (one rollout per vehicle)\n", markdown_table(table_mean, cols),
+                  "\nTable: `eval-mean/metrics.csv`.\n"]
+    lines += [
               "Full table: `eval/metrics.csv`; every horizon: `eval/report.md`; plots: `eval/rwse.png`, "
               "`eval/distributions.png`; FCD of every rollout: `eval/fcd/<model>/`.\n"]
     return "\n".join(lines)
