@@ -58,3 +58,11 @@ def test_horizon_shorter_than_five_seconds_is_refused(study_parquet, tmp_path):
     cfg = EvalConfig(str(study_parquet), (1,), rollouts=1, horizon=30)
     with pytest.raises(NgsimInputError, match="shorter than the longest RWSE horizon"):
         evaluate(traj, [], cfg, tmp_path, progress=False)
+
+
+def test_model_names_must_be_distinct_and_not_the_reference(study_parquet, tmp_path):
+    traj = load_trajectories(study_parquet)
+    cfg = EvalConfig(str(study_parquet), (1,), rollouts=1, horizon=50)
+    for models in ([Model("human", "sumo")], [Model("a", "sumo"), Model("a", "sumo")]):
+        with pytest.raises(NgsimInputError, match="distinct and not 'human'"):
+            evaluate(traj, models, cfg, tmp_path, progress=False)

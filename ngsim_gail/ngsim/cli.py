@@ -1,6 +1,7 @@
-"""``ngsim-gail ngsim {extract,train,evaluate,thesis,study}``: the driver-imitation study.
+"""``ngsim-gail ngsim {extract,bc,train,evaluate,thesis,study}``: the driver-imitation study.
 
     ngsim-gail ngsim extract  --trajectories clean.parquet --vehicle-set train --out runs/experts.npz
+    ngsim-gail ngsim bc       --expert runs/experts.npz --out runs/bc.pt
     ngsim-gail ngsim train    --trajectories clean.parquet --expert runs/experts.npz --algo wgail-gp
     ngsim-gail ngsim evaluate --trajectories clean.parquet --policy wgail-gp=runs/train/checkpoint.pt \\
                               --bc runs/bc.pt --out runs/eval
@@ -132,9 +133,6 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic)
     models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
                Model("sumo", "sumo", source="SUMO's car-following and lane-change models")]
-    names = [m.name for m in models]
-    if len(set(names)) != len(names):
-        raise NgsimInputError(f"model names must differ, got {names}")
     from .data import check_egos
 
     check_egos(traj, ids, args.horizon)

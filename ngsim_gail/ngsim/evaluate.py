@@ -28,6 +28,7 @@ from preprocessing.outputs import refuse_existing, write_json, write_text
 from preprocessing.schema import FRAME_S
 
 from . import metrics as M
+from .data import NgsimInputError
 from .rollouts import Model, RolloutSet, run_model
 
 EVAL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps", "inv_ttc_per_s")
@@ -85,9 +86,11 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
     out = Path(out_dir)
     refuse_existing([out / n for n in ("metrics.csv", "report.md", "config.json")], force)
     if cfg.horizon < int(round(max(M.HORIZONS_S) / FRAME_S)):
-        from .data import NgsimInputError  # noqa: PLC0415
         raise NgsimInputError(f"horizon {cfg.horizon} steps is shorter than the longest RWSE horizon "
                               f"({max(M.HORIZONS_S)} s = {int(round(max(M.HORIZONS_S) / FRAME_S))} steps)")
+    names = [m.name for m in models]
+    if "human" in names or len(set(names)) != len(names):
+        raise NgsimInputError(f"model names must be distinct and not 'human' (the reference), got {names}")
     sets: dict[str, RolloutSet] = {}
     for model in [Model("human", "expert", deterministic=True, source="recording")] + list(models):
         fcd = out / "fcd" / model.name if cfg.write_fcd else None
