@@ -75,3 +75,12 @@ def test_constant_velocity_and_sumo_drivers_in_the_same_env(expert_file):
     moved = sumo.series["x_m"][:, :, -1] - sumo.series["x_m"][:, :, 0]
     assert np.all(moved[sumo.end == "horizon"] > 5.0)  # SUMO drove the ego forward
     assert np.nanmax(np.abs(sumo.series["lane_offset_m"])) < 2.5
+
+
+def test_reactive_background_rollouts(expert_file):
+    traj, _ = expert_file
+    ids = eligible_vehicles(traj, 50)[:1].tolist()
+    rs = run_model(traj, Model("cv", "policy", constant_velocity, deterministic=True), ids, 2, horizon=50,
+                   background="reactive", progress=False)
+    assert rs.steps.shape == (1, 2)  # SUMO drives the others: even a deterministic ego gets 2 rollouts
+    assert np.isfinite(rs.series["x_m"][0, :, 0]).all()

@@ -28,3 +28,21 @@ def test_run_study_writes_report_table_plots_and_fcd(tmp_path):
     assert (tmp_path / "train" / "timing.csv").is_file() and paths["rwse_plot"].stat().st_size > 0
     with pytest.raises(FileExistsError, match="--force"):
         run_study(tmp_path, seed=1, config=cfg, progress=False, log=lines.append)
+
+
+@pytest.mark.slow
+def test_run_study_on_ngsim_files(tmp_path):
+    """``--ngsim FILE``: a raw NGSIM TXT file (written by the synthesiser in the real layout) is
+    read, cleaned and studied instead of synthesising data."""
+    from preprocessing.synth import SynthConfig, synthesise
+
+    raw = synthesise(tmp_path / "raw", SynthConfig(duration_s=40.0, seed=2), progress=False)["raw"]
+    cfg = StudyConfig(synth_duration_s=0.0, max_train_vehicles=3, max_test_vehicles=1, rollouts=1, bc_epochs=1,
+                      policy_hidden=(16,), train_steps=100, steps_per_iteration=100, num_envs=1,
+                      write_fcd=False, mean_action_table=False)
+    lines = []
+    paths = run_study(tmp_path / "study", seed=0, ngsim_files=[raw], config=cfg, progress=False, log=lines.append)
+    assert "real NGSIM files" in lines[0] and str(raw) in lines[0]
+    assert not (tmp_path / "study" / "data" / raw.name).exists()  # nothing synthesised
+    assert paths["trajectories"].name == "trajectories-0400-0415.clean.parquet"
+    assert len(pd.read_csv(paths["metrics"])) == 4 and "metrics_mean" not in paths
