@@ -15,12 +15,19 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+
+def peak_rss_gb() -> float:
+    """This process's peak resident memory (VmHWM; unlike ru_maxrss, not inherited over fork+exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024 ** 2
+    raise RuntimeError("no VmHWM in /proc/self/status")
 
 
 def measure(path: Path) -> dict:
@@ -52,7 +59,7 @@ def measure(path: Path) -> dict:
     return {"rows": n_rows, "cleaned_rows": sum(len(c) for c, _ in results.values()),
             "baseline_read_csv_s": t_base, "read_validate_s": t_read, "clean_s": t_clean,
             "write_parquet_s": t_write, "step_seconds": steps,
-            "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2}
+            "peak_rss_gb": peak_rss_gb()}
 
 
 def main() -> None:
