@@ -79,3 +79,6 @@ def test_thesis_without_overtake_and_study_with_missing_ngsim_file_exit_2(tmp_pa
     assert "no overtaking manoeuvre" in capsys.readouterr().err
     assert main(["ngsim", "study", "--out", str(tmp_path / "s"), "--ngsim", str(tmp_path / "missing.txt")]) == 2
     assert "do not exist" in capsys.readouterr().err
+    assert main(["ngsim", "study", "--out", str(tmp_path / "s"), "--rollouts", "0"]) == 2
+    assert "--rollouts must be >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()

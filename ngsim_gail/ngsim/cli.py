@@ -160,9 +160,19 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
 
 @_guarded
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .study import run_study
+    from dataclasses import replace
 
-    run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force)
+    from .study import StudyConfig, run_study
+
+    cfg = StudyConfig() if args.full else StudyConfig.quick()
+    sizes = {"rollouts": args.rollouts, "max_test_vehicles": args.test_vehicles,
+             "max_train_vehicles": args.train_vehicles, "train_steps": args.train_steps,
+             "num_envs": args.num_envs}
+    for name, value in sizes.items():
+        if value is not None and value < 1:
+            raise NgsimInputError(f"--{name.replace('max_', '').replace('_', '-')} must be >= 1, got {value}")
+    cfg = replace(cfg, **{k: v for k, v in sizes.items() if v is not None})
+    run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg)
     return 0
 
 
@@ -226,5 +236,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--ngsim", nargs="+", metavar="FILE", help="real NGSIM files instead of synthetic data")
     p.add_argument("--full", action="store_true", help="full sizes (900 s of data, 1M steps) instead of quick")
+    p.add_argument("--rollouts", type=int, help="rollouts per held-out vehicle (quick 5, full 20)")
+    p.add_argument("--test-vehicles", type=int, help="held-out vehicles evaluated (quick 20, full 50)")
+    p.add_argument("--train-vehicles", type=int, help="training vehicles used (quick 80, full all)")
+    p.add_argument("--train-steps", type=int, help="WGAIL-GP env steps (quick 60000, full 1000000)")
+    p.add_argument("--num-envs", type=int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_study)

@@ -73,13 +73,13 @@ def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, forc
     from preprocessing.outputs import atomic_path  # noqa: PLC0415
     from preprocessing.pipeline import clean_periods  # noqa: PLC0415
 
-    data_dir.mkdir(parents=True, exist_ok=True)
     if ngsim_files:
         files = [Path(f) for f in ngsim_files]
-        missing = [str(f) for f in files if not f.exists()]
+        missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise NgsimInputError(f"NGSIM file(s) {missing} do not exist")
-    else:
+    data_dir.mkdir(parents=True, exist_ok=True)
+    if not ngsim_files:
         from preprocessing.synth import SynthConfig, synthesise  # noqa: PLC0415
 
         files = [synthesise(data_dir, SynthConfig(duration_s=duration_s, seed=seed), force=force,
@@ -121,7 +121,7 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     """
     out = Path(out_dir)
     cfg = config or (StudyConfig.quick() if quick else StudyConfig())
-    if ngsim_files and config is None and quick:
+    if ngsim_files:  # nothing is synthesised
         cfg = replace(cfg, synth_duration_s=0.0)
     if (out / "study.json").exists() and not force:
         raise FileExistsError(f"{out} holds a study (study.json); pass --force to run it again")
