@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 
 from .errors import InputError, OutputExistsError
 from .ngsim_io import read_ngsim
-from .outputs import atomic_path, json_default, refuse_existing, write_json
+from .outputs import atomic_path, json_default, refuse_existing, staged_dir, write_json
 from .pipeline import REQUIRED_STEPS, STEPS, clean_periods, config_dict
 from .quality import REPORT_FILES, build_report, load_steps, write_report
 from .routes import check_routes, write_routes
@@ -82,16 +82,17 @@ def do_clean(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple[st
         f"periods: {', '.join(periods)}")
     config = {"inputs": [str(p) for p in inputs], "period": period, **config_dict(cfg, skip)}
     results = clean_periods(raw, cfg, skip, progress)
-    for p, (cleaned, steps) in results.items():
-        raw_p = raw[(raw["period"] == p).to_numpy()]
-        write_parquet(cleaned, targets[p]["parquet"], steps, config)
-        if routes:
-            write_routes(cleaned, targets[p]["routes"])
-        if report:
-            write_report(build_report(raw_p, cleaned, steps, p, config), raw_p, cleaned, targets[p]["report"])
-        log(f"period {p}: {len(raw_p):,} raw rows -> {len(cleaned):,} cleaned rows, "
-            f"{cleaned['vehicle_id'].nunique():,} trajectories")
-    write_json(out_dir / "clean-config.json", config)
+    with staged_dir(out_dir) as stage:  # all outputs appear together, or none
+        for p, (cleaned, steps) in results.items():
+            raw_p = raw[(raw["period"] == p).to_numpy()]
+            write_parquet(cleaned, parquet_path(stage, p), steps, config)
+            if routes:
+                write_routes(cleaned, routes_path(stage, p))
+            if report:
+                write_report(build_report(raw_p, cleaned, steps, p, config), raw_p, cleaned, report_dir(stage, p))
+            log(f"period {p}: {len(raw_p):,} raw rows -> {len(cleaned):,} cleaned rows, "
+                f"{cleaned['vehicle_id'].nunique():,} trajectories")
+        write_json(stage / "clean-config.json", config)
     log(f"cleaned in {time.perf_counter() - t0:.1f} s; outputs in {out_dir}")
     return targets
 

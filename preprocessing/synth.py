@@ -343,14 +343,19 @@ def synthesise(out_dir: Path, cfg: SynthConfig, force: bool = False, progress: b
     truth = simulate(cfg, progress)
     if truth.empty:
         raise RuntimeError("the simulation recorded no vehicle in the study area; increase duration_s")
+    bar = tqdm(total=3, desc="synth: corrupt, write raw, write truth", disable=not progress, leave=False)
     raw, corrupt_id = corrupt(truth, cfg)
+    bar.update()
     truth = truth.assign(source_id=corrupt_id)
     true_raw = to_raw(truth, "true_id", truth["speed_mps"].to_numpy(), truth["accel_mps2"].to_numpy(),
                       truth["lane"].to_numpy(), truth["length_m"].to_numpy(), truth["width_m"].to_numpy(), cfg)
     write_text(paths["raw"], format_raw_txt(raw))
+    bar.update()
     write_text(paths["truth_txt"], format_raw_txt(true_raw))
     with atomic_path(paths["truth"]) as tmp:
         truth.drop(columns="sumo_id").to_parquet(tmp, index=False)
+    bar.update()
+    bar.close()
     write_json(paths["config"], {"synth": asdict(cfg), "rows": len(raw), "truth_rows": len(truth),
                                  "vehicles": int(truth["true_id"].nunique()), "sumo_net": str(net.I80_NET)})
     return paths

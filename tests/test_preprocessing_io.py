@@ -223,3 +223,16 @@ def test_console_script_exit_code_is_2(tmp_path):
 def test_input_error_message_format():
     e = InputError("f.txt", "a number", line=3, field="v_Vel", got="'x'")
     assert str(e) == "f.txt: line 3, field v_Vel: expected a number, got 'x'"
+
+
+def test_a_failure_while_writing_leaves_no_partial_outputs(small_synth, tmp_path, monkeypatch):
+    from preprocessing import cli
+
+    def broken_report(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(cli, "write_report", broken_report)
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError):
+        cli.do_clean([small_synth["raw"]], out, cli.CleanConfig(), progress=False, log=lambda m: None)
+    assert not [p for p in out.rglob("*") if p.is_file()]  # the Parquet and routes were staged only
