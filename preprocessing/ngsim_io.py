@@ -238,49 +238,50 @@ def _split(line: str, layout: Layout) -> list[str]:
     return next(csv.reader([line]))
 
 
-def _scan_for_problem(source: Source, layout: Layout, target_row: int | None = None) -> InputError:
-    """Find the exact line and field of the first malformed row (or of data row ``target_row``)."""
-    n_cols = len(layout.columns)
-    row = -1
+def _data_lines(source: Source, layout: Layout):
+    """``(line number, text)`` of each data row as the parser counts them: blank lines skipped,
+    the header (the first non-blank line) left out."""
+    headers_left = layout.header_lines
     with source.open() as fh:
         for line_no, raw in enumerate(io.TextIOWrapper(fh, encoding="utf-8", errors="replace"), 1):
             text = raw.strip()
             if not text:
                 continue
-            if line_no <= layout.header_lines or (row == -1 and layout.header_lines
-                                                  and text.lower().startswith("vehicle_id")):
+            if headers_left:
+                headers_left -= 1
                 continue
-            row += 1
-            if target_row is not None and row < target_row:
+            yield line_no, text
+
+
+def _scan_for_problem(source: Source, layout: Layout, target_row: int | None = None) -> InputError:
+    """Find the exact line and field of the first malformed row (or of data row ``target_row``)."""
+    n_cols = len(layout.columns)
+    for row, (line_no, text) in enumerate(_data_lines(source, layout)):
+        if target_row is not None and row < target_row:
+            continue
+        fields = _split(text, layout)
+        if len(fields) != n_cols:
+            return InputError(source.name, f"{n_cols} fields", line=line_no, got=f"{len(fields)} fields")
+        for name, value in zip(layout.columns, fields):
+            if name == "Location" or (layout.kind == LAYOUT_COMBINED and name not in NEEDED_COLUMNS):
                 continue
-            fields = _split(text, layout)
-            if len(fields) != n_cols:
-                return InputError(source.name, f"{n_cols} fields", line=line_no,
-                                  got=f"{len(fields)} fields")
-            for name, value in zip(layout.columns, fields):
-                if name == "Location" or (layout.kind == LAYOUT_COMBINED and name not in NEEDED_COLUMNS):
-                    continue
-                if value.strip() == "":
-                    return InputError(source.name, "a number", line=line_no, field=name, got="an empty field")
-                if not _is_number(value):
-                    return InputError(source.name, "a number", line=line_no, field=name, got=repr(value))
-                if np.isnan(float(value)):
-                    return InputError(source.name, "a number", line=line_no, field=name, got="NaN")
-            if target_row is not None:
-                return InputError(source.name, "a valid NGSIM row", line=line_no)
+            if value.strip() == "":
+                return InputError(source.name, "a number", line=line_no, field=name, got="an empty field")
+            if not _is_number(value):
+                return InputError(source.name, "a number", line=line_no, field=name, got=repr(value))
+            if np.isnan(float(value)):
+                return InputError(source.name, "a number", line=line_no, field=name, got="NaN")
+        if target_row is not None:
+            return InputError(source.name, "a valid NGSIM row", line=line_no)
     return InputError(source.name, "well-formed NGSIM rows", got="an unreadable row")
 
 
 def _line_of_row(source: Source, layout: Layout, row: int) -> int:
-    """1-based file line of data row ``row`` (blank lines are skipped by the parser)."""
-    seen = -1
-    with source.open() as fh:
-        for line_no, raw in enumerate(fh, 1):
-            if not raw.strip() or line_no <= layout.header_lines:
-                continue
-            seen += 1
-            if seen == row:
-                return line_no
+    """1-based file line of data row ``row``."""
+    line_no = 1
+    for seen, (line_no, _) in enumerate(_data_lines(source, layout)):
+        if seen == row:
+            break
     return line_no
 
 

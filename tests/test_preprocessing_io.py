@@ -236,3 +236,14 @@ def test_a_failure_while_writing_leaves_no_partial_outputs(small_synth, tmp_path
     with pytest.raises(RuntimeError):
         cli.do_clean([small_synth["raw"]], out, cli.CleanConfig(), progress=False, log=lambda m: None)
     assert not [p for p in out.rglob("*") if p.is_file()]  # the Parquet and routes were staged only
+
+
+def test_reported_line_counts_blank_lines(small_synth, tmp_path, capsys):
+    lines = _lines(small_synth, 50)
+    lines[30] = _set_field(lines[30], "Lane_ID", "0")
+    text = "\n\n" + "\n".join(lines[:10]) + "\n\n\n" + "\n".join(lines[10:]) + "\n"
+    path = tmp_path / "blanks.txt"
+    path.write_text(text)
+    expected_line = text.splitlines().index(lines[30]) + 1
+    rc, err = _run_clean(capsys, [path], tmp_path / "out")
+    assert rc == 2 and f"line {expected_line}," in err[0] and "field Lane_ID" in err[0] and "got 0" in err[0]
