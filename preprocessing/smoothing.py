@@ -92,7 +92,8 @@ def sema(values: np.ndarray, g: Groups, width_s: float = 0.5) -> np.ndarray:
 
 def savgol(values: np.ndarray, g: Groups, window: int = 21, order: int = 3) -> np.ndarray:
     """Savitzky-Golay smoothing per trajectory, equal to ``scipy.signal.savgol_filter(mode="interp")``
-    for trajectories of at least ``window`` frames (shorter ones get the symmetric-window average)."""
+    for trajectories of at least ``window`` frames; in a shorter one each frame gets the
+    least-squares polynomial of the same order over the frames of its window that exist."""
     x = np.asarray(values, dtype=float)
     half = window // 2
     coeffs = signal.savgol_coeffs(window, order)
@@ -108,6 +109,10 @@ def savgol(values: np.ndarray, g: Groups, window: int = 21, order: int = 3) -> n
         tail = x[(ends - window)[:, None] + offsets] @ proj[window - half:].T
         out[starts[:, None] + np.arange(half)] = head
         out[(ends - half)[:, None] + np.arange(half)] = tail
+    short = g.size < window
+    if short.any():
+        out[short] = local_polynomial_filter(x[short], Groups.from_ids(g.code[short]),
+                                             np.ones(half + 1), degree=order)
     return out
 
 

@@ -252,8 +252,12 @@ def repair_implausible(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame
         weight = symmetric_kernel_filter(core.astype(float), g, np.ones(margin + 1))
         weight = np.where(dilate(flagged, g, margin), 1.0, weight)
         fits = weight > 0
-        x = np.where(fits, (1 - weight) * x + weight * savgol(x, g, window, 3), x)
-        y = np.where(fits, (1 - weight) * y + weight * savgol(y, g, window, 3), y)
+        # fit only the trajectories that need it (usually a handful)
+        rows = np.isin(g.code, np.unique(g.code[fits]))
+        sub = Groups.from_ids(g.code[rows])
+        w = weight[rows]
+        x[rows] = (1 - w) * x[rows] + w * savgol(x[rows], sub, window, 3)
+        y[rows] = (1 - w) * y[rows] + w * savgol(y[rows], sub, window, 3)
         touched |= fits
         kin = kinematics(x, y, t, g, cfg.heading_min_speed_mps)
         a, j = kin["accel_mps2"], kin["jerk_mps3"]

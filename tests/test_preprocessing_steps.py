@@ -56,6 +56,12 @@ def test_savgol_equals_scipy_per_vehicle(noisy_group):
     ids, x, g = noisy_group
     ref = np.concatenate([signal.savgol_filter(x[ids == i], 21, 3, mode="interp") for i in np.unique(ids)])
     assert np.allclose(savgol(x, g, 21, 3), ref, atol=1e-8)
+    # a window longer than a trajectory: each frame gets the cubic least-squares fit over the
+    # frames of the window that exist
+    got = savgol(x, g, 101, 3)[ids == 3]  # 60 frames
+    xs, t = x[ids == 3], np.arange(60)
+    ref = [np.polyval(np.polyfit(t[max(0, i - 50):i + 51] - i, xs[max(0, i - 50):i + 51], 3), 0) for i in t]
+    assert np.allclose(got, ref, atol=1e-6)
 
 
 def test_butterworth_equals_scipy_filtfilt_inside_and_never_mixes_vehicles(noisy_group):
