@@ -1,6 +1,8 @@
 """``ngsim-gail demo``: the project's main job on its embedded default data.
 
-Stages, in order (later issues append expert extraction, training and evaluation):
+The job is the list :data:`STAGES`, run in order; each stage reads what earlier ones left in the
+shared :class:`Run` and adds its own outputs (later issues append expert extraction, training and
+evaluation):
 
 1. ``synth``  - simulate 5 minutes of I-80-like traffic in SUMO and write it as raw NGSIM TXT with
    NGSIM's errors, plus the truth (:mod:`preprocessing.synth`);
@@ -13,10 +15,12 @@ Everything goes under ``--out``; ``demo-config.json`` records the seed and every
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from preprocessing.cli import do_clean
 from preprocessing.errors import InputError, OutputExistsError
@@ -36,38 +40,75 @@ class DemoConfig:
     clean: CleanConfig = field(default_factory=CleanConfig)
 
 
-def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = True, log=print) -> dict:
-    """Run the stages; returns the paths of what they wrote. Raises on bad input or failure."""
-    out = Path(out)
-    synth_cfg = SynthConfig(**{**asdict(cfg.synth), "seed": cfg.seed})
-    # refuse before any stage runs, so that a run without --force changes nothing
-    refuse_existing([out / "demo-config.json", out / "clean" / "clean-config.json",
-                     *output_paths(out / "data", synth_cfg.period).values()], force)
-    t0 = time.perf_counter()
+@dataclass
+class Run:
+    """State shared by the stages: settings in, paths of what each stage wrote out."""
 
-    log(f"[1/3] synth: {synth_cfg.duration_s:.0f} s of I-80-like traffic in SUMO (seed {cfg.seed})")
-    data = synthesise(out / "data", synth_cfg, force=force, progress=progress)
+    out: Path
+    cfg: DemoConfig
+    force: bool = False
+    progress: bool = True
+    log: Callable[[str], None] = print
+    outputs: dict[str, Path] = field(default_factory=dict)
 
-    log("[2/3] clean: trajectories, quality report, SUMO routes")
-    cleaned = do_clean([data["raw"]], out / "clean", cfg.clean, force=force, progress=progress,
-                       log=lambda m: log(f"      {m}"))
-    (period, paths), = cleaned.items()
+    @property
+    def synth_cfg(self) -> SynthConfig:
+        return SynthConfig(**{**asdict(self.cfg.synth), "seed": self.cfg.seed})
 
-    log("[3/3] routes: loading them in sumo on sumo_networks/i80")
-    problems = check_routes(paths["routes"])
+
+def stage_synth(run: Run) -> None:
+    """Simulate I-80-like traffic in SUMO; write raw NGSIM TXT with NGSIM's errors and the truth."""
+    cfg = run.synth_cfg
+    run.log(f"      {cfg.duration_s:.0f} s of traffic, seed {cfg.seed}")
+    paths = synthesise(run.out / "data", cfg, force=run.force, progress=run.progress)
+    run.outputs.update(raw=paths["raw"], truth=paths["truth"])
+
+
+def stage_clean(run: Run) -> None:
+    """Clean the raw file: Parquet trajectories, quality report, SUMO routes."""
+    written = do_clean([run.outputs["raw"]], run.out / "clean", run.cfg.clean, force=run.force,
+                       progress=run.progress, log=lambda m: run.log(f"      {m}"))
+    (period, paths), = written.items()
+    run.outputs.update(cleaned=paths["parquet"], report=paths["report"] / "report.md",
+                       routes=paths["routes"])
+    report = json.loads((paths["report"] / "report.json").read_text())
+    for key, label in (("share_abs_jerk_gt_15", "points with |jerk| > 15 m/s³"),
+                       ("share_abs_accel_gt_3", "points with |a| > 3 m/s²")):
+        run.log(f"      {label}: raw {report['raw'][key]:.1%} -> cleaned {report['cleaned'][key]:.1%}")
+
+
+def stage_routes(run: Run) -> None:
+    """Load the routes in the real sumo binary on the I-80 network; any route problem fails the job."""
+    problems = check_routes(run.outputs["routes"])
     if problems:
         raise RuntimeError(f"sumo reported {len(problems)} route problem(s), first: {problems[0]}")
-    log("      sumo loaded the routes without errors or route warnings")
+    run.log("      sumo loaded the routes without errors or route warnings")
 
-    write_json(out / "demo-config.json", {"seed": cfg.seed, "synth": asdict(synth_cfg),
-                                          "clean": config_dict(cfg.clean)})
+
+STAGES: list[tuple[str, Callable[[Run], None]]] = [
+    ("synth", stage_synth),
+    ("clean", stage_clean),
+    ("routes", stage_routes),
+]
+
+
+def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = True, log=print) -> dict:
+    """Run :data:`STAGES` in order; returns the paths they wrote. Raises on bad input or failure."""
+    run = Run(Path(out), cfg, force, progress, log)
+    # refuse before any stage runs, so that a run without --force changes nothing
+    refuse_existing([run.out / "demo-config.json", run.out / "clean" / "clean-config.json",
+                     *output_paths(run.out / "data", run.synth_cfg.period).values()], force)
+    t0 = time.perf_counter()
+    for i, (name, stage) in enumerate(STAGES, 1):
+        log(f"[{i}/{len(STAGES)}] {name}: {stage.__doc__.splitlines()[0]}")
+        stage(run)
+    run.outputs["config"] = run.out / "demo-config.json"
+    write_json(run.outputs["config"], {"seed": cfg.seed, "stages": [n for n, _ in STAGES],
+                                       "synth": asdict(run.synth_cfg), "clean": config_dict(cfg.clean)})
     log(f"done in {time.perf_counter() - t0:.0f} s. Outputs:")
-    results = {"raw": data["raw"], "truth": data["truth"], "cleaned": paths["parquet"],
-               "report": paths["report"] / "report.md", "routes": paths["routes"],
-               "config": out / "demo-config.json"}
-    for name, path in results.items():
+    for name, path in run.outputs.items():
         log(f"  {name:8s} {path}")
-    return results
+    return run.outputs
 
 
 def _run(args) -> int:
@@ -93,6 +134,3 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier run")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_run)
-
-
-__all__ = ["DemoConfig", "register", "run_demo"]
