@@ -21,8 +21,8 @@ accel_mps2          float64    m/s^2  longitudinal acceleration (d speed / dt)
 jerk_mps3           float64    m/s^3  d accel / dt
 heading_rad         float64    rad    heading, counter-clockwise from +x
 yaw_rate_radps      float64    rad/s  d heading / dt
-lane                int8       -      NGSIM lane id (1 = leftmost/HOV .. 6, 7 = on-ramp),
-                                      re-derived from y_m with hysteresis
+lane                int8       -      NGSIM lane id (1 = leftmost/HOV .. 6, 7 = on-ramp,
+                                      9 = right shoulder), re-derived from y_m with hysteresis
 length_m            float64    m      one length per vehicle
 width_m             float64    m      one width per vehicle
 v_class             int8       -      1 motorcycle, 2 auto, 3 truck
