@@ -20,6 +20,7 @@ def test_gail_and_wgail_gp_curves_and_figure(overtaking_parquet, tmp_path):
     curves = run_thesis(overtaking_parquet, tmp_path, cfg, log=lambda s: None)
     assert len(curves) == 2 * 2 * 2 and set(curves["algo"]) == {"gail", "wgail-gp"}
     assert curves["position_error_m"].notna().all() and (curves["position_error_m"] > 0).all()
+    assert curves["mean_episode_steps"].between(1, 100).all()
     expert = load_expert_data(tmp_path / "expert.npz")
     assert expert.num_episodes == 1 and int(expert.episode_lengths[0]) == 100
     record = json.loads((tmp_path / "config.json").read_text())

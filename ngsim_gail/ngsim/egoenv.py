@@ -43,6 +43,7 @@ class EgoSubset(gym.Wrapper):
         self._rng = np.random.default_rng()
         self.env_seconds = 0.0
         self._errors: list[float] = []
+        self._lengths: list[int] = []
         self._episode_error: list[float] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -65,11 +66,13 @@ class EgoSubset(gym.Wrapper):
                                               info["ego_y_m"] - info["recorded_y_m"]))
         if terminated or truncated:
             self._errors.append(float(np.mean(self._episode_error)))
+            self._lengths.append(len(self._episode_error))
         return obs, reward, terminated, truncated, info
 
-    def pop_position_errors(self) -> list[float]:
-        """Mean ego position errors (m) of the episodes finished since the last call."""
-        out, self._errors = self._errors, []
+    def pop_position_errors(self) -> list[tuple[float, int]]:
+        """``(mean ego position error in m, steps)`` of each episode finished since the last call."""
+        out = list(zip(self._errors, self._lengths))
+        self._errors, self._lengths = [], []
         return out
 
 

@@ -6,7 +6,8 @@ window that the env can replay), is the only expert episode and the only trainin
 GAIL (Adam, lr 0.0095) and WGAIL-GP (RMSProp, lr 0.0095) train a 256-128-32 tanh policy for
 several seeds; after every iteration the mean distance between the expert's and the generated
 ego position (over the episodes finished in that iteration, each averaged over its steps) is
-recorded. Outputs: ``curves.csv``, ``figure_4_6.png``, ``config.json``, ``summary.md``, the
+recorded, with the episodes' mean length (an episode cut short by a collision or by leaving
+the road has less time to drift, so the error alone flatters it). Outputs: ``curves.csv``, ``figure_4_6.png``, ``config.json``, ``summary.md``, the
 expert file and one run directory per (algorithm, seed).
 """
 
@@ -79,10 +80,12 @@ def run_thesis(trajectories: str | Path, out_dir: str | Path, cfg: ThesisConfig 
     for algo, opt in THESIS_ALGOS.items():
         for seed in cfg.seeds:
             def record(trainer, _row, algo=algo, seed=seed):
-                errors = [e for per_env in trainer.envs.call("pop_position_errors") for e in per_env]
+                episodes = [e for per_env in trainer.envs.call("pop_position_errors") for e in per_env]
+                errors, lengths = [e for e, _ in episodes], [n for _, n in episodes]
                 rows.append({"algo": algo, "seed": seed, "iteration": trainer.iteration,
-                             "env_steps": trainer.env_steps, "episodes": len(errors),
-                             "position_error_m": float(np.mean(errors)) if errors else float("nan")})
+                             "env_steps": trainer.env_steps, "episodes": len(episodes),
+                             "position_error_m": float(np.mean(errors)) if errors else float("nan"),
+                             "mean_episode_steps": float(np.mean(lengths)) if lengths else float("nan")})
             overrides = [f"policy_hidden={list(cfg.policy_hidden)}", f"steps_per_iteration={cfg.steps_per_iteration}",
                          "expert_trajectories=1", *opt, *cfg.overrides]
             core = ngsim_config(algo, trajectories, [ot.vehicle_id], seed, cfg.iterations * cfg.steps_per_iteration,
@@ -99,11 +102,14 @@ def run_thesis(trajectories: str | Path, out_dir: str | Path, cfg: ThesisConfig 
     last = curves.groupby(["algo", "seed"]).apply(lambda g: g["position_error_m"].tail(5).mean(),
                                                   include_groups=False)
     first = curves.groupby(["algo", "seed"])["position_error_m"].first()
+    steps = curves.groupby(["algo", "seed"]).apply(lambda g: g["mean_episode_steps"].tail(5).mean(),
+                                                   include_groups=False)
     lines = ["# Single-trajectory experiment (thesis Fig. 4.6)\n",
              f"Vehicle {ot.vehicle_id} overtaking {ot.passed_vehicle_id}, t={t0:.1f} s, {cfg.horizon} steps; "
              f"{cfg.iterations} iterations of {cfg.steps_per_iteration} steps, seeds {list(cfg.seeds)}.\n",
-             "| algo | seed | first-iteration error (m) | mean error of the last 5 iterations (m) |",
-             "|---|---|---|---|"]
-    lines += [f"| {a} | {s} | {first[(a, s)]:.2f} | {last[(a, s)]:.2f} |" for a, s in last.index]
+             "| algo | seed | first-iteration error (m) | mean error of the last 5 iterations (m) | "
+             "mean episode steps, last 5 iterations |",
+             "|---|---|---|---|---|"]
+    lines += [f"| {a} | {s} | {first[(a, s)]:.2f} | {last[(a, s)]:.2f} | {steps[(a, s)]:.0f} |" for a, s in last.index]
     write_text(out / "summary.md", "\n".join(lines) + "\n\n![Figure 4.6](figure_4_6.png)\n")
     return curves
