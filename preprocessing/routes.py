@@ -13,7 +13,6 @@ import re
 import subprocess
 from functools import lru_cache
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pandas as pd
@@ -70,8 +69,9 @@ def routes_xml(cleaned: pd.DataFrame) -> str:
     length = np.maximum(np.round(dep["length_m"].to_numpy(), 1), 0.5)
     width = np.maximum(np.round(dep["width_m"].to_numpy(), 1), 0.3)
     cls = dep["v_class"].to_numpy().astype(int)
-    type_ids = [f"{SUMO_VCLASS[c]}_{ln:.1f}x{wd:.1f}" for c, ln, wd in zip(cls, length, width)]
-    types = sorted(set(zip(type_ids, cls, length, width)))
+    names = np.array([SUMO_VCLASS[c] for c in (1, 2, 3)])[cls - 1]
+    type_ids = np.char.add(np.char.add(names, np.char.mod("_%.1f", length)), np.char.mod("x%.1f", width))
+    types = sorted(set(zip(type_ids.tolist(), cls.tolist(), length.tolist(), width.tolist())))
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            "<!-- Written by ngsim-preprocess from cleaned NGSIM trajectories: one vehicle per trajectory. -->",
            "<routes>"]
@@ -79,10 +79,16 @@ def routes_xml(cleaned: pd.DataFrame) -> str:
             f'width="{wd:.1f}" speedFactor="{SPEED_FACTOR}"/>' for t, c, ln, wd in types]
     used = sorted(set(dep["edge"]), key=lambda e: list(ROUTES_FROM).index(e))
     out += [f'    <route id="from_{e}" edges="{" ".join(ROUTES_FROM[e])}"/>' for e in used]
-    for row, tid in zip(dep.itertuples(index=False), type_ids):  # one line per trajectory (thousands)
-        out.append(f'    <vehicle id={quoteattr(str(row.vehicle_id))} type="{tid}" route="from_{row.edge}" '
-                   f'depart="{row.depart_s:.1f}" departLane="{row.lane_index}" departPos="{row.pos_m:.2f}" '
-                   f'departSpeed="{max(row.speed_mps, 0.0):.2f}"/>')
+    fields = [("id", dep["vehicle_id"].astype(str).to_numpy().astype(str)), ("type", type_ids),
+              ("route", np.char.add("from_", dep["edge"].to_numpy().astype(str))),
+              ("depart", np.char.mod("%.1f", dep["depart_s"].to_numpy())),
+              ("departLane", dep["lane_index"].to_numpy().astype(str)),
+              ("departPos", np.char.mod("%.2f", dep["pos_m"].to_numpy())),
+              ("departSpeed", np.char.mod("%.2f", np.maximum(dep["speed_mps"].to_numpy(), 0.0)))]
+    line = np.full(len(dep), "    <vehicle", dtype=object)
+    for name, values in fields:  # ids are integers: nothing to escape
+        line = line + f' {name}="' + values.astype(object) + '"'
+    out += (line + "/>").tolist()
     out.append("</routes>")
     return "\n".join(out) + "\n"
 
