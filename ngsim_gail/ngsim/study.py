@@ -1,7 +1,9 @@
 """The end-to-end study in one call: :func:`run_study`.
 
-1. data: synthesise I-80-like raw NGSIM data with SUMO (or read the given real NGSIM files) and
-   clean it (:mod:`preprocessing`) into a cleaned-trajectory Parquet file;
+1. data: synthesise I-80-like raw NGSIM data with SUMO (or read the given real NGSIM files),
+   clean it (:mod:`preprocessing`) into a cleaned-trajectory Parquet file and write its SUMO
+   routes (:func:`preprocessing.routes.write_routes`, for running the recorded demand in SUMO
+   itself; the env builds its own per-episode routes);
 2. split the vehicles by id (seeded) into training and held-out test vehicles;
 3. extract expert (observation, action) pairs of the training vehicles;
 4. fit the behavioural-cloning baseline on them;
@@ -9,9 +11,6 @@
 6. evaluate WGAIL-GP, BC, constant velocity and SUMO's own models on the held-out vehicles;
 7. write ``REPORT.md`` (every model's numbers and whether the target figures were reached),
    plots, FCD files, and ``study.json`` (the full configuration).
-
-SUMO routes for the replay are built by the env itself at every reset (one route per entry
-edge, ``ngsim_gail.envs.replay.add_routes``), so no route file is needed in between.
 """
 
 from __future__ import annotations
@@ -66,9 +65,10 @@ def _stage(log, k: int, n: int, text: str, t0: float) -> None:
 
 
 def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, force: bool,
-                 progress: bool = True, log: Callable[[str], None] = print) -> Path:
-    """Cleaned-trajectory Parquet of the study: synthetic I-80 data, or the real NGSIM files
-    (their largest period: the env replays one period's time axis)."""
+                 progress: bool = True, log: Callable[[str], None] = print) -> tuple[Path, Path]:
+    """Cleaned-trajectory Parquet of the study (and its SUMO routes beside it, ``.rou.xml``):
+    synthetic I-80 data, or the real NGSIM files (their largest period: the env replays one
+    period's time axis)."""
     from preprocessing.ngsim_io import read_ngsim  # noqa: PLC0415
     from preprocessing.outputs import atomic_path  # noqa: PLC0415
     from preprocessing.pipeline import clean_periods  # noqa: PLC0415
@@ -93,7 +93,10 @@ def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, forc
     path = data_dir / f"trajectories-{period}.clean.parquet"
     with atomic_path(path) as tmp:
         cleaned.to_parquet(tmp, index=False)
-    return path
+    from preprocessing.routes import write_routes  # noqa: PLC0415
+
+    routes = write_routes(cleaned, data_dir / f"trajectories-{period}.rou.xml")
+    return path, routes
 
 
 def check_targets(table: pd.DataFrame, learned: str = "wgail-gp") -> list[tuple[str, bool, str]]:
@@ -131,8 +134,9 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     t0, n = time.perf_counter(), 7
     source = "real NGSIM files " + ", ".join(map(str, ngsim_files)) if ngsim_files else \
         f"{cfg.synth_duration_s:.0f} s of synthetic I-80 traffic (SUMO, corrupted like raw NGSIM)"
-    _stage(log, 1, n, f"data: {source}, cleaning", t0)
-    clean_path = prepare_data(out / "data", seed, ngsim_files, cfg.synth_duration_s, force, progress, log)
+    _stage(log, 1, n, f"data: {source}, cleaning, SUMO routes", t0)
+    clean_path, routes_path = prepare_data(out / "data", seed, ngsim_files, cfg.synth_duration_s, force,
+                                           progress, log)
     traj = load_trajectories(clean_path)
     split = split_vehicles(traj, cfg.horizon, seed, cfg.test_fraction)
     train_ids, test_ids = split.ids("train", cfg.max_train_vehicles), split.ids("test", cfg.max_test_vehicles)
@@ -185,7 +189,8 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     paths = {"report": out / "REPORT.md", "metrics": out / "eval" / "metrics.csv",
              "eval_report": out / "eval" / "report.md", "rwse_plot": out / "eval" / "rwse.png",
              "distributions_plot": out / "eval" / "distributions.png", "fcd": out / "eval" / "fcd",
-             "checkpoint": trainer.ckpt_path, "bc": bc_path, "experts": experts, "trajectories": clean_path}
+             "checkpoint": trainer.ckpt_path, "bc": bc_path, "experts": experts, "trajectories": clean_path,
+             "routes": routes_path}
     if table_mean is not None:
         paths["metrics_mean"] = out / "eval-mean" / "metrics.csv"
     write_text(paths["report"], report)
