@@ -20,6 +20,7 @@ import pandas as pd
 import sumo
 
 import sumo_networks as net
+from preprocessing.steps import leaders_and_followers
 from preprocessing.schema import CLEAN_COLUMNS, FRAME_S
 
 from .fcd import read_fcd
@@ -47,13 +48,8 @@ def complete_schema(frame: pd.DataFrame, period: str = "synthetic") -> pd.DataFr
     df["yaw_rate_radps"] = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
     lane = np.clip(np.floor(-df["y_m"] / net.LANE_WIDTH_M) + 1, 1, net.RAMP_LANE_ID)
     df["lane"] = lane.astype("int8")
-    # leader / follower: neighbours in x within the same (frame, lane)
-    order = df.sort_values(["frame", "lane", "x_m"]).index
-    s = df.loc[order, ["frame", "lane", "vehicle_id"]]
-    same_next = (s["frame"].shift(-1) == s["frame"]) & (s["lane"].shift(-1) == s["lane"])
-    same_prev = (s["frame"].shift(1) == s["frame"]) & (s["lane"].shift(1) == s["lane"])
-    df.loc[order, "leader_id"] = np.where(same_next, s["vehicle_id"].shift(-1).fillna(0), 0)
-    df.loc[order, "follower_id"] = np.where(same_prev, s["vehicle_id"].shift(1).fillna(0), 0)
+    df["leader_id"], df["follower_id"], _ = leaders_and_followers(
+        df["frame"].to_numpy(), df["lane"].to_numpy(), df["x_m"].to_numpy(), df["vehicle_id"].to_numpy())
     df["period"] = period
     return df[list(CLEAN_COLUMNS)].astype(CLEAN_COLUMNS)
 
