@@ -7,7 +7,12 @@ evaluation):
 1. ``synth``  - simulate 5 minutes of I-80-like traffic in SUMO and write it as raw NGSIM TXT with
    NGSIM's errors, plus the truth (:mod:`preprocessing.synth`);
 2. ``clean``  - clean it into Parquet with a quality report and SUMO routes (:mod:`preprocessing.cli`);
-3. ``routes`` - check that the real ``sumo`` binary loads the routes on the I-80 network.
+3. ``routes`` - check that the real ``sumo`` binary loads the routes on the I-80 network;
+4. ``study``  - driver imitation on the cleaned data (:func:`ngsim_gail.ngsim.study.run_study`,
+   quick sizes): split vehicles into training and held-out ones, extract expert driving with the
+   env's own features, fit behavioural cloning, train WGAIL-GP briefly in SUMO and evaluate it
+   against constant velocity, SUMO's own models and BC (RWSE, event rates, KL divergences), with
+   a report, plots and every rollout's FCD file.
 
 Everything goes under ``--out``; ``demo-config.json`` records the seed and every setting.
 """
@@ -30,6 +35,8 @@ from preprocessing.routes import check_routes
 from preprocessing.steps import CleanConfig
 from preprocessing.synth import SynthConfig, output_paths, synthesise
 
+from ngsim_gail.ngsim.study import StudyConfig, run_study
+
 
 @dataclass(frozen=True)
 class DemoConfig:
@@ -38,6 +45,7 @@ class DemoConfig:
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
     clean: CleanConfig = field(default_factory=CleanConfig)
+    study: StudyConfig = field(default_factory=StudyConfig.quick)
 
 
 @dataclass
@@ -85,10 +93,21 @@ def stage_routes(run: Run) -> None:
     run.log("      sumo loaded the routes without errors or route warnings")
 
 
+def stage_study(run: Run) -> None:
+    """Extract experts, fit BC, train WGAIL-GP in SUMO, evaluate against the baselines."""
+    paths = run_study(run.out / "study", seed=run.cfg.seed, config=run.cfg.study, force=run.force,
+                      progress=run.progress, log=lambda m: run.log(f"      {m}"),
+                      cleaned=(run.outputs["cleaned"], run.outputs["routes"]))
+    run.outputs.update(study_report=paths["report"], study_metrics=paths["metrics"],
+                       rwse_plot=paths["rwse_plot"], distributions_plot=paths["distributions_plot"],
+                       fcd=paths["fcd"], policy=paths["checkpoint"])
+
+
 STAGES: list[tuple[str, Callable[[Run], None]]] = [
     ("synth", stage_synth),
     ("clean", stage_clean),
     ("routes", stage_routes),
+    ("study", stage_study),
 ]
 
 
@@ -97,6 +116,7 @@ def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = T
     run = Run(Path(out), cfg, force, progress, log)
     # refuse before any stage runs, so that a run without --force changes nothing
     refuse_existing([run.out / "demo-config.json", run.out / "clean" / "clean-config.json",
+                     run.out / "study" / "study.json",
                      *output_paths(run.out / "data", run.synth_cfg.period).values()], force)
     t0 = time.perf_counter()
     for i, (name, stage) in enumerate(STAGES, 1):
@@ -104,7 +124,8 @@ def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = T
         stage(run)
     run.outputs["config"] = run.out / "demo-config.json"
     write_json(run.outputs["config"], {"seed": cfg.seed, "stages": [n for n, _ in STAGES],
-                                       "synth": asdict(run.synth_cfg), "clean": config_dict(cfg.clean)})
+                                       "synth": asdict(run.synth_cfg), "clean": config_dict(cfg.clean),
+                                       "study": asdict(cfg.study)})
     log(f"done in {time.perf_counter() - t0:.0f} s. Outputs:")
     for name, path in run.outputs.items():
         log(f"  {name:8s} {path}")
@@ -127,7 +148,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "demo", help="run the main job on embedded synthetic I-80 data",
         description="Synthesise I-80-like NGSIM data with SUMO, clean it, write the quality report "
-                    "and SUMO routes, and check that sumo loads the routes.",
+                    "and SUMO routes, check that sumo loads them, then extract expert driving, fit "
+                    "behavioural cloning, train WGAIL-GP briefly in SUMO and evaluate it against "
+                    "baselines on held-out vehicles (report, plots, FCD files). About 5 minutes on "
+                    "two cores.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--out", type=Path, required=True, help="output folder, e.g. runs/demo")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation and the corruption")

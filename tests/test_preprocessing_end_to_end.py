@@ -134,12 +134,20 @@ def test_sumo_reports_a_broken_route_file(tmp_path):
 def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypatch):
     from ngsim_gail import main_job
     from ngsim_gail.cli import main as gail_main
-    # the embedded default, shortened to one minute of traffic
+    from ngsim_gail.ngsim.study import StudyConfig
+    # the embedded default, shortened to one minute of traffic and a toy study
+    toy_study = StudyConfig(max_train_vehicles=3, max_test_vehicles=1, rollouts=1, bc_epochs=1,
+                            policy_hidden=(16,), train_steps=100, steps_per_iteration=100, num_envs=1,
+                            write_fcd=True, mean_action_table=False)
     monkeypatch.setattr(main_job, "DemoConfig", functools.partial(
-        main_job.DemoConfig, synth=SynthConfig(duration_s=60.0, warmup_s=30.0)))
+        main_job.DemoConfig, synth=SynthConfig(duration_s=60.0, warmup_s=30.0), study=toy_study))
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--seed", "2", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "sumo loaded the routes" in out and "report" in out
+    assert "[4/4] study" in out and "study done" in out
+    table = pd.read_csv(tmp_path / "demo" / "study" / "eval" / "metrics.csv")
+    assert set(table["model"]) == {"wgail-gp", "bc", "constant-velocity", "sumo"}
+    assert any((tmp_path / "demo" / "study" / "eval" / "fcd").rglob("rollout-*.xml.gz"))
     cfg = json.loads((tmp_path / "demo" / "demo-config.json").read_text())
     assert cfg["seed"] == 2 and cfg["synth"]["seed"] == 2
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--quiet"]) == 2

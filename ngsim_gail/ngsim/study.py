@@ -116,15 +116,19 @@ def check_targets(table: pd.DataFrame, learned: str = "wgail-gp") -> list[tuple[
 
 def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool = True, force: bool = False,
               config: StudyConfig | None = None, progress: bool = True,
-              log: Callable[[str], None] = print) -> dict[str, Path]:
+              log: Callable[[str], None] = print,
+              cleaned: tuple[Path, Path] | None = None) -> dict[str, Path]:
     """Run the whole study into ``out_dir`` (see module doc); returns the paths of its outputs.
+
+    ``cleaned``: ``(trajectories.parquet, routes.rou.xml)`` already written by the preprocessing
+    (as ``ngsim-gail demo`` does); stage 1 then uses them instead of preparing data itself.
 
     ``config`` overrides the sizes (default :meth:`StudyConfig.quick` when ``quick``, else the full
     study). Refuses an ``out_dir`` holding a finished study unless ``force``.
     """
     out = Path(out_dir)
     cfg = config or (StudyConfig.quick() if quick else StudyConfig())
-    if ngsim_files:  # nothing is synthesised
+    if ngsim_files or cleaned:  # nothing is synthesised
         cfg = replace(cfg, synth_duration_s=0.0)
     if (out / "study.json").exists() and not force:
         raise FileExistsError(f"{out} holds a study (study.json); pass --force to run it again")
@@ -132,11 +136,16 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
         for sub in ("eval", "eval-mean", "train"):
             shutil.rmtree(out / sub, ignore_errors=True)
     t0, n = time.perf_counter(), 7
-    source = "real NGSIM files " + ", ".join(map(str, ngsim_files)) if ngsim_files else \
-        f"{cfg.synth_duration_s:.0f} s of synthetic I-80 traffic (SUMO, corrupted like raw NGSIM)"
-    _stage(log, 1, n, f"data: {source}, cleaning, SUMO routes", t0)
-    clean_path, routes_path = prepare_data(out / "data", seed, ngsim_files, cfg.synth_duration_s, force,
-                                           progress, log)
+    if cleaned:
+        source = f"cleaned trajectories {cleaned[0]}"
+        _stage(log, 1, n, f"data: {source}", t0)
+        clean_path, routes_path = map(Path, cleaned)
+    else:
+        source = "real NGSIM files " + ", ".join(map(str, ngsim_files)) if ngsim_files else \
+            f"{cfg.synth_duration_s:.0f} s of synthetic I-80 traffic (SUMO, corrupted like raw NGSIM)"
+        _stage(log, 1, n, f"data: {source}, cleaning, SUMO routes", t0)
+        clean_path, routes_path = prepare_data(out / "data", seed, ngsim_files, cfg.synth_duration_s, force,
+                                               progress, log)
     traj = load_trajectories(clean_path)
     split = split_vehicles(traj, cfg.horizon, seed, cfg.test_fraction)
     train_ids, test_ids = split.ids("train", cfg.max_train_vehicles), split.ids("test", cfg.max_test_vehicles)
