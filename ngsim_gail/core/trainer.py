@@ -245,9 +245,8 @@ class Trainer:
         v_absorbing, r_absorbing = None, np.full(0, np.nan)
         if self.disc is not None:
             x_policy = state_action_inputs(ro.obs.reshape(T * N, -1), actions.numpy(), self.action_space)
-            ended = terminated.reshape(-1) if cfg.use_absorbing else np.zeros(T * N, bool)
-            x_absorbing = self.disc.absorbing_inputs(x_policy[ended], torch.from_numpy(ro.next_obs[terminated]
-                                                     if cfg.use_absorbing else ro.next_obs[:0, 0]))
+            ended = terminated if cfg.use_absorbing else np.zeros_like(terminated)
+            x_absorbing = self.disc.absorbing_inputs(x_policy[ended.reshape(-1)], torch.from_numpy(ro.next_obs[ended]))
             disc_stats = self.disc.update(self.expert_x, torch.cat([x_policy, x_absorbing]), self.generator)
             rewards, r_absorbing = self.disc.reward(x_policy, x_absorbing)
             rewards = rewards.reshape(T, N)
