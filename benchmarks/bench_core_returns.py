@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import torch
 
 from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.policies import load_policy
@@ -31,6 +32,7 @@ from ngsim_gail.core.trainer import scaled_return
 
 def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, seed: int = 10_000) -> float:
     policy = load_policy(checkpoint)
+    torch.manual_seed(seed)  # sampled actions draw from torch's RNG: the same episodes on every run
     env = make_env_fn(env_id, {})()
     act = lambda obs: policy.act(np.asarray(obs, np.float32), deterministic)  # noqa: E731
     returns = [run_episode(env, act, seed + k).total_return for k in range(episodes)]
