@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import Any, Callable
 
 COMMAND_MODULES = (
     "ngsim_gail.main_job",
@@ -36,13 +37,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+def dispatch(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the chosen command's ``func``; help and exit code 2 without one."""
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
     return int(args.func(args) or 0)
+
+
+def exit_code(run: Callable[[], Any], bad_input: tuple[type[BaseException], ...],
+              failure: tuple[type[BaseException], ...] = (), prefix: str = "error") -> int:
+    """Run a command body; bad input prints one line and gives 2, an expected failure 1."""
+    try:
+        return int(run() or 0)
+    except bad_input as exc:
+        print(f"{prefix}: {exc}", file=sys.stderr)
+        return 2
+    except failure as exc:
+        print(f"{prefix}: {exc}", file=sys.stderr)
+        return 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return dispatch(build_parser(), argv)
 
 
 if __name__ == "__main__":

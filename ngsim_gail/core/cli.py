@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ngsim_gail.cli import dispatch, exit_code
 from ngsim_gail.core.checkpoint import CheckpointError
 from ngsim_gail.core.config import ALGOS, IMITATION_ALGOS, PRESETS, Config, ConfigError
 from ngsim_gail.core.expert_data import ExpertDataError
@@ -52,14 +53,7 @@ def build_config(algo: str, env: str, seed: int, preset: str | None, steps: int 
 
 
 def _run_guarded(fn, *args) -> int:
-    try:
-        return fn(*args)
-    except BAD_INPUT as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except TrainingDiverged as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    return exit_code(lambda: fn(*args), BAD_INPUT, (TrainingDiverged,))
 
 
 def _train(args: argparse.Namespace, algo: str) -> int:
@@ -197,11 +191,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ngsim-gail", description="The learning core's commands.")
     register(parser.add_subparsers(dest="command", metavar="COMMAND"))
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    return int(args.func(args) or 0)
+    return dispatch(parser, argv)
 
 
 if __name__ == "__main__":

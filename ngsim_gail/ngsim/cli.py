@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ngsim_gail.cli import exit_code
 from ngsim_gail.core.checkpoint import CheckpointError
 from ngsim_gail.core.config import ConfigError
 from ngsim_gail.core.expert_data import ExpertDataError
@@ -32,14 +33,7 @@ FAILURE = (SimulationError, SumoStartError, TrainingDiverged)
 
 def _guarded(fn):
     def run(args: argparse.Namespace) -> int:
-        try:
-            return int(fn(args) or 0)
-        except BAD_INPUT as exc:
-            print(f"ngsim-gail ngsim {args.ngsim_command}: {exc}", file=sys.stderr)
-            return 2
-        except FAILURE as exc:
-            print(f"ngsim-gail ngsim {args.ngsim_command}: {exc}", file=sys.stderr)
-            return 1
+        return exit_code(lambda: fn(args), BAD_INPUT, FAILURE, f"ngsim-gail ngsim {args.ngsim_command}")
     return run
 
 
