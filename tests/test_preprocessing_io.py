@@ -208,7 +208,7 @@ def test_existing_outputs_are_kept_unless_force(small_synth, tmp_path, capsys):
     assert rc == 2 and "--force" in err[0] and parquet.read_bytes() == b"user's file"
     rc, _ = _run_clean(capsys, [small_synth["raw"]], out, "--no-report", "--no-routes", "--force")
     assert rc == 0 and parquet.read_bytes()[:4] == before[:4] == b"PAR1"
-    assert not list(out.glob(".*.tmp"))  # no temporary files left behind
+    assert not list(out.glob(".*.tmp*"))  # no temporary files left behind
 
 
 def test_console_script_exit_code_is_2(tmp_path):

@@ -11,14 +11,14 @@ records the full configuration and the episode's outcome. Existing outputs are k
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from preprocessing.outputs import write_json
 
 from .env import NgsimI80Env
 from .replay import SimulationError
@@ -63,14 +63,6 @@ def rollout(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: int | No
             "mean_position_error_m": float(np.mean(position_error))}
 
 
-def _write_json_atomic(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2)
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a results file is for everyone to read
-    os.replace(tmp, path)
-
-
 def _cmd_rollout(args: argparse.Namespace) -> int:
     fcd = Path(args.fcd_output)
     record = fcd.with_name(fcd.name + ".rollout.json")
@@ -113,7 +105,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         return code
     os.replace(partial, fcd)
     config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
-    _write_json_atomic(record, {"config": config, "summary": summary, "fcd_output": str(fcd)})
+    write_json(record, {"config": config, "summary": summary, "fcd_output": str(fcd)})
     print(f"rollout: ego {summary['ego_id']} from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
           f"ended by {summary['end']}, {summary['background_vehicles']} background vehicles, "
           f"final position error {summary['final_position_error_m']:.2f} m -> {fcd}")
