@@ -173,19 +173,18 @@ def write_plots(raw: pd.DataFrame, cleaned: pd.DataFrame, out_dir: Path, period:
         plt.close(fig)
         paths.append(path)
 
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    _hist(ax, rv["accel_mps2"].to_numpy(), cv["accel_mps2"].to_numpy(), ACCEL_LIMIT_MPS2,
-          np.linspace(-6, 6, 121), "acceleration (m/s²)")
-    ax.set_title(f"Acceleration, raw v_Acc vs cleaned ({period})")
-    fig.tight_layout()
-    save(fig, "accel_hist.png")
-
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    _hist(ax, rv["jerk_mps3"].to_numpy(), cv["jerk_mps3"].to_numpy(), JERK_LIMIT_MPS3,
-          np.linspace(-80, 80, 161), "jerk (m/s³), clipped to ±80")
-    ax.set_title(f"Jerk, raw vs cleaned ({period})")
-    fig.tight_layout()
-    save(fig, "jerk_hist.png")
+    histograms = (
+        ("accel_mps2", ACCEL_LIMIT_MPS2, np.linspace(-6, 6, 121), "acceleration (m/s²)",
+         f"Acceleration, raw v_Acc vs cleaned ({period})", "accel_hist.png"),
+        ("jerk_mps3", JERK_LIMIT_MPS3, np.linspace(-80, 80, 161), "jerk (m/s³), clipped to ±80",
+         f"Jerk, raw vs cleaned ({period})", "jerk_hist.png"),
+    )
+    for column, limit, bins, label, title, name in histograms:
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        _hist(ax, rv[column].to_numpy(), cv[column].to_numpy(), limit, bins, label)
+        ax.set_title(title)
+        fig.tight_layout()
+        save(fig, name)
 
     # the longest cleaned trajectory that kept its NGSIM id
     lengths = cleaned.groupby("vehicle_id").size()
