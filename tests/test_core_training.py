@@ -111,7 +111,7 @@ def test_killed_run_resumed_ends_exactly_like_an_uninterrupted_run(tmp_path, alg
         for name in a[key]:
             torch.testing.assert_close(a[key][name], b[key][name], rtol=0, atol=0, msg=f"{key}.{name}")
     ma, mb = pd.read_csv(full / "metrics.csv"), pd.read_csv(part / "metrics.csv")
-    cols = [c for c in METRICS_COLUMNS if c != "wall_time_s"]
+    cols = [c for c in METRICS_COLUMNS if c not in ("wall_time_s", "sampling_s", "learning_s")]
     pd.testing.assert_frame_equal(ma[cols], mb[cols])
 
 
@@ -230,3 +230,32 @@ def test_force_with_a_bad_expert_file_keeps_the_existing_run(tmp_path):
     with pytest.raises(ExpertDataError):
         Trainer(small_config(algo="gail", env_id="Acrobot-v1"), run, expert=expert, force=True, log=quiet)
     assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+
+
+def test_run_starts_from_init_policy_and_can_keep_its_observation_statistics(tmp_path):
+    Trainer(small_config(env_id="Pendulum-v1", total_env_steps=512), tmp_path / "first", log=quiet).train()
+    start = load_policy(tmp_path / "first" / "checkpoint.pt")
+    cfg = small_config(env_id="Pendulum-v1", total_env_steps=256, steps_per_iteration=256, seed=3,
+                       init_policy=str(tmp_path / "first" / "checkpoint.pt"), update_obs_stats=False)
+    trainer = Trainer(cfg, tmp_path / "second", log=quiet)
+    for name, value in start.state_dict().items():  # weights and statistics copied before any step
+        torch.testing.assert_close(trainer.policy.state_dict()[name], value, rtol=0, atol=0)
+    trainer.train()
+    after = load_policy(tmp_path / "second" / "checkpoint.pt")
+    assert torch.equal(after.obs_rms.mean, start.obs_rms.mean) and after.obs_rms.count == start.obs_rms.count
+    assert not torch.equal(after.mean_net[0].weight, start.mean_net[0].weight)
+    # the default keeps updating them
+    Trainer(cfg.replace(update_obs_stats=True), tmp_path / "third", log=quiet).train()
+    assert load_policy(tmp_path / "third" / "checkpoint.pt").obs_rms.count > start.obs_rms.count
+    row = pd.read_csv(tmp_path / "third" / "metrics.csv").iloc[-1]
+    assert row["sampling_s"] > 0 and row["learning_s"] > 0 and row["sampling_s"] + row["learning_s"] <= row["wall_time_s"] + 1e-3
+
+
+def test_init_policy_of_another_shape_is_refused_before_anything_is_written(tmp_path):
+    Trainer(small_config(env_id="Pendulum-v1", total_env_steps=512), tmp_path / "first", log=quiet).train()
+    cfg = small_config(env_id="Pendulum-v1", policy_hidden=(8,), init_policy=str(tmp_path / "first" / "checkpoint.pt"))
+    with pytest.raises(ConfigError, match="same kind, sizes and hidden layers"):
+        Trainer(cfg, tmp_path / "second", log=quiet)
+    assert not (tmp_path / "second").exists()
+    with pytest.raises(CheckpointError):
+        Trainer(cfg.replace(init_policy=str(tmp_path / "missing.pt")), tmp_path / "second", log=quiet)

@@ -4,7 +4,9 @@ training vehicles only, throughput and time shares logged, start from BC, resuma
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
+from ngsim_gail.core.config import ConfigError
 from ngsim_gail.ngsim.baselines import BCConfig, load_env_policy, train_bc
 from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.egoenv import make_env
@@ -41,8 +43,9 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     lines = []
     cfg = ngsim_config("wgail-gp", path, ids, seed=0, steps=400, num_envs=2, horizon=50,
                        overrides=["steps_per_iteration=200", "policy_hidden=[32,32]", "value_hidden=[32,32]",
-                                  "discriminator_hidden=[32,32]", "disc_steps=2", "checkpoint_every=1"])
-    trainer = train(cfg, tmp / "run", tmp / "experts.npz", init_policy=tmp / "bc.pt", log=lines.append)
+                                  "discriminator_hidden=[32,32]", "disc_steps=2", "checkpoint_every=1"],
+                       init_policy=tmp / "bc.pt")
+    trainer = train(cfg, tmp / "run", tmp / "experts.npz", log=lines.append)
     assert trainer.env_steps == 400 and trainer.cfg.vector_env == "async"
     iteration_lines = [ln for ln in lines if ln.startswith("iter")]
     assert len(iteration_lines) == 2 and all("env steps/s" in ln and "SUMO+features" in ln and "learning" in ln for ln in iteration_lines)
@@ -52,6 +55,10 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     assert np.allclose(timing["sampling_share"] + timing["learning_share"], 1.0)
     policy = load_env_policy(trainer.ckpt_path)
     assert policy.obs_dim == 51 and policy.hidden == (32, 32)
+    bc = load_env_policy(tmp / "bc.pt")  # started from BC: its observation statistics stay fixed
+    assert trainer.cfg.init_policy == str((tmp / "bc.pt").resolve()) and not trainer.cfg.update_obs_stats
+    assert torch.equal(policy.obs_rms.mean, bc.obs_rms.mean) and torch.equal(policy.obs_rms.var, bc.obs_rms.var)
+    assert not torch.equal(policy.mean_net[0].weight, bc.mean_net[0].weight)  # ...while the weights moved
     # resume: two more iterations continue the same run
     more = cfg.replace(total_env_steps=800)
     with pytest.raises(Exception, match="--resume"):
@@ -63,9 +70,10 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
 def test_bc_start_of_another_shape_and_expert_of_other_features_are_refused(setup, tmp_path):
     path, ids, tmp = setup
     cfg = ngsim_config("gail", path, ids, steps=200, num_envs=1, horizon=50,
-                       overrides=["steps_per_iteration=100", "policy_hidden=[16]"])
-    with pytest.raises(NgsimInputError, match="same hidden sizes"):
-        train(cfg, tmp_path / "run", tmp / "experts.npz", init_policy=tmp / "bc.pt", log=lambda s: None)
+                       overrides=["steps_per_iteration=100", "policy_hidden=[16]"], init_policy=tmp / "bc.pt")
+    with pytest.raises(ConfigError, match="same kind, sizes and hidden layers"):
+        train(cfg, tmp_path / "run", tmp / "experts.npz", log=lambda s: None)
+    assert not (tmp_path / "run").exists()  # refused before anything was written
     bad = ngsim_config("gail", path, ids, steps=200, num_envs=1, horizon=50).replace(
         env_kwargs={**cfg.env_kwargs, "n_beams": 10})
     with pytest.raises(NgsimInputError, match="does not match the env's features"):

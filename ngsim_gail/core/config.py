@@ -49,6 +49,13 @@ class Config:
     init_log_std: float = 0.0
     obs_clip: float = 10.0
     """Standardised observations are clipped to ±obs_clip (guards against rare huge values)."""
+    init_policy: str | None = None
+    """Policy checkpoint (e.g. behavioural cloning) the run starts from, weights and observation
+    statistics; its kind, sizes and hidden layers must match this run's policy. None = random init."""
+    update_obs_stats: bool = True
+    """Update the running observation statistics with every batch. False keeps them as they start
+    (those of ``init_policy``): a policy started from BC then keeps the input scaling it was fitted
+    with instead of drifting towards its own, off-expert states."""
 
     # --- TRPO + GAE -------------------------------------------------------------------------------------
     gamma: float = 0.995
@@ -176,6 +183,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Ho & Ermon 2016 / thesis §4.1: GAIL, Adam lr 0.01, 100-100 tanh nets, TRPO δ 0.01, γ 0.995, λ 0.97.
     # 5,000 pairs per iteration (instead of 50,000) so that 2M steps give 400 iterations.
     "thesis-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 0.01},
+    # GAIL's default here: the thesis' settings with OpenAI baselines' discriminator (Adam lr 3e-4, an
+    # entropy bonus of 1e-3 on D). The thesis' lr 0.01 was set for batches of 50,000 pairs; on our
+    # 5,000-pair batches it takes ten times as many steps per sample, D separates ~99 % of the pairs,
+    # its reward saturates and Hopper learns slowly (seed 2: 0.95 M steps to a return of 1,000, where
+    # this preset took 0.2 M; see docs/core.md).
+    "baselines-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 3e-4, "disc_entropy_coef": 1e-3},
     # Thesis §3.5.3 / §4.1.3: clipped critic (c = 0.01), RMSProp lr 0.01 (its HalfCheetah value; Hopper
     # used 0.095); 25 critic steps of 512 + 512 pairs per iteration.
     "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 25,

@@ -41,7 +41,8 @@ from ngsim_gail.core.trpo import fit_value, trpo_step
 
 METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
                    "wasserstein", "kl", "entropy", "value_loss", "disc_expert_acc", "disc_policy_acc",
-                   "surrogate_gain", "line_search_steps", "episodes", "reward_absorbing")
+                   "surrogate_gain", "line_search_steps", "episodes", "reward_absorbing", "sampling_s",
+                   "learning_s")
 
 # Returns at which the thesis calls an env solved (scaled return 1); otherwise the expert's return is used.
 SOLVED_RETURNS = {"HalfCheetah": 4800.0, "Hopper": 3800.0}
@@ -140,6 +141,12 @@ class Trainer:
         self.generator = torch.Generator().manual_seed(config.seed)
         self.policy = make_policy(obs_space, self.action_space, config.policy_hidden, config.init_log_std,
                                   config.obs_clip)
+        if config.init_policy is not None and resume_state is None:
+            try:
+                self._start_from(config.init_policy)
+            except (CheckpointError, ConfigError, ValueError):
+                self.sampler.close()
+                raise
         self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
         self.reward_scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_reward else None
@@ -156,6 +163,8 @@ class Trainer:
                 self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(self.expert_x[last])])
 
         self.iteration = 0
+        self.last_row: dict[str, float] | None = None
+        """The metrics of the latest iteration (as written to ``metrics.csv``)."""
         self.env_steps = 0
         self.wall_time = 0.0
         self.window = EpisodeWindow(max(10, config.num_envs))
@@ -168,6 +177,17 @@ class Trainer:
             atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
 
     # ------------------------------------------------------------------------------------------------
+    def _start_from(self, path: str) -> None:
+        """Copy the weights and observation statistics of the policy checkpoint ``path``."""
+        from ngsim_gail.core.policies import load_policy  # noqa: PLC0415
+
+        start = load_policy(path)
+        shape = ("kind", "obs_dim", "act_dim", "n_actions", "hidden")
+        if [start.spec().get(k) for k in shape] != [self.policy.spec().get(k) for k in shape]:
+            raise ConfigError(f"init_policy {path}: policy {start.spec()} cannot start a run whose policy is "
+                              f"{self.policy.spec()} (same kind, sizes and hidden layers needed)")
+        self.policy.load_state_dict(start.state_dict())
+
     def _check_run_dir(self, resume: bool, force: bool) -> dict | None:
         """The checkpoint to resume from, or None for a fresh run; refuses an occupied directory."""
         if resume:
@@ -233,12 +253,14 @@ class Trainer:
             self.sampler.reset(int(np.random.SeedSequence([cfg.seed, self.iteration]).generate_state(1)[0]))
         t0 = time.perf_counter()
         ro = self.sampler.collect(self.policy, cfg.rollout_length)
+        t_sampled = time.perf_counter()
         T, N = ro.env_rewards.shape
         obs = torch.from_numpy(ro.obs.reshape(T * N, -1))
         actions = torch.from_numpy(ro.actions.reshape(T * N, *ro.actions.shape[2:]))
         if not np.isfinite(ro.obs).all():
             raise FloatingPointError("the env returned NaN or inf observations")
-        self.policy.obs_rms.update(obs)
+        if cfg.update_obs_stats:
+            self.policy.obs_rms.update(obs)
 
         disc_stats = None
         terminated, truncated = ro.terminated, ro.truncated
@@ -284,7 +306,8 @@ class Trainer:
 
         self.iteration += 1
         self.env_steps += ro.num_steps
-        self.wall_time += time.perf_counter() - t0
+        t_end = time.perf_counter()
+        self.wall_time += t_end - t0
         self.window.extend(ro.episode_returns)
         true_ret = self.window.mean()
         ref = self.reference
@@ -300,7 +323,10 @@ class Trainer:
             "surrogate_gain": stats.surrogate_gain, "line_search_steps": stats.line_search_steps,
             "episodes": len(ro.episode_returns),
             "reward_absorbing": float(r_absorbing.mean()) if r_absorbing.size else float("nan"),
+            # sampling = envs + policy inference + transfers; learning = discriminator, GAE, TRPO, V_φ
+            "sampling_s": round(t_sampled - t0, 4), "learning_s": round(t_end - t_sampled, 4),
         }
+        self.last_row = row
         return row
 
     def train(self) -> dict[str, float] | None:

@@ -93,9 +93,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
-                       args.background, preset=args.preset, overrides=args.set)
+                       args.background, preset=args.preset, overrides=args.set, init_policy=args.init_policy)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
-    trainer = train(cfg, out, args.expert, init_policy=args.init_policy, resume=args.resume, force=args.force)
+    trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force)
     print(f"train: done, {trainer.env_steps} env steps in {trainer.iteration} iterations; checkpoint "
           f"{trainer.ckpt_path}, timing {out}/timing.csv")
     return 0

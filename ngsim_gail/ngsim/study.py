@@ -166,8 +166,8 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     core = ngsim_config("wgail-gp", clean_path, train_ids, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
                         cfg.background, overrides=[f"policy_hidden={list(cfg.policy_hidden)}",
                                                    f"steps_per_iteration={cfg.steps_per_iteration}",
-                                                   "checkpoint_every=5"])
-    trainer = train(core, out / "train", experts, init_policy=bc_path, force=True,
+                                                   "checkpoint_every=5"], init_policy=bc_path)
+    trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
     _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)
     policies = {"wgail-gp": (trainer.ckpt_path, load_env_policy(trainer.ckpt_path)),

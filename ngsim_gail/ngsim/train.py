@@ -9,8 +9,11 @@ waiting for the envs, policy inference, inter-process transfer) and learning (di
 TRPO and value updates, checkpoints); the same figures go to ``timing.csv``.
 
 ``init_policy`` starts the policy from a behavioural-cloning checkpoint of the same shape
-(common practice that spares GAIL its first, random-driving iterations); a resumed run takes
-its policy from its own checkpoint instead.
+(common practice that spares GAIL its first, random-driving iterations; the core's
+``Config.init_policy``, recorded in ``config.json``); a resumed run takes its policy from its own
+checkpoint instead. Started from BC, the observation statistics stay BC's by default
+(``update_obs_stats=False``): updating them from the policy's own states would change the function
+BC fitted before the first policy step.
 """
 
 from __future__ import annotations
@@ -24,7 +27,6 @@ import pandas as pd
 
 from ngsim_gail.core.cli import build_config
 from ngsim_gail.core.config import Config
-from ngsim_gail.core.policies import load_policy
 from ngsim_gail.core.trainer import Trainer
 
 from .data import NgsimInputError, check_egos, load_trajectories
@@ -46,22 +48,9 @@ class TimingLog:
         self._steps = 0
 
     def start(self, trainer: Trainer) -> None:
-        """Begin measuring (wall clock between iteration lines, env time per worker, sampling time)."""
+        """Begin measuring (wall clock between iteration lines and env time per worker)."""
         self.trainer, self._wall = trainer, time.perf_counter()
         self._steps, self._env = trainer.env_steps, float(np.mean(trainer.envs.call("env_seconds")))
-        self._sampling = 0.0
-        collect = trainer.sampler.collect
-
-        def timed_collect(*args, **kwargs):
-            # The core's trainer reports no per-phase times; timing its sampler call from outside
-            # splits an iteration into sampling (envs + inference + transfer) and learning.
-            t0 = time.perf_counter()
-            try:
-                return collect(*args, **kwargs)
-            finally:
-                self._sampling += time.perf_counter() - t0
-
-        trainer.sampler.collect = timed_collect
 
     def __call__(self, line: str) -> None:
         tr = self.trainer
@@ -71,7 +60,7 @@ class TimingLog:
         env_s = float(np.mean(tr.envs.call("env_seconds")))  # each worker's busy time inside the env
         now = time.perf_counter()
         wall, steps, env = now - self._wall, tr.env_steps - self._steps, env_s - self._env
-        sampling, self._sampling = self._sampling, 0.0
+        sampling = tr.last_row["sampling_s"]  # the trainer's own split of the iteration
         self._wall, self._steps, self._env = now, tr.env_steps, env_s
         share = (lambda x: min(x / wall, 1.0)) if wall > 0 else (lambda x: float("nan"))
         row = {"iteration": tr.iteration, "env_steps": tr.env_steps, "wall_s": wall,
@@ -89,18 +78,23 @@ class TimingLog:
 def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: int = 0,
                  steps: int = 200_000, num_envs: int = 2, horizon: int = 100, background: str = "replay",
                  expert_trajectories: int = 10**6, preset: str | None = None,
-                 overrides: list[str] | None = None) -> Config:
-    """The core config of a training run on I-80 (``overrides``: ``KEY=VALUE`` as ``--set``)."""
+                 overrides: list[str] | None = None, init_policy: str | Path | None = None) -> Config:
+    """The core config of a training run on I-80 (``overrides``: ``KEY=VALUE`` as ``--set``).
+
+    ``init_policy``: a policy checkpoint (BC) to start from; its observation statistics are then
+    kept fixed unless ``overrides`` say ``update_obs_stats=true``.
+    """
     env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "ego_ids": [int(i) for i in ego_ids],
                   "horizon": int(horizon), "background": background}
     defaults = [f"{k}={v}" for k, v in NGSIM_DEFAULTS.items()]
+    if init_policy is not None:
+        defaults += [f"init_policy={Path(init_policy).resolve()}", "update_obs_stats=false"]
     cfg = build_config(algo, TRAIN_ENV_ID, seed, preset, steps, num_envs, "async",
                        defaults + [f"expert_trajectories={expert_trajectories}"] + list(overrides or []))
     return cfg.replace(env_kwargs=env_kwargs)
 
 
-def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, init_policy: str | Path | None = None,
-          resume: bool = False, force: bool = False, log: Callable[[str], None] = print,
+def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: bool = False, force: bool = False, log: Callable[[str], None] = print,
           on_iteration: Callable[[Trainer, dict], None] | None = None) -> Trainer:
     """Run ``cfg`` to its step budget in ``run_dir`` (resumable); returns the finished trainer."""
     kw = cfg.env_kwargs
@@ -110,14 +104,9 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, init_poli
         load_experts_for_env(expert, kw.get("n_beams", 20))
     timing = TimingLog(log, on_iteration)
     trainer = Trainer(cfg, run_dir, expert=expert, resume=resume, force=force, log=timing)
-    if init_policy is not None and not resume:
-        start = load_policy(init_policy)
-        shape = ("kind", "obs_dim", "act_dim", "hidden")
-        if [start.spec().get(k) for k in shape] != [trainer.policy.spec().get(k) for k in shape]:
-            trainer.sampler.close()
-            raise NgsimInputError(f"{init_policy}: policy {start.spec()} cannot start a run whose policy is "
-                                  f"{trainer.policy.spec()} (same hidden sizes needed)")
-        trainer.policy.load_state_dict(start.state_dict())
+    if cfg.init_policy and not resume:
+        log(f"train: started from {cfg.init_policy}"
+            f"{'' if cfg.update_obs_stats else ', its observation statistics kept fixed'}")
     log(f"train {run_dir}: {cfg.algo} on {len(kw['ego_ids'])} training vehicles, {cfg.num_envs} SUMO "
         f"processes, {cfg.total_env_steps} env steps, background {kw.get('background', 'replay')}")
     timing.start(trainer)
