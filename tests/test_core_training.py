@@ -259,3 +259,22 @@ def test_init_policy_of_another_shape_is_refused_before_anything_is_written(tmp_
     assert not (tmp_path / "second").exists()
     with pytest.raises(CheckpointError):
         Trainer(cfg.replace(init_policy=str(tmp_path / "missing.pt")), tmp_path / "second", log=quiet)
+
+
+def test_policy_warmup_holds_the_policy_while_value_and_discriminator_learn(tmp_path):
+    expert = write_cartpole_expert(tmp_path / "expert.npz", episodes=2)
+    cfg = small_config(algo="gail", total_env_steps=512 * 3, policy_warmup_iterations=2, checkpoint_every=1)
+    trainer = Trainer(cfg, tmp_path / "run", expert=expert, log=quiet)
+    net = trainer.policy.logits_net  # CartPole: the softmax policy
+    policy0 = {k: v.clone() for k, v in net.state_dict().items()}
+    value0 = {k: v.clone() for k, v in trainer.value.state_dict().items()}
+    disc0 = {k: v.clone() for k, v in trainer.disc.state_dict().items()}
+    for _ in range(2):
+        row = trainer.iterate()
+        assert row["kl"] == 0 and row["line_search_steps"] == 0
+    assert all(torch.equal(net.state_dict()[k], v) for k, v in policy0.items())
+    assert not all(torch.equal(trainer.value.state_dict()[k], v) for k, v in value0.items())
+    assert not all(torch.equal(trainer.disc.state_dict()[k], v) for k, v in disc0.items())
+    row = trainer.iterate()  # the third iteration steps the policy
+    assert row["kl"] > 0 and not all(torch.equal(net.state_dict()[k], v) for k, v in policy0.items())
+    trainer.sampler.close()

@@ -45,5 +45,6 @@ def test_run_study_on_ngsim_files(tmp_path):
     paths = run_study(tmp_path / "study", seed=0, ngsim_files=[raw], config=cfg, progress=False, log=lines.append)
     assert "real NGSIM files" in lines[0] and str(raw) in lines[0]
     assert not (tmp_path / "study" / "data" / raw.name).exists()  # nothing synthesised
-    assert paths["trajectories"].name == "trajectories-0400-0415.clean.parquet"
+    assert paths["trajectories"] == tmp_path / "study" / "data" / "clean" / "trajectories-0400-0415.parquet"
+    assert (paths["trajectories"].parent / "report-0400-0415" / "report.md").is_file()  # the quality report too
     assert len(pd.read_csv(paths["metrics"])) == 4 and "metrics_mean" not in paths

@@ -24,7 +24,7 @@ from ngsim_gail.core.trainer import RunDirError, TrainingDiverged
 
 BAD_INPUT = (ConfigError, ExpertDataError, EnvIdError, RunDirError, CheckpointError, FileExistsError,
              FileNotFoundError)
-DEFAULT_PRESET = {"trpo": "expert-trpo", "gail": "baselines-gail", "wgail": "thesis-wgail",
+DEFAULT_PRESET = {"trpo": "expert-trpo", "gail": "gail-small-batch", "wgail": "thesis-wgail",
                   "wgail-gp": "thesis-wgail-gp"}
 
 

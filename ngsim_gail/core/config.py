@@ -70,6 +70,10 @@ class Config:
     normalize_advantages: bool = True
     normalize_reward: bool = False
     """Divide rewards by a running std of the discounted return (as SB3's VecNormalize); experts only."""
+    policy_warmup_iterations: int = 0
+    """Iterations at the start in which only the discriminator and V_φ learn while the policy is held.
+    For a policy started from BC (``init_policy``): its first TRPO steps then follow the advantages of
+    a fitted V_φ and a trained critic, not those of random networks, which would only degrade it."""
     value_lr: float = 1e-3
     value_epochs: int = 5
     value_minibatch: int = 256
@@ -131,6 +135,8 @@ class Config:
         for name in ("gamma", "gae_lambda"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        if int(self.policy_warmup_iterations) < 0:
+            raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")
         if self.max_kl <= 0:
             raise ConfigError(f"max_kl must be > 0, got {self.max_kl!r}")
 
@@ -183,12 +189,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Ho & Ermon 2016 / thesis §4.1: GAIL, Adam lr 0.01, 100-100 tanh nets, TRPO δ 0.01, γ 0.995, λ 0.97.
     # 5,000 pairs per iteration (instead of 50,000) so that 2M steps give 400 iterations.
     "thesis-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 0.01},
-    # GAIL's default here: the thesis' settings with OpenAI baselines' discriminator (Adam lr 3e-4, an
-    # entropy bonus of 1e-3 on D). The thesis' lr 0.01 was set for batches of 50,000 pairs; on our
-    # 5,000-pair batches it takes ten times as many steps per sample, D separates ~99 % of the pairs,
+    # GAIL's default here: the thesis' settings with a slower discriminator (Adam lr 1e-3) and OpenAI
+    # baselines' entropy bonus of 1e-3 on D. The thesis' lr 0.01 was set for batches of 50,000 pairs; on
+    # our 5,000-pair batches it takes ten times as many steps per sample, D separates ~99 % of the pairs,
     # its reward saturates and Hopper learns slowly (seed 2: 0.95 M steps to a return of 1,000, where
-    # this preset took 0.2 M; see docs/core.md).
-    "baselines-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 3e-4, "disc_entropy_coef": 1e-3},
+    # this preset took 0.2 M). Baselines' own lr 3e-4 let one Hopper seed of three collapse (docs/core.md).
+    "gail-small-batch": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_entropy_coef": 1e-3},
     # Thesis §3.5.3 / §4.1.3: clipped critic (c = 0.01), RMSProp lr 0.01 (its HalfCheetah value; Hopper
     # used 0.095); 25 critic steps of 512 + 512 pairs per iteration.
     "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 25,

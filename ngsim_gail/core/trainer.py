@@ -7,7 +7,7 @@ Per iteration i:
 2. update the running observation statistics with the batch (they are then fixed: π_old uses them too);
 3. rewards: the env's (``trpo``), or the discriminator's after its update on expert vs. policy pairs;
 4. GAE(γ, λ) advantages and returns with V_φ, bootstrapping on truncation only;
-5. one TRPO step on π_θ, then V_φ regression on the returns;
+5. one TRPO step on π_θ (none in the first ``policy_warmup_iterations``), then V_φ regression on the returns;
 6. one metrics line (printed and appended to ``metrics.csv``); a checkpoint every ``checkpoint_every``.
 
 A run directory holds ``config.json``, ``reference.json`` (random / expert / solved returns for the
@@ -37,7 +37,7 @@ from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, make_policy
 from ngsim_gail.core.rollout import (EpisodeWindow, Sampler, make_vector_env, random_policy_return,
                                      resolve_env_id)
-from ngsim_gail.core.trpo import fit_value, trpo_step
+from ngsim_gail.core.trpo import TRPOStats, fit_value, trpo_step
 
 METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
                    "wasserstein", "kl", "entropy", "value_loss", "disc_expert_acc", "disc_policy_acc",
@@ -296,8 +296,13 @@ class Trainer:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         adv_t = torch.as_tensor(adv, dtype=torch.float32)
 
-        stats = trpo_step(self.policy, obs, actions, adv_t, cfg.max_kl, cfg.cg_iters, cfg.cg_damping,
-                          cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack)
+        if self.iteration < cfg.policy_warmup_iterations:  # the policy is held; critic and V_φ learn
+            with torch.no_grad():
+                entropy = self.policy.distribution(obs).entropy().mean().item()
+            stats = TRPOStats(0.0, entropy, 0.0, 0.0, 0, False)
+        else:
+            stats = trpo_step(self.policy, obs, actions, adv_t, cfg.max_kl, cfg.cg_iters, cfg.cg_damping,
+                              cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack)
         value_loss = fit_value(self.value, self.value_opt, self.policy.normalize(obs).detach(),
                                torch.as_tensor(returns.reshape(-1), dtype=torch.float32),
                                cfg.value_epochs, cfg.value_minibatch, self.generator)

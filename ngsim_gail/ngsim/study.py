@@ -1,9 +1,9 @@
 """The end-to-end study in one call: :func:`run_study`.
 
 1. data: synthesise I-80-like raw NGSIM data with SUMO (or read the given real NGSIM files),
-   clean it (:mod:`preprocessing`) into a cleaned-trajectory Parquet file and write its SUMO
-   routes (:func:`preprocessing.routes.write_routes`, for running the recorded demand in SUMO
-   itself; the env builds its own per-episode routes);
+   clean it exactly as ``ngsim-gail clean`` does (:func:`preprocessing.cli.do_clean`: the
+   cleaned-trajectory Parquet, its SUMO routes for running the recorded demand in SUMO itself,
+   and the data-quality report; the env builds its own per-episode routes);
 2. split the vehicles by id (seeded) into training and held-out test vehicles;
 3. extract expert (observation, action) pairs of the training vehicles;
 4. fit the behavioural-cloning baseline on them;
@@ -66,37 +66,32 @@ def _stage(log, k: int, n: int, text: str, t0: float) -> None:
 
 def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, force: bool,
                  progress: bool = True, log: Callable[[str], None] = print) -> tuple[Path, Path]:
-    """Cleaned-trajectory Parquet of the study (and its SUMO routes beside it, ``.rou.xml``):
-    synthetic I-80 data, or the real NGSIM files (their largest period: the env replays one
-    period's time axis)."""
-    from preprocessing.ngsim_io import read_ngsim  # noqa: PLC0415
-    from preprocessing.outputs import atomic_path  # noqa: PLC0415
-    from preprocessing.pipeline import clean_periods  # noqa: PLC0415
+    """Cleaned-trajectory Parquet of the study and its SUMO routes: synthetic I-80 data (raw files
+    in ``data_dir``), or the real NGSIM files, cleaned by the preprocessing CLI's own
+    :func:`preprocessing.cli.do_clean` into ``data_dir/clean`` (Parquet with its cleaning config,
+    routes and the data-quality report of every period). With several periods the largest is used:
+    the env replays one period's time axis."""
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    from preprocessing.cli import do_clean  # noqa: PLC0415
+    from preprocessing.steps import CleanConfig  # noqa: PLC0415
 
     if ngsim_files:
         files = [Path(f) for f in ngsim_files]
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise NgsimInputError(f"NGSIM file(s) {missing} do not exist")
-    data_dir.mkdir(parents=True, exist_ok=True)
-    if not ngsim_files:
+    else:
         from preprocessing.synth import SynthConfig, synthesise  # noqa: PLC0415
 
         files = [synthesise(data_dir, SynthConfig(duration_s=duration_s, seed=seed), force=force,
                             progress=progress)["raw"]]
-    periods = clean_periods(read_ngsim(files), progress=progress)
-    if not periods:
-        raise NgsimInputError(f"{[str(f) for f in files]}: no trajectory rows")
-    period, (cleaned, _) = max(periods.items(), key=lambda kv: len(kv[1][0]))
-    if len(periods) > 1:
-        log(f"study: {len(periods)} periods read; using {period} ({len(cleaned)} rows), the largest")
-    path = data_dir / f"trajectories-{period}.clean.parquet"
-    with atomic_path(path) as tmp:
-        cleaned.to_parquet(tmp, index=False)
-    from preprocessing.routes import write_routes  # noqa: PLC0415
-
-    routes = write_routes(cleaned, data_dir / f"trajectories-{period}.rou.xml")
-    return path, routes
+    written = do_clean(files, data_dir / "clean", CleanConfig(), force=force, progress=progress,
+                       log=lambda line: log("    " + line))
+    period = max(written, key=lambda p: pq.read_metadata(written[p]["parquet"]).num_rows)
+    if len(written) > 1:
+        log(f"study: {len(written)} periods cleaned; using {period}, the largest")
+    return written[period]["parquet"], written[period]["routes"]
 
 
 def check_targets(table: pd.DataFrame, learned: str = "wgail-gp") -> list[tuple[str, bool, str]]:
