@@ -40,6 +40,14 @@ def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, 
     return float(np.mean(returns))
 
 
+def discriminator_settings(cfg: dict) -> str:
+    """What tells apart runs of one algorithm with different presets (seeds are averaged per setting)."""
+    if cfg["algo"] == "trpo":
+        return ""
+    text = f"D {cfg['disc_optimizer']} lr {cfg['disc_lr']:g}"
+    return text + (f" ent {cfg['disc_entropy_coef']:g}" if cfg.get("disc_entropy_coef") else "")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dirs", nargs="+", type=Path)
@@ -57,13 +65,15 @@ def main() -> None:
         det = evaluate(run / "checkpoint.pt", cfg["env_id"], args.episodes, True)
         sto = evaluate(run / "checkpoint.pt", cfg["env_id"], args.episodes, False)
         ckpt_steps = load_checkpoint(run / "checkpoint.pt")["env_steps"]
-        print(f"{run.name:38s} {int(m['env_steps'].iloc[-1]):9d} {last10:13.1f} {best:10.1f} {ckpt_steps:10d} "
+        label = f"{run.parent.name}/{run.name}"
+        print(f"{label:38s} {int(m['env_steps'].iloc[-1]):9d} {last10:13.1f} {best:10.1f} {ckpt_steps:10d} "
               f"{det:9.1f} {sto:10.1f}")
-        groups[(cfg["algo"], cfg["env_id"])].append({"last10": last10, "det": det, "sto": sto, "ref": ref})
+        groups[(cfg["algo"], cfg["env_id"], discriminator_settings(cfg))].append(
+            {"last10": last10, "det": det, "sto": sto, "ref": ref})
     print()
-    for (algo, env), rows in sorted(groups.items()):
+    for (algo, env, settings), rows in sorted(groups.items()):
         ref = rows[0]["ref"]
-        line = f"{algo:9s} {env:14s} seeds {len(rows)}:"
+        line = f"{algo:9s} {env:14s} {settings:22s} seeds {len(rows)}:"
         for key, label in (("last10", "train"), ("det", "eval det"), ("sto", "eval stoch")):
             values = np.array([r[key] for r in rows])
             line += f"  {label} {values.mean():7.1f} ± {values.std():6.1f}"

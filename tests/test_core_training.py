@@ -244,6 +244,15 @@ def test_run_starts_from_init_policy_and_can_keep_its_observation_statistics(tmp
     after = load_policy(tmp_path / "second" / "checkpoint.pt")
     assert torch.equal(after.obs_rms.mean, start.obs_rms.mean) and after.obs_rms.count == start.obs_rms.count
     assert not torch.equal(after.mean_net[0].weight, start.mean_net[0].weight)
+    # a floor on the starting σ (per action dimension) widens a too-narrow start, nothing else
+    floored = Trainer(cfg.replace(init_std_floor=(3.0,)), tmp_path / "floored", log=quiet)
+    assert torch.allclose(floored.policy.log_std.exp(), torch.tensor([3.0]))
+    assert torch.equal(floored.policy.mean_net[0].weight, start.mean_net[0].weight)
+    floored.sampler.close()
+    with pytest.raises(ConfigError, match="has 2 value.s.; the policy has 1 Gaussian"):
+        Trainer(cfg.replace(init_std_floor=(3.0, 1.0)), tmp_path / "floored2", log=quiet)
+    with pytest.raises(ConfigError, match="needs an init_policy"):
+        cfg.replace(init_policy=None, init_std_floor=(3.0,))
     # the default keeps updating them
     Trainer(cfg.replace(update_obs_stats=True), tmp_path / "third", log=quiet).train()
     assert load_policy(tmp_path / "third" / "checkpoint.pt").obs_rms.count > start.obs_rms.count

@@ -43,8 +43,8 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     lines = []
     cfg = ngsim_config("wgail-gp", path, ids, seed=0, steps=400, num_envs=2, horizon=50,
                        overrides=["steps_per_iteration=200", "policy_hidden=[32,32]", "value_hidden=[32,32]",
-                                  "discriminator_hidden=[32,32]", "disc_steps=2", "checkpoint_every=1"],
-                       init_policy=tmp / "bc.pt")
+                                  "discriminator_hidden=[32,32]", "disc_steps=2", "checkpoint_every=1",
+                                  "policy_warmup_iterations=1"], init_policy=tmp / "bc.pt")
     trainer = train(cfg, tmp / "run", tmp / "experts.npz", log=lines.append)
     assert trainer.env_steps == 400 and trainer.cfg.vector_env == "async"
     iteration_lines = [ln for ln in lines if ln.startswith("iter")]
@@ -57,6 +57,8 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     assert policy.obs_dim == 51 and policy.hidden == (32, 32)
     bc = load_env_policy(tmp / "bc.pt")  # started from BC: its observation statistics stay fixed
     assert trainer.cfg.init_policy == str((tmp / "bc.pt").resolve()) and not trainer.cfg.update_obs_stats
+    assert trainer.cfg.init_std_floor == (0.0, 0.03) and trainer.cfg.policy_warmup_iterations == 1
+    assert float(policy.log_std.exp()[1]) > 0.025 > float(bc.log_std.exp()[1])  # the widened turn-rate σ
     assert torch.equal(policy.obs_rms.mean, bc.obs_rms.mean) and torch.equal(policy.obs_rms.var, bc.obs_rms.var)
     assert not torch.equal(policy.mean_net[0].weight, bc.mean_net[0].weight)  # ...while the weights moved
     # resume: two more iterations continue the same run

@@ -52,6 +52,10 @@ class Config:
     init_policy: str | None = None
     """Policy checkpoint (e.g. behavioural cloning) the run starts from, weights and observation
     statistics; its kind, sizes and hidden layers must match this run's policy. None = random init."""
+    init_std_floor: tuple[float, ...] | None = None
+    """Per action dimension, in the action's units: the least standard deviation the policy starts
+    with when it comes from ``init_policy`` (0 = keep). BC fits each σ to its residual; a σ far below
+    the scale of the corrections the policy has to learn leaves TRPO nothing to explore with."""
     update_obs_stats: bool = True
     """Update the running observation statistics with every batch. False keeps them as they start
     (those of ``init_policy``): a policy started from BC then keeps the input scaling it was fitted
@@ -112,6 +116,8 @@ class Config:
         self.policy_hidden = tuple(int(h) for h in self.policy_hidden)
         self.value_hidden = tuple(int(h) for h in self.value_hidden)
         self.discriminator_hidden = tuple(int(h) for h in self.discriminator_hidden)
+        if self.init_std_floor is not None:
+            self.init_std_floor = tuple(float(v) for v in self.init_std_floor)
         self.validate()
 
     def validate(self) -> None:
@@ -135,6 +141,9 @@ class Config:
         for name in ("gamma", "gae_lambda"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        if self.init_std_floor is not None and (self.init_policy is None or min(self.init_std_floor) < 0):
+            raise ConfigError("init_std_floor needs an init_policy and values >= 0, got "
+                              f"{self.init_std_floor!r} with init_policy {self.init_policy!r}")
         if int(self.policy_warmup_iterations) < 0:
             raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")
         if self.max_kl <= 0:

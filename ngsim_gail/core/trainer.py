@@ -187,6 +187,14 @@ class Trainer:
             raise ConfigError(f"init_policy {path}: policy {start.spec()} cannot start a run whose policy is "
                               f"{self.policy.spec()} (same kind, sizes and hidden layers needed)")
         self.policy.load_state_dict(start.state_dict())
+        floor = self.cfg.init_std_floor
+        if floor is not None:
+            log_std = getattr(self.policy, "log_std", None)
+            if log_std is None or len(floor) != log_std.numel():
+                have = "a softmax policy" if log_std is None else f"{log_std.numel()} Gaussian action dimension(s)"
+                raise ConfigError(f"init_std_floor {list(floor)} has {len(floor)} value(s); the policy has {have}")
+            with torch.no_grad():  # σ ← max(σ, floor), per action dimension
+                log_std.copy_(torch.maximum(log_std, torch.tensor(floor).clamp_min(1e-12).log()))
 
     def _check_run_dir(self, resume: bool, force: bool) -> dict | None:
         """The checkpoint to resume from, or None for a fresh run; refuses an occupied directory."""

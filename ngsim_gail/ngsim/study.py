@@ -56,8 +56,8 @@ class StudyConfig:
 
     @classmethod
     def quick(cls) -> "StudyConfig":
-        return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=20, rollouts=5,
-                   bc_epochs=100, train_steps=60_000, steps_per_iteration=2000)
+        return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=50, rollouts=5,
+                   bc_epochs=100, train_steps=120_000, steps_per_iteration=2000)
 
 
 def _stage(log, k: int, n: int, text: str, t0: float) -> None:

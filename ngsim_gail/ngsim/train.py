@@ -11,13 +11,15 @@ TRPO and value updates, checkpoints); the same figures go to ``timing.csv``.
 ``init_policy`` starts the policy from a behavioural-cloning checkpoint of the same shape
 (common practice that spares GAIL its first, random-driving iterations; the core's
 ``Config.init_policy``, recorded in ``config.json``); a resumed run takes its policy from its own
-checkpoint instead. Started from BC, the observation statistics stay BC's by default
-(``update_obs_stats=False``): updating them from the policy's own states would change the function
-BC fitted before the first policy step.
+checkpoint instead. Started from BC, the run uses :data:`BC_START_DEFAULTS`: BC's observation
+statistics stay fixed (updating them from the policy's own states would change the function BC
+fitted before the first policy step), critic and value function learn first, and the turn-rate
+σ is widened enough to explore steering.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Callable
@@ -35,6 +37,14 @@ from .extract import load_experts_for_env
 
 NGSIM_DEFAULTS = {"gamma": 0.95, "steps_per_iteration": 4000}
 """Kuefler et al.'s NGSIM settings (γ 0.95, TRPO batches of 4000 steps); presets supply the rest."""
+
+BC_START_DEFAULTS = {"update_obs_stats": False, "policy_warmup_iterations": 5, "init_std_floor": [0.0, 0.03]}
+"""A run started from BC (``init_policy``) keeps BC's input scaling, fits its critic and V_φ for 5
+iterations before the first policy step, and starts with a turn-rate σ of at least 0.03 rad/s. BC
+fits σ to its residual (≈ 0.008 rad/s), which leaves TRPO no room to try the steering corrections of
+lane keeping; measured on the quick study's 67 held-out vehicles (docs/ngsim.md), the widened start
+took the off-road rate from BC's 0.069 to 0.021 after 55 policy iterations, where BC with the same
+σ and no training went off-road in 0.107 of its rollouts."""
 
 
 class TimingLog:
@@ -81,14 +91,15 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
                  overrides: list[str] | None = None, init_policy: str | Path | None = None) -> Config:
     """The core config of a training run on I-80 (``overrides``: ``KEY=VALUE`` as ``--set``).
 
-    ``init_policy``: a policy checkpoint (BC) to start from; its observation statistics are then
-    kept fixed unless ``overrides`` say ``update_obs_stats=true``.
+    ``init_policy``: a policy checkpoint (BC) to start from, with :data:`BC_START_DEFAULTS`
+    (``overrides`` win over them).
     """
     env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "ego_ids": [int(i) for i in ego_ids],
                   "horizon": int(horizon), "background": background}
     defaults = [f"{k}={v}" for k, v in NGSIM_DEFAULTS.items()]
     if init_policy is not None:
-        defaults += [f"init_policy={Path(init_policy).resolve()}", "update_obs_stats=false"]
+        defaults += [f"init_policy={Path(init_policy).resolve()}"]
+        defaults += [f"{k}={json.dumps(v)}" for k, v in BC_START_DEFAULTS.items()]
     cfg = build_config(algo, TRAIN_ENV_ID, seed, preset, steps, num_envs, "async",
                        defaults + [f"expert_trajectories={expert_trajectories}"] + list(overrides or []))
     return cfg.replace(env_kwargs=env_kwargs)
