@@ -66,3 +66,25 @@ def test_model_names_must_be_distinct_and_not_the_reference(study_parquet, tmp_p
     for models in ([Model("human", "sumo")], [Model("a", "sumo"), Model("a", "sumo")]):
         with pytest.raises(NgsimInputError, match="distinct and not 'human'"):
             evaluate(traj, models, cfg, tmp_path, progress=False)
+
+
+def test_rollouts_run_through_events_unless_told_to_stop_there(study_parquet):
+    from ngsim_gail.ngsim.evaluate import model_metrics
+    from ngsim_gail.ngsim.rollouts import run_model
+
+    traj = load_trajectories(study_parquet)
+    ids = eligible_vehicles(traj, 50)[:2].tolist()
+    veer = Model("veer-left", "policy", lambda obs: np.array([0.0, 0.3], np.float32), deterministic=True)
+    through = run_model(traj, veer, ids, 1, horizon=50, progress=False)
+    stopped = run_model(traj, veer, ids, 1, horizon=50, progress=False, terminate_on_events=True)
+    assert (through.steps == 50).all() and (through.end == "horizon").all()
+    assert set(stopped.end[:, 0]) <= {"collision", "offroad"} and (stopped.steps < 50).all()
+    first = stopped.steps[:, 0]  # where the stopped rollouts ended: the same event there, and driven on
+    assert all(through.series[stopped.end[i, 0]][i, 0, first[i]] == 1.0 for i in range(len(ids)))
+    assert (through.series["offroad"][:, 0, -1] == 1.0).all() and np.isfinite(through.series["x_m"]).all()
+    assert np.isnan(stopped.series["x_m"][0, 0, first[0] + 1:]).all()
+    human = run_model(traj, Model("human", "expert", deterministic=True), ids, 1, horizon=50, progress=False)
+    row = model_metrics(human, through)
+    assert row["offroad_rate"] == 1.0 and 0 < row["offroad_duration"] < 1.0
+    assert np.isfinite(row["rwse_position_5s"])  # measured on every rollout, not only on survivors
+    assert np.isnan(model_metrics(human, stopped)["rwse_position_5s"])

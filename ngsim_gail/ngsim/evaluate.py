@@ -3,13 +3,18 @@
 For each model, against the human reference (the recording replayed through the same env):
 
 * RWSE of position, speed and lane offset at 0.5, 1, 2, 3, 4, 5 s (:mod:`.metrics`);
-* collision and off-road rates (share of rollouts), hard-brake rate (share of steps with
-  a < -3 m/s^2), lane changes per rollout;
+* collision and off-road rates (share of rollouts in which it happened at any step), off-road
+  duration (share of steps off the road), hard-brake rate (share of steps with a < -3 m/s^2),
+  lane changes per rollout;
 * KL divergence (100 bins, fixed ranges) of the humans' and the model's speed, acceleration,
   jerk, turn rate and inverse time-to-collision.
 
 Accelerations, jerk and turn rates are the finite differences of the driven speed and heading,
-so all models (SUMO's included) are measured the same way. Outputs in ``out_dir``:
+so all models (SUMO's included) are measured the same way. Rollouts run their whole horizon
+through collisions and off-road excursions (``EvalConfig.terminate_on_events`` False, as Kuefler
+et al.): had they stopped there, the RWSE at later horizons would average only the rollouts that
+survived, and a model that crashes in the hard cases would look more accurate than one that
+drives them through. Outputs in ``out_dir``:
 ``metrics.csv``, ``report.md``, ``rwse.png``, ``distributions.png``, ``config.json`` and
 ``fcd/<model>/rollout-<n>.xml.gz`` (SUMO FCD of every rollout, indexed by
 ``fcd/<model>/rollouts.csv``).
@@ -57,10 +62,13 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
             row[f"rwse_{name}_{h:g}s"] = v
     accel = emergent(rs)["accel_mps2"]
     lanes = rs.series["lane_id"].reshape(-1, rs.series["lane_id"].shape[-1])
-    rates = M.event_rates((rs.end == "collision").reshape(-1), (rs.end == "offroad").reshape(-1),
+    collided = np.nan_to_num(rs.series["collision"]).max(axis=-1) > 0  # at any step of the rollout
+    offroad = np.nan_to_num(rs.series["offroad"])
+    rates = M.event_rates(collided.reshape(-1), (offroad.max(axis=-1) > 0).reshape(-1),
                           [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])],
                           [l[np.isfinite(l)] for l in lanes])
     row.update({"collision_rate": rates.collision, "offroad_rate": rates.offroad,
+                "offroad_duration": float(np.nanmean(rs.series["offroad"])),
                 "hard_brake_rate": rates.hard_brake, "lane_changes_per_rollout": rates.lane_changes_per_rollout})
     h_em, m_em = emergent(human), emergent(rs)
     for q in EVAL_QUANTITIES:
@@ -77,6 +85,8 @@ class EvalConfig:
     background: str = "replay"
     seed: int = 0
     write_fcd: bool = True
+    terminate_on_events: bool = False
+    """End a rollout at its first collision / off-road step (later horizons then average the survivors)."""
 
 
 def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, force: bool = False,
@@ -95,7 +105,8 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
     for model in [Model("human", "expert", deterministic=True, source="recording")] + list(models):
         fcd = out / "fcd" / model.name if cfg.write_fcd else None
         sets[model.name] = run_model(traj, model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon, cfg.background,
-                                     cfg.seed, fcd, progress=progress)
+                                     cfg.seed, fcd, progress=progress,
+                                     terminate_on_events=cfg.terminate_on_events)
     human = sets["human"]
     table = pd.DataFrame([model_metrics(human, sets[m.name]) for m in models])
     write_json(out / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {"driver": m.driver,
@@ -129,14 +140,18 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig) -> str:
              f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s from each vehicle's first frame, "
              f"{cfg.rollouts} rollouts per vehicle (1 for deterministic models with replayed background), "
              f"background `{cfg.background}`, seed {cfg.seed}. Reference: the recording replayed through "
-             "the same env. Rollouts that end early (collision, off-road) leave out later horizons.\n"]
+             "the same env. " + ("Rollouts end at a collision or off-road step; later horizons average "
+                                 "the rollouts that survived.\n" if cfg.terminate_on_events else
+                                 "Rollouts run the whole horizon through collisions and off-road steps, which "
+                                 "are counted.\n")]
     for name, unit in (("position", "m"), ("speed", "m/s"), ("lane_offset", "m")):
         cols = [f"rwse_{name}_{h}s" for h in hs]
         parts.append(f"\n## RWSE of {name.replace('_', ' ')} ({unit})\n\n"
                      + markdown_table(table, ["model"] + cols, ["model"] + [f"{h} s" for h in hs]) + "\n")
     parts.append("\n## Event rates\n\n" + markdown_table(
-        table, ["model", "collision_rate", "offroad_rate", "hard_brake_rate", "lane_changes_per_rollout"],
-        ["model", "collision (per rollout)", "off-road (per rollout)", "hard brake (per step)",
+        table, ["model", "collision_rate", "offroad_rate", "offroad_duration", "hard_brake_rate",
+                "lane_changes_per_rollout"],
+        ["model", "collision (per rollout)", "off-road (per rollout)", "off-road (per step)", "hard brake (per step)",
          "lane changes per rollout"]) + "\n")
     parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
         table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")

@@ -4,8 +4,11 @@ A :class:`Model` names how the ego is driven: the recording itself (``human``, t
 that the metrics compare against), a callable ``obs -> action`` through the env's kinematic
 model (constant velocity, behavioural cloning, GAIL / WGAIL-GP policies) or SUMO's own models.
 :func:`run_model` drives every ego ``n_rollouts`` times from its first recorded frame for
-``horizon`` steps and returns (vehicle, rollout, step) arrays; steps after a terminating event
-(collision, off-road, reversing) are NaN. SUMO writes each rollout's FCD file.
+``horizon`` steps and returns (vehicle, rollout, step) arrays, with the collision and off-road
+flags of every step. By default a rollout runs its whole horizon through such events (as in Kuefler
+et al., whose off-road *duration* needs it); with ``terminate_on_events`` it ends at the first
+collision, off-road or reversing step, and later steps are NaN. A rollout also ends when the ego
+leaves the network. SUMO writes each rollout's FCD file.
 """
 
 from __future__ import annotations
@@ -24,7 +27,9 @@ from preprocessing.outputs import write_text
 
 from .metrics import inverse_ttc
 
-SERIES = ("x_m", "y_m", "speed_mps", "heading_rad", "lane_offset_m", "lane_id", "inv_ttc_per_s")
+SERIES = ("x_m", "y_m", "speed_mps", "heading_rad", "lane_offset_m", "lane_id", "inv_ttc_per_s", "collision",
+          "offroad")
+"""Per-step series; ``collision`` and ``offroad`` are the env's flags (1.0 / 0.0)."""
 
 
 @dataclass
@@ -50,7 +55,8 @@ class RolloutSet:
     steps: np.ndarray
     """(vehicles, rollouts) steps driven before the episode ended."""
     end: np.ndarray
-    """(vehicles, rollouts) str: ``horizon``, ``collision``, ``offroad`` or ``reversing``."""
+    """(vehicles, rollouts) str: what ended the rollout: ``horizon``, ``left-network``, or (with
+    ``terminate_on_events``) ``collision``, ``offroad`` or ``reversing``."""
     fcd_files: list[str] = field(default_factory=list)
 
 
@@ -65,7 +71,7 @@ def _inverse_ttc_from_beam(obs: np.ndarray, n_beams: int, max_range_m: float) ->
 
 def run_model(traj, model: Model, ego_ids: list[int], n_rollouts: int, horizon: int = 100,
               background: str = "replay", seed: int = 0, fcd_dir: str | Path | None = None,
-              n_beams: int = 20, progress: bool = True) -> RolloutSet:
+              n_beams: int = 20, progress: bool = True, terminate_on_events: bool = False) -> RolloutSet:
     """Drive each of ``ego_ids`` ``n_rollouts`` times with ``model`` (see module doc)."""
     reps = 1 if (model.deterministic and background == "replay") else int(n_rollouts)
     m, T = len(ego_ids), horizon + 1
@@ -77,7 +83,7 @@ def run_model(traj, model: Model, ego_ids: list[int], n_rollouts: int, horizon: 
         Path(fcd_dir).mkdir(parents=True, exist_ok=True)
         fcd = str(Path(fcd_dir) / "rollout-{episode}.xml.gz")
     env = NgsimI80Env(traj, horizon=horizon, driver=model.driver, background=background, fcd_output=fcd,
-                      n_beams=n_beams)
+                      n_beams=n_beams, terminate_on_flags=terminate_on_events)
     torch.manual_seed(seed)
     low, high = env.action_space.low, env.action_space.high
     index = []
@@ -91,7 +97,8 @@ def run_model(traj, model: Model, ego_ids: list[int], n_rollouts: int, horizon: 
                 while True:
                     for name, key in (("x_m", "ego_x_m"), ("y_m", "ego_y_m"), ("speed_mps", "ego_speed_mps"),
                                       ("heading_rad", "ego_heading_rad"), ("lane_offset_m", "lane_offset_m"),
-                                      ("lane_id", "lane_id")):
+                                      ("lane_id", "lane_id"), ("collision", "collision"),
+                                      ("offroad", "offroad")):
                         series[name][i, j, k] = info[key]
                     series["inv_ttc_per_s"][i, j, k] = _inverse_ttc_from_beam(obs, n_beams, env.max_range_m)
                     if done:
@@ -101,8 +108,9 @@ def run_model(traj, model: Model, ego_ids: list[int], n_rollouts: int, horizon: 
                     obs, _, term, trunc, info = env.step(action)
                     k, done = k + 1, term or trunc
                 steps[i, j] = k
-                end[i, j] = "horizon" if not term else next(f for f in ("collision", "offroad", "reversing")
-                                                            if info[f])
+                end[i, j] = "horizon" if not term else next(
+                    (f for f in ("collision", "offroad", "reversing") if terminate_on_events and info[f]),
+                    "left-network")
                 index.append({"episode": len(index), "ego_id": int(ego), "rollout": j, "steps": k,
                               "end": end[i, j]})
                 bar.update()
