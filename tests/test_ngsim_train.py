@@ -58,7 +58,7 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     bc = load_env_policy(tmp / "bc.pt")  # started from BC: its observation statistics stay fixed
     assert trainer.cfg.init_policy == str((tmp / "bc.pt").resolve()) and not trainer.cfg.update_obs_stats
     assert trainer.cfg.init_std_floor == (0.0, 0.03) and trainer.cfg.policy_warmup_iterations == 1
-    assert float(policy.log_std.exp()[1]) > 0.025 > float(bc.log_std.exp()[1])  # the widened turn-rate σ
+    assert float(policy.log_std.detach().exp()[1]) > 0.025 > float(bc.log_std.detach().exp()[1])  # the widened turn-rate σ
     assert torch.equal(policy.obs_rms.mean, bc.obs_rms.mean) and torch.equal(policy.obs_rms.var, bc.obs_rms.var)
     assert not torch.equal(policy.mean_net[0].weight, bc.mean_net[0].weight)  # ...while the weights moved
     # resume: two more iterations continue the same run
