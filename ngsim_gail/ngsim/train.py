@@ -116,8 +116,9 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: b
     timing = TimingLog(log, on_iteration)
     trainer = Trainer(cfg, run_dir, expert=expert, resume=resume, force=force, log=timing)
     if cfg.init_policy and not resume:
-        log(f"train: started from {cfg.init_policy}"
-            f"{'' if cfg.update_obs_stats else ', its observation statistics kept fixed'}")
+        log(f"train: started from {cfg.init_policy}: observation statistics "
+            f"{'updated' if cfg.update_obs_stats else 'kept fixed'}, {cfg.policy_warmup_iterations} iterations "
+            f"before the first policy step, σ at least {list(cfg.init_std_floor or [])}")
     log(f"train {run_dir}: {cfg.algo} on {len(kw['ego_ids'])} training vehicles, {cfg.num_envs} SUMO "
         f"processes, {cfg.total_env_steps} env steps, background {kw.get('background', 'replay')}")
     timing.start(trainer)
