@@ -23,7 +23,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -38,14 +38,19 @@ from preprocessing.synth import SynthConfig, output_paths, synthesise
 from ngsim_gail.ngsim.study import StudyConfig, run_study
 
 
+DEMO_TRAIN_STEPS = 120_000
+"""WGAIL-GP env steps in the demo: "briefly", keeping the whole job near 9 minutes here. The quick
+study (``ngsim study``) trains 300,000, which its target figures need (docs/ngsim.md)."""
+
+
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: small enough for a couple of minutes on two cores."""
+    """The embedded default: about 9 minutes on this shared two-core machine."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
     clean: CleanConfig = field(default_factory=CleanConfig)
-    study: StudyConfig = field(default_factory=StudyConfig.quick)
+    study: StudyConfig = field(default_factory=lambda: replace(StudyConfig.quick(), train_steps=DEMO_TRAIN_STEPS))
 
 
 @dataclass

@@ -233,7 +233,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rollouts", type=int, help="rollouts per held-out vehicle (quick 5, full 20)")
     p.add_argument("--test-vehicles", type=int, help="held-out vehicles evaluated (quick and full 50)")
     p.add_argument("--train-vehicles", type=int, help="training vehicles used (quick 80, full all)")
-    p.add_argument("--train-steps", type=int, help="WGAIL-GP env steps (quick 120000, full 1000000)")
+    p.add_argument("--train-steps", type=int, help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
     p.add_argument("--num-envs", type=int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_study)

@@ -35,7 +35,9 @@ from .train import ngsim_config, train
 
 @dataclass(frozen=True)
 class StudyConfig:
-    """Sizes of the study; :meth:`quick` takes about 5-6 minutes on this shared 2-core machine."""
+    """Sizes of the study; :meth:`quick` takes about 11-12 minutes on this shared 2-core machine
+    (300,000 env steps of WGAIL-GP: 120,000 were not enough to beat BC's position RWSE, see
+    docs/ngsim.md; the demo trains that briefly to stay within its time budget)."""
 
     synth_duration_s: float = 900.0
     horizon: int = 100
@@ -57,7 +59,7 @@ class StudyConfig:
     @classmethod
     def quick(cls) -> "StudyConfig":
         return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=50, rollouts=5,
-                   bc_epochs=100, train_steps=120_000, steps_per_iteration=2000)
+                   bc_epochs=100, train_steps=300_000, steps_per_iteration=2000)
 
 
 def _stage(log, k: int, n: int, text: str, t0: float) -> None:
