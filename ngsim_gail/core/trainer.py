@@ -34,7 +34,7 @@ from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.expert_data import ExpertData, ExpertDataError, load_expert_data
 from ngsim_gail.core.gae import compute_gae
-from ngsim_gail.core.policies import RunningMeanStd, ValueNet, make_policy
+from ngsim_gail.core.policies import RunningMeanStd, ValueNet, load_policy, make_policy
 from ngsim_gail.core.rollout import (EpisodeWindow, Sampler, make_vector_env, random_policy_return,
                                      resolve_env_id)
 from ngsim_gail.core.trpo import TRPOStats, fit_value, trpo_step
@@ -179,8 +179,6 @@ class Trainer:
     # ------------------------------------------------------------------------------------------------
     def _start_from(self, path: str) -> None:
         """Copy the weights and observation statistics of the policy checkpoint ``path``."""
-        from ngsim_gail.core.policies import load_policy  # noqa: PLC0415
-
         start = load_policy(path)
         shape = ("kind", "obs_dim", "act_dim", "n_actions", "hidden")
         if [start.spec().get(k) for k in shape] != [self.policy.spec().get(k) for k in shape]:

@@ -62,9 +62,9 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
             row[f"rwse_{name}_{h:g}s"] = v
     accel = emergent(rs)["accel_mps2"]
     lanes = rs.series["lane_id"].reshape(-1, rs.series["lane_id"].shape[-1])
-    collided = np.nan_to_num(rs.series["collision"]).max(axis=-1) > 0  # at any step of the rollout
-    offroad = np.nan_to_num(rs.series["offroad"])
-    rates = M.event_rates(collided.reshape(-1), (offroad.max(axis=-1) > 0).reshape(-1),
+    ever = {k: (np.nan_to_num(rs.series[k]).max(axis=-1) > 0).reshape(-1)  # at any step of the rollout
+            for k in ("collision", "offroad")}
+    rates = M.event_rates(ever["collision"], ever["offroad"],
                           [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])],
                           [l[np.isfinite(l)] for l in lanes])
     row.update({"collision_rate": rates.collision, "offroad_rate": rates.offroad,

@@ -105,7 +105,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     return cfg.replace(env_kwargs=env_kwargs)
 
 
-def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: bool = False, force: bool = False, log: Callable[[str], None] = print,
+def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: bool = False,
+          force: bool = False, log: Callable[[str], None] = print,
           on_iteration: Callable[[Trainer, dict], None] | None = None) -> Trainer:
     """Run ``cfg`` to its step budget in ``run_dir`` (resumable); returns the finished trainer."""
     kw = cfg.env_kwargs
