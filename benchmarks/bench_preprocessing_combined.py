@@ -53,7 +53,7 @@ def main() -> None:
     import pandas as pd
 
     from preprocessing.ngsim_io import COMBINED_COLUMNS, period_epoch_ms
-    from preprocessing.schema import RAW_COLUMNS
+    from ngsim_gail.base.schema import RAW_COLUMNS
     from preprocessing.synth import SynthConfig, synthesise
 
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

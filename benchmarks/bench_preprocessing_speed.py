@@ -34,10 +34,10 @@ def measure(path: Path) -> dict:
     """Runs in the subprocess: read, clean, write; returns timings and peak memory."""
     import pandas as pd
 
-    from preprocessing.cli import write_parquet
+    from preprocessing.jobs import write_parquet
     from preprocessing.ngsim_io import read_ngsim
     from preprocessing.pipeline import clean_periods
-    from preprocessing.schema import RAW_COLUMNS
+    from ngsim_gail.base.schema import RAW_COLUMNS
 
     t0 = time.perf_counter()
     baseline = pd.read_csv(path, sep=r"\s+", header=None, names=list(RAW_COLUMNS))

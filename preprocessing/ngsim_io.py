@@ -8,7 +8,7 @@ Three layouts are read (REFERENCE.md §1), detected from the content, each plain
   needed columns are parsed, in chunks, and only I-80 rows (``Location``) are kept, so the
   1.5 GB file is read in memory proportional to the I-80 rows selected, not to the file.
 
-Every value is validated; the first problem is raised as :class:`~preprocessing.errors.InputError`
+Every value is validated; the first problem is raised as :class:`~ngsim_gail.base.errors.InputError`
 naming the file, line and field. :func:`read_ngsim` returns rows already converted to SI units and
 the network frame of :mod:`sumo_networks` (x along the road, y lateral, metres).
 """
@@ -32,8 +32,8 @@ from tqdm.auto import tqdm
 
 import sumo_networks as net
 
-from .errors import InputError
-from .schema import FRAME_S, RAW_COLUMNS
+from ngsim_gail.base.errors import InputError
+from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 
 LAYOUT_RAW_TXT = "raw-txt"
 LAYOUT_CSV = "csv-18"

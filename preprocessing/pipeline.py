@@ -16,8 +16,9 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from ngsim_gail.base.errors import BadInputError
 from . import steps as st
-from .schema import CLEAN_COLUMNS, FRAME_S
+from ngsim_gail.base.schema import CLEAN_COLUMNS, FRAME_S
 from .steps import CleanConfig
 
 Step = Callable[[pd.DataFrame, CleanConfig], "tuple[pd.DataFrame, dict]"]
@@ -57,9 +58,9 @@ def clean(raw: pd.DataFrame, cfg: CleanConfig | None = None, skip: Iterable[str]
     skip = set(skip)
     unknown = skip - set(STEPS)
     if unknown:
-        raise ValueError(f"unknown step(s) {sorted(unknown)}: expected some of {list(STEPS)}")
+        raise BadInputError(f"unknown step(s) {sorted(unknown)}: expected some of {list(STEPS)}")
     if skip & REQUIRED_STEPS:
-        raise ValueError(f"steps {sorted(skip & REQUIRED_STEPS)} produce schema columns and cannot be skipped")
+        raise BadInputError(f"steps {sorted(skip & REQUIRED_STEPS)} produce schema columns and cannot be skipped")
     df = raw
     records = []
     bar = tqdm(STEPS.items(), desc="clean", unit="step", disable=not progress, leave=False)

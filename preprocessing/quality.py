@@ -26,8 +26,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .grouped import Groups, backward_difference, count_changes  # noqa: E402
-from .outputs import atomic_path, write_json, write_text  # noqa: E402
-from .schema import FRAME_S  # noqa: E402
+from ngsim_gail.base.outputs import atomic_path, write_json, write_text  # noqa: E402
+from ngsim_gail.base.schema import FRAME_S  # noqa: E402
 
 ACCEL_LIMIT_MPS2 = 3.0
 JERK_LIMIT_MPS3 = 15.0

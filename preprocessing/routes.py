@@ -19,7 +19,7 @@ import pandas as pd
 
 import sumo_networks as net
 
-from .outputs import write_text
+from ngsim_gail.base.outputs import write_text
 
 SUMO_VCLASS = {1: "motorcycle", 2: "passenger", 3: "truck"}
 GUI_SHAPE = {1: "motorcycle", 2: "passenger", 3: "truck"}

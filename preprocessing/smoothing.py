@@ -21,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from ngsim_gail.base.errors import BadInputError
 from .grouped import Groups, local_polynomial_filter, symmetric_kernel_filter
-from .schema import FRAME_S
+from ngsim_gail.base.schema import FRAME_S
 
 SMOOTHERS: tuple[str, ...] = ("local_quadratic", "sema", "savgol", "butterworth", "none")
 
@@ -47,9 +48,9 @@ class SmootherConfig:
 
     def __post_init__(self):
         if self.method not in SMOOTHERS:
-            raise ValueError(f"smoother {self.method!r}: expected one of {', '.join(SMOOTHERS)}")
+            raise BadInputError(f"smoother {self.method!r}: expected one of {', '.join(SMOOTHERS)}")
         if self.savgol_window % 2 == 0 or self.savgol_window <= self.savgol_order:
-            raise ValueError("savgol_window must be odd and larger than savgol_order")
+            raise BadInputError("savgol_window must be odd and larger than savgol_order")
 
 
 def smooth(values: np.ndarray, g: Groups, cfg: SmootherConfig) -> np.ndarray:

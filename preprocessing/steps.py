@@ -18,7 +18,7 @@ import sumo_networks as net
 from .grouped import (Groups, angle_gradient, count_changes, dilate, forward_fill, gradient,
                       interpolate_rows,
                       local_polynomial_filter, segment_sum, symmetric_kernel_filter)
-from .schema import FRAME_S
+from ngsim_gail.base.schema import FRAME_S
 from .smoothing import SmootherConfig, savgol, smooth
 
 

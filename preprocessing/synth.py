@@ -24,12 +24,13 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
 
 from .grouped import Groups, symmetric_kernel_filter
 from .ngsim_io import format_raw_txt, period_epoch_ms
-from .outputs import atomic_path, refuse_existing, write_json, write_text
-from .schema import FRAME_S, RAW_COLUMNS
+from ngsim_gail.base.outputs import atomic_path, refuse_existing, write_json, write_text
+from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 from .steps import lanes_from_position, leaders_and_followers
 
 ACC_SATURATION_FTPS2 = 11.2
@@ -342,7 +343,7 @@ def synthesise(out_dir: Path, cfg: SynthConfig, force: bool = False, progress: b
     refuse_existing(paths.values(), force)
     truth = simulate(cfg, progress)
     if truth.empty:
-        raise RuntimeError("the simulation recorded no vehicle in the study area; increase duration_s")
+        raise BadInputError("the simulation recorded no vehicle in the study area; increase duration_s")
     bar = tqdm(total=3, desc="synth: corrupt, write raw, write truth", disable=not progress, leave=False)
     raw, corrupt_id = corrupt(truth, cfg)
     bar.update()

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from core_fixtures import write_cartpole_expert
-from ngsim_gail.core.cli import main  # the core's commands alone (ngsim_gail.cli adds other parts')
+from ngsim_gail.cli.core import main  # the core's commands alone (ngsim_gail.cli adds other parts')
 from ngsim_gail.core.expert_data import load_expert_data
 
 TINY = ["--num-envs", "2", "--set", "steps_per_iteration=256", "--set", "policy_hidden=[16,16]",

@@ -73,7 +73,7 @@ def test_wgail_gp_on_cartpole_imitates_beyond_random_and_penalises_falling(tmp_p
 
 
 def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "ngsim_gail.core.cli", *args]
+    return [sys.executable, "-m", "ngsim_gail.cli.core", *args]
 
 
 @pytest.mark.parametrize("algo", ["wgail-gp"])

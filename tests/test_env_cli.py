@@ -92,5 +92,5 @@ def test_policy_emitting_nan_fails_cleanly_without_output(traffic, traffic_parqu
     out = tmp_path / "nan.xml"
     assert run("--trajectories", traffic_parquet, "--random", "--driver", ckpt, "--fcd-output", out,
                "--seed", 0, "--horizon", 10) == 2
-    assert "nan" in capsys.readouterr().err.lower()  # torch's or the env's check, both ValueErrors
+    assert "nan" in capsys.readouterr().err.lower()  # refused when the checkpoint is loaded
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nan.pt"]  # no output, no leftovers

@@ -12,12 +12,12 @@ import pandas as pd
 import pytest
 
 import sumo_networks as net
-from preprocessing.cli import main as preprocess_main
+from ngsim_gail.cli.preprocess import main as preprocess_main
 from preprocessing.ngsim_io import read_ngsim
 from preprocessing.pipeline import clean
 from preprocessing.quality import REPORT_FILES
 from preprocessing.routes import check_routes, departures, routes_xml
-from preprocessing.schema import CLEAN_COLUMNS, RAW_COLUMNS
+from ngsim_gail.base.schema import CLEAN_COLUMNS, RAW_COLUMNS
 from preprocessing.synth import SynthConfig, synthesise
 
 from preprocessing_fixtures import SMALL_SYNTH, raw_table, small_synth  # noqa: F401
@@ -132,15 +132,15 @@ def test_sumo_reports_a_broken_route_file(tmp_path):
 
 
 def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypatch):
-    from ngsim_gail import main_job
+    from ngsim_gail.cli import demo as demo_cli
     from ngsim_gail.cli import main as gail_main
     from ngsim_gail.ngsim.study import StudyConfig
     # the embedded default, shortened to one minute of traffic and a toy study
     toy_study = StudyConfig(max_train_vehicles=3, max_test_vehicles=1, rollouts=1, bc_epochs=1,
                             policy_hidden=(16,), train_steps=100, steps_per_iteration=100, num_envs=1,
                             write_fcd=True, mean_action_table=False)
-    monkeypatch.setattr(main_job, "DemoConfig", functools.partial(
-        main_job.DemoConfig, synth=SynthConfig(duration_s=60.0, warmup_s=30.0), study=toy_study))
+    monkeypatch.setattr(demo_cli, "DemoConfig", functools.partial(
+        demo_cli.DemoConfig, synth=SynthConfig(duration_s=60.0, warmup_s=30.0), study=toy_study))
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--seed", "2", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "sumo loaded the routes" in out and "report" in out

@@ -12,10 +12,10 @@ import pytest
 
 import sumo_networks as net
 from preprocessing import ngsim_io
-from preprocessing.cli import main
-from preprocessing.errors import InputError
+from ngsim_gail.cli.preprocess import main
+from ngsim_gail.base.errors import InputError
 from preprocessing.ngsim_io import detect_layout, period_epoch_ms, read_ngsim, sources
-from preprocessing.schema import RAW_COLUMNS
+from ngsim_gail.base.schema import RAW_COLUMNS
 
 from preprocessing_fixtures import (gzip_file, raw_table, small_synth, write_combined,  # noqa: F401
                                     write_csv18, zip_file)
@@ -214,7 +214,7 @@ def test_existing_outputs_are_kept_unless_force(small_synth, tmp_path, capsys):
 def test_console_script_exit_code_is_2(tmp_path):
     bad = tmp_path / "bad.txt"
     bad.write_text("1 2 3\n")
-    res = subprocess.run([sys.executable, "-m", "preprocessing.cli", "clean", str(bad), "--out",
+    res = subprocess.run([sys.executable, "-m", "ngsim_gail.cli.preprocess", "clean", str(bad), "--out",
                           str(tmp_path / "o")], capture_output=True, text=True)
     assert res.returncode == 2
     assert res.stderr.strip().count("\n") == 0 and "line 1" in res.stderr and "18 fields" in res.stderr
@@ -226,15 +226,15 @@ def test_input_error_message_format():
 
 
 def test_a_failure_while_writing_leaves_no_partial_outputs(small_synth, tmp_path, monkeypatch):
-    from preprocessing import cli
+    from preprocessing import jobs
 
     def broken_report(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(cli, "write_report", broken_report)
+    monkeypatch.setattr(jobs, "write_report", broken_report)
     out = tmp_path / "out"
     with pytest.raises(RuntimeError):
-        cli.do_clean([small_synth["raw"]], out, cli.CleanConfig(), progress=False, log=lambda m: None)
+        jobs.clean_files([small_synth["raw"]], out, jobs.CleanConfig(), progress=False, log=lambda m: None)
     assert not [p for p in out.rglob("*") if p.is_file()]  # the Parquet and routes were staged only
 
 

@@ -11,7 +11,7 @@ import sumo_networks as net
 from preprocessing import steps as st
 from preprocessing.grouped import Groups, forward_fill, gradient, interpolate_rows
 from preprocessing.pipeline import STEPS, clean
-from preprocessing.schema import CLEAN_COLUMNS
+from ngsim_gail.base.schema import CLEAN_COLUMNS
 from preprocessing.smoothing import SmootherConfig, butterworth, savgol, sema, smooth
 from preprocessing.steps import CleanConfig
 

@@ -15,13 +15,14 @@ from typing import Any
 
 import torch
 
-from ngsim_gail.core.atomic import atomic_write_bytes
+from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.outputs import write_bytes
 
 FORMAT = "ngsim-gail-checkpoint"
 VERSION = 1
 
 
-class CheckpointError(ValueError):
+class CheckpointError(BadInputError):
     """A checkpoint file is missing, corrupt or not one of ours."""
 
 
@@ -30,7 +31,7 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     path = Path(path)
     buffer = io.BytesIO()
     torch.save({"format": FORMAT, "version": VERSION, **state}, buffer)
-    atomic_write_bytes(path, buffer.getvalue())
+    write_bytes(path, buffer.getvalue())
     return path
 
 

@@ -12,12 +12,14 @@ import json
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from ngsim_gail.base.errors import BadInputError
+
 Algo = Literal["trpo", "gail", "wgail", "wgail-gp"]
 ALGOS: tuple[str, ...] = ("trpo", "gail", "wgail", "wgail-gp")
 IMITATION_ALGOS: tuple[str, ...] = ("gail", "wgail", "wgail-gp")
 
 
-class ConfigError(ValueError):
+class ConfigError(BadInputError):
     """A config value is out of range or unknown."""
 
 
@@ -218,3 +220,35 @@ PRESETS: dict[str, dict[str, Any]] = {
                     "steps_per_iteration": 2048, "normalize_reward": True, "value_epochs": 20,
                     "value_minibatch": 128, "cg_iters": 15, "checkpoint_every": 20}
 }
+
+DEFAULT_PRESET: dict[str, str] = {"trpo": "expert-trpo", "gail": "gail-small-batch", "wgail": "thesis-wgail",
+                                  "wgail-gp": "thesis-wgail-gp"}
+"""The preset each algo starts from when none is named."""
+
+
+def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
+    """``key=value`` pairs (``--set``); values are read as JSON where they parse (numbers, lists,
+    true/false), otherwise kept as strings."""
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        try:
+            out[key.replace("-", "_")] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.replace("-", "_")] = raw
+    return out
+
+
+def build_config(algo: str, env: str, seed: int, preset: str | None = None, steps: int | None = None,
+                 num_envs: int | None = None, vector_env: str | None = None,
+                 overrides: list[str] | None = None) -> Config:
+    """The config of a command-line run: ``preset`` (default :data:`DEFAULT_PRESET` of ``algo``),
+    then the flags that were given, then the ``--set KEY=VALUE`` overrides."""
+    if algo not in ALGOS:
+        raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
+    values = {"algo": algo, "env_id": env, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
+              "vector_env": vector_env}
+    values.update(parse_overrides(overrides))  # --set KEY=VALUE wins over the flags above
+    return Config.from_preset(preset or DEFAULT_PRESET[algo], **values)

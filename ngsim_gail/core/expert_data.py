@@ -29,14 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ngsim_gail.core.atomic import atomic_write_bytes
+from ngsim_gail.base.outputs import refuse_existing
+from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.outputs import write_bytes
 
 FORMAT_VERSION = 1
 REQUIRED = ("observations", "actions", "rewards", "episode_lengths", "episode_terminated",
             "episode_returns", "env_id", "obs_shape", "action_shape", "mean_return", "format_version")
 
 
-class ExpertDataError(ValueError):
+class ExpertDataError(BadInputError):
     """An expert file is unreadable, inconsistent, or does not match the env it is used with."""
 
 
@@ -117,8 +119,7 @@ def write_expert_data(path: str | Path, observations: np.ndarray, actions: np.nd
     ``rewards`` default to zeros (recorded human driving has no reward); ``episode_terminated`` to False.
     """
     path = Path(path)
-    if path.exists() and not force:
-        raise FileExistsError(f"{path} exists (pass force=True / --force to overwrite)")
+    refuse_existing([path], force)
     observations = np.asarray(observations, dtype=np.float32)
     actions = np.asarray(actions)
     actions = actions.astype(np.int64 if np.issubdtype(actions.dtype, np.integer) else np.float32)
@@ -136,7 +137,7 @@ def write_expert_data(path: str | Path, observations: np.ndarray, actions: np.nd
              episode_returns=data.episode_returns, env_id=np.array(str(env_id)),
              obs_shape=np.array(data.obs_shape, np.int64), action_shape=np.array(data.action_shape, np.int64),
              mean_return=np.array(data.mean_return), format_version=np.array(FORMAT_VERSION))
-    atomic_write_bytes(path, buffer.getvalue())
+    write_bytes(path, buffer.getvalue())
     return path
 
 

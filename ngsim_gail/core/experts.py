@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ngsim_gail.core.checkpoint import load_checkpoint
+from ngsim_gail.base.outputs import refuse_existing
+from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.core.policies import load_policy
 from ngsim_gail.core.rollout import make_env_fn, resolve_env_id, run_episode
@@ -17,8 +18,7 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
                   deterministic: bool = True, force: bool = False, env_id: str | None = None) -> ExpertData:
     """Roll out the checkpoint's policy for ``trajectories`` episodes and write them as an expert file."""
     out = Path(out)
-    if out.exists() and not force:
-        raise FileExistsError(f"{out} exists (pass --force to overwrite)")
+    refuse_existing([out], force)
     ckpt = load_checkpoint(checkpoint)
     env_id = env_id or ckpt["config"]["env_id"]
     resolve_env_id(env_id)
@@ -26,7 +26,7 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
     policy = load_policy(checkpoint)
     env = make_env_fn(env_id, env_kwargs)()
     if int(np.prod(env.observation_space.shape)) != policy.obs_dim:
-        raise ValueError(f"{checkpoint}: policy observes {policy.obs_dim} values, {env_id} gives "
+        raise CheckpointError(f"{checkpoint}: policy observes {policy.obs_dim} values, {env_id} gives "
                          f"{env.observation_space.shape}")
     act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)  # noqa: E731
     try:

@@ -17,12 +17,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ngsim_gail.core.atomic import atomic_output  # noqa: E402
+from ngsim_gail.base.outputs import refuse_existing
+from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.outputs import atomic_path  # noqa: E402
 
 COLORS = {"gail": "tab:blue", "wgail": "tab:purple", "wgail-gp": "tab:orange", "trpo": "tab:gray"}
 
 
-class PlotError(ValueError):
+class PlotError(BadInputError):
     """A run directory lacks what a plot needs."""
 
 
@@ -50,8 +52,7 @@ def aggregate(frames: list[pd.DataFrame], metric: str) -> pd.DataFrame:
 def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled_return",
               force: bool = False, title: str | None = None) -> Path:
     out = Path(out)
-    if out.exists() and not force:
-        raise FileExistsError(f"{out} exists (pass --force to overwrite)")
+    refuse_existing([out], force)
     groups: dict[str, dict[str, list[pd.DataFrame]]] = {}
     randoms: dict[str, list[float]] = {}
     for run_dir in run_dirs:
@@ -82,7 +83,7 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled
         fig.suptitle(title)
     fig.tight_layout()
     try:
-        with atomic_output(out) as tmp:
+        with atomic_path(out) as tmp:
             fig.savefig(tmp, dpi=120, format=out.suffix.lstrip(".") or "png")
     finally:
         plt.close(fig)

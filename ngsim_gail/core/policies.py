@@ -18,6 +18,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+
+from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from torch import nn
 from torch.distributions import Categorical, Distribution, Independent, Normal
 
@@ -195,7 +197,7 @@ def policy_from_spec(spec: dict[str, Any]) -> Policy:
     if spec["kind"] == "categorical":
         return CategoricalMLPPolicy(spec["obs_dim"], spec["n_actions"], tuple(spec["hidden"]),
                                     spec["obs_clip"])
-    raise ValueError(f"unknown policy kind {spec['kind']!r}")
+    raise CheckpointError(f"unknown policy kind {spec['kind']!r}")
 
 
 def load_policy(path: str | Path) -> Policy:
@@ -203,12 +205,13 @@ def load_policy(path: str | Path) -> Policy:
 
     ``policy.act(obs, deterministic=True)`` then maps numpy observations to env actions.
     """
-    from ngsim_gail.core.checkpoint import load_checkpoint  # one reader for all checkpoint files
-
     ckpt = load_checkpoint(path)
     policy = policy_from_spec(ckpt["policy_spec"])
     try:
         policy.load_state_dict(ckpt["policy"])
     except (RuntimeError, KeyError) as exc:
-        raise ValueError(f"{path}: policy weights do not match their spec: {exc}") from exc
+        raise CheckpointError(f"{path}: policy weights do not match their spec: {exc}") from exc
+    bad = [name for name, t in policy.state_dict().items() if t.is_floating_point() and not torch.isfinite(t).all()]
+    if bad:
+        raise CheckpointError(f"{path}: policy weights hold NaN or inf values (in {', '.join(bad)})")
     return policy.eval()

@@ -17,13 +17,14 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode
 
+from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.core.policies import Policy
 
 # Modules of this project that register environments (imported on demand, only if an id is unknown).
 ENV_MODULES = ("ngsim_gail.envs",)
 
 
-class EnvIdError(ValueError):
+class EnvIdError(BadInputError):
     """The env id is not registered in Gymnasium."""
 
 

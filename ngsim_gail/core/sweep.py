@@ -1,30 +1,51 @@
-"""A grid of runs, algorithms × envs × seeds: local parallel processes, or tasks on a Ray cluster.
+"""A grid of runs, algorithms × envs × seeds: local worker processes, or tasks on a Ray cluster.
 
-Every run is an ordinary ``ngsim-gail train`` (or ``expert train`` for ``trpo``; launched as
-``python -m ngsim_gail.core.cli``) into
-``OUT/ALGO-ENV-sSEED``, so a sweep's runs can be resumed, plotted and inspected one by one. Locally each
-run is a child process (``--workers`` at a time; its output goes to ``OUT/ALGO-ENV-sSEED.log``). With
-``--ray-address`` each run is a Ray task (one CPU each) calling the same command line in a Ray worker:
-``local`` starts a private single-node Ray instance on this machine (Ray >= 2.x has no in-process
-``local_mode`` any more; this is how the tests run it); any other value is passed to
-``ray.init(address=...)``, e.g. ``auto`` or ``ray://head:10001``. A cluster needs this package and the
-expert files at the same paths on every node (e.g. a shared file system); run directories are written
-by the workers.
+Every run of the grid is a :class:`Job`: a :class:`~ngsim_gail.core.config.Config` trained into
+``OUT/ALGO-ENV-sSEED`` by the same :class:`~ngsim_gail.core.trainer.Trainer` as a single
+``ngsim-gail train`` (or ``expert train`` for ``trpo``), so a sweep's runs can be resumed, plotted
+and inspected one by one. Locally each run is a fresh worker process (``workers`` at a time; its
+output goes to ``OUT/ALGO-ENV-sSEED.log``). With ``ray_address`` each run is a Ray task (one CPU
+each): ``local`` starts a private single-node Ray instance on this machine; any other value is
+passed to ``ray.init(address=...)``, e.g. ``auto`` or ``ray://head:10001``. A cluster needs this
+package and the expert files at the same paths on every node (e.g. a shared file system); run
+directories are written by the workers.
 """
 
 from __future__ import annotations
 
 import itertools
-import subprocess
+import multiprocessing
+import os
 import sys
-import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
-from ngsim_gail.core.config import ALGOS
+from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.guard import EXIT_FAILED, run_guarded
+from ngsim_gail.core.config import ALGOS, Config, build_config
 
 
-class SweepError(ValueError):
+class SweepError(BadInputError):
     """The grid or its expert files are ill-specified."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a sweep: its config, directory, expert file and how to treat an existing run."""
+
+    config: Config
+    run_dir: Path
+    expert: str | None
+    resume: bool = False
+    force: bool = False
+
+    @property
+    def log_path(self) -> Path:
+        return self.run_dir.parent / f"{self.run_dir.name}.log"
 
 
 def parse_experts(specs: list[str], envs: list[str]) -> dict[str, str]:
@@ -41,65 +62,85 @@ def parse_experts(specs: list[str], envs: list[str]) -> dict[str, str]:
 
 
 def grid(algos: list[str], envs: list[str], seeds: list[int], experts: dict[str, str], out: Path,
-         steps: int | None, overrides: list[str] | None, force: bool, resume: bool
-         ) -> list[tuple[Path, list[str]]]:
-    """(run directory, ngsim-gail argv) for every run of the grid."""
+         steps: int | None = None, overrides: list[str] | None = None, force: bool = False,
+         resume: bool = False) -> list[Job]:
+    """The :class:`Job` of every run of the grid; every config is built (and checked) here."""
     for algo in algos:
         if algo not in ALGOS:
             raise SweepError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
-    runs = []
+    jobs = []
     for algo, env, seed in itertools.product(algos, envs, seeds):
-        run_dir = out / f"{algo}-{env.rpartition(':')[2]}-s{seed}"
-        argv = ["expert", "train"] if algo == "trpo" else ["train", "--algo", algo]
+        expert = None
         if algo != "trpo":
             if env not in experts:
                 raise SweepError(f"no expert file for env {env!r} (give --expert {env}=FILE)")
             if not Path(experts[env]).is_file():
                 raise SweepError(f"expert file {experts[env]} for {env} does not exist")
-            argv += ["--expert", str(Path(experts[env]).resolve())]
-        argv += ["--env", env, "--seed", str(seed), "--out", str(run_dir)]
-        if steps:
-            argv += ["--steps", str(steps)]
-        for pair in overrides or []:
-            argv += ["--set", pair]
-        if force:
-            argv.append("--force")
-        if resume:
-            argv.append("--resume")
-        runs.append((run_dir, argv))
-    return runs
+            expert = str(Path(experts[env]).resolve())
+        config = build_config(algo, env, seed, steps=steps, overrides=overrides)
+        jobs.append(Job(config, Path(out) / f"{algo}-{env.rpartition(':')[2]}-s{seed}", expert, resume, force))
+    return jobs
 
 
-def _run_local(runs: list[tuple[Path, list[str]]], workers: int) -> list[int]:
-    pending = list(enumerate(runs))
-    running: dict[int, tuple[subprocess.Popen, object]] = {}
-    codes: list[int] = [0] * len(runs)
-    while pending or running:
-        while pending and len(running) < max(1, workers):
-            i, (run_dir, argv) = pending.pop(0)
-            run_dir.parent.mkdir(parents=True, exist_ok=True)
-            log = open(run_dir.parent / f"{run_dir.name}.log", "w")
-            proc = subprocess.Popen([sys.executable, "-m", "ngsim_gail.core.cli", *argv], stdout=log,
-                                    stderr=subprocess.STDOUT)
-            print(f"started {run_dir} (pid {proc.pid})", flush=True)
-            running[i] = (proc, log)
-        for i, (proc, log) in list(running.items()):
-            if proc.poll() is not None:
-                log.close()
-                codes[i] = proc.returncode
-                print(f"finished {runs[i][0]}: exit {proc.returncode}", flush=True)
-                del running[i]
-        time.sleep(0.2)
+@contextmanager
+def _output_to(path: Path) -> Iterator[None]:
+    """Send this process's stdout and stderr (file descriptors 1 and 2, so child processes' output
+    too) to ``path`` for the duration, then restore them."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(path, "w") as log:
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def run_job(job: Job) -> int:
+    """Train one job, its output in :attr:`Job.log_path`; returns its exit code (0 done, 2 bad
+    input, 1 failed; an unexpected error is logged with its traceback and gives 1)."""
+    from ngsim_gail.core.trainer import Trainer  # torch and the envs load in the worker only
+
+    with _output_to(job.log_path):
+        print(f"run {job.run_dir}: {job.config.algo} on {job.config.env_id}, seed {job.config.seed}", flush=True)
+        def train() -> int:
+            Trainer(job.config, job.run_dir, expert=job.expert, resume=job.resume, force=job.force).train()
+            return 0
+
+        try:
+            return run_guarded(train, f"sweep {job.run_dir.name}")
+        except Exception:  # a bug in one run must not take the others down; its traceback is logged
+            traceback.print_exc()
+            return EXIT_FAILED
+
+
+def _run_local(jobs: list[Job], workers: int) -> list[int]:
+    context = multiprocessing.get_context("spawn")  # a fresh interpreter per run: no inherited state
+    with ProcessPoolExecutor(max(1, workers), mp_context=context, max_tasks_per_child=1) as pool:
+        futures = []
+        for job in jobs:
+            futures.append(pool.submit(run_job, job))
+            print(f"queued {job.run_dir} (log {job.log_path})", flush=True)
+        codes = []
+        for job, future in zip(jobs, futures):
+            try:
+                codes.append(int(future.result()))
+            except Exception as exc:  # the worker process died (e.g. a segfault in a simulator)
+                print(f"{job.run_dir}: worker died: {exc!r}", flush=True)
+                codes.append(EXIT_FAILED)
+            print(f"finished {job.run_dir}: exit {codes[-1]}", flush=True)
     return codes
 
 
-def _cli_in_worker(argv: list[str]) -> int:
-    from ngsim_gail.core.cli import main
-
-    return main(argv)
-
-
-def _run_ray(runs: list[tuple[Path, list[str]]], address: str, workers: int) -> list[int]:
+def _run_ray(jobs: list[Job], address: str, workers: int) -> list[int]:
     import ray
 
     if address == "local":
@@ -107,8 +148,8 @@ def _run_ray(runs: list[tuple[Path, list[str]]], address: str, workers: int) -> 
     else:
         ray.init(address=address)
     try:
-        task = ray.remote(num_cpus=1)(_cli_in_worker)
-        return list(ray.get([task.remote(argv) for _, argv in runs]))
+        task = ray.remote(num_cpus=1)(run_job)
+        return [int(c) for c in ray.get([task.remote(job) for job in jobs])]
     finally:
         ray.shutdown()
 
@@ -116,6 +157,8 @@ def _run_ray(runs: list[tuple[Path, list[str]]], address: str, workers: int) -> 
 def run_sweep(algos: list[str], envs: list[str], seeds: list[int], experts: list[str], out: Path,
               workers: int = 2, ray_address: str | None = None, steps: int | None = None,
               overrides: list[str] | None = None, force: bool = False, resume: bool = False) -> list[dict]:
-    runs = grid(algos, envs, seeds, parse_experts(experts, envs), Path(out), steps, overrides, force, resume)
-    codes = _run_ray(runs, ray_address, workers) if ray_address else _run_local(runs, workers)
-    return [{"run_dir": str(d), "argv": argv, "returncode": int(c)} for (d, argv), c in zip(runs, codes)]
+    """Run the grid; one record (run directory, algo, env, seed, exit code) per run."""
+    jobs = grid(algos, envs, seeds, parse_experts(experts, envs), Path(out), steps, overrides, force, resume)
+    codes = _run_ray(jobs, ray_address, workers) if ray_address else _run_local(jobs, workers)
+    return [{"run_dir": str(j.run_dir), "algo": j.config.algo, "env_id": j.config.env_id, "seed": j.config.seed,
+             "returncode": c} for j, c in zip(jobs, codes)]

@@ -28,7 +28,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ngsim_gail.core.atomic import atomic_write_text
+from ngsim_gail.base.errors import BadInputError, RunFailedError
+from ngsim_gail.base.outputs import write_text
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
@@ -48,7 +49,7 @@ METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scal
 SOLVED_RETURNS = {"HalfCheetah": 4800.0, "Hopper": 3800.0}
 
 
-class RunDirError(ValueError):
+class RunDirError(BadInputError):
     """A run directory cannot be used as asked (exists without --force/--resume, or nothing to resume)."""
 
 
@@ -172,9 +173,9 @@ class Trainer:
             self._restore(resume_state)
         else:
             self._clear_run_dir()
-            atomic_write_text(self.run_dir / "config.json", config.to_json() + "\n")
-            atomic_write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
-            atomic_write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
+            write_text(self.run_dir / "config.json", config.to_json() + "\n")
+            write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
+            write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
 
     # ------------------------------------------------------------------------------------------------
     def _start_from(self, path: str) -> None:
@@ -374,7 +375,7 @@ class Trainer:
             csv.DictWriter(fh, METRICS_COLUMNS).writerow(row)
 
 
-class TrainingDiverged(RuntimeError):
+class TrainingDiverged(RunFailedError):
     """A loss, reward or observation became NaN/inf; the run stopped, its last checkpoint kept."""
 
 
@@ -393,8 +394,8 @@ def _config_diff(a: Config, b: Config) -> str:
 def _truncate_metrics(path: Path, iteration: int) -> None:
     """Drop metric rows after the checkpoint's iteration (they will be recomputed identically)."""
     if not path.is_file():
-        atomic_write_text(path, ",".join(METRICS_COLUMNS) + "\n")
+        write_text(path, ",".join(METRICS_COLUMNS) + "\n")
         return
     lines = path.read_text().splitlines()
     keep = [lines[0]] + [ln for ln in lines[1:] if ln and int(ln.split(",", 1)[0]) <= iteration]
-    atomic_write_text(path, "\n".join(keep) + "\n")
+    write_text(path, "\n".join(keep) + "\n")

@@ -33,7 +33,7 @@ import numpy as np
 from gymnasium import spaces
 
 import sumo_networks as net
-from preprocessing.schema import FRAME_S
+from ngsim_gail.base.schema import FRAME_S
 
 from . import geometry, kinematics
 from .lanes import lane_map
@@ -68,7 +68,7 @@ class NgsimI80Env(gym.Env):
     Parameters
     ----------
     trajectories:
-        Cleaned-trajectory Parquet path or DataFrame (schema of :mod:`preprocessing.schema`),
+        Cleaned-trajectory Parquet path or DataFrame (schema of :mod:`ngsim_gail.base.schema`),
         or an already loaded :class:`~ngsim_gail.envs.scene.Trajectories`.
     ego_id:
         Vehicle id of the ego; ``None`` draws one per episode (with the env's seed) among those

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import sumolib
 
+from ngsim_gail.base.errors import InputError
 import sumo_networks as net
 
 FCD_COLUMNS = {
@@ -37,7 +38,7 @@ def read_fcd(path: str | Path) -> pd.DataFrame:
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such FCD file")
+        raise InputError(path, "an FCD file", got="no such file")
     kind = fcd_format(path)
     if kind == "xml":
         # parse_fast_nested matches attributes in SUMO's order of writing them

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import libsumo
 
+from ngsim_gail.base.errors import RunFailedError
 import sumo_networks as net
 
 from .scene import Scene
@@ -20,7 +21,7 @@ REPLAY_ACTION_STEP_S = 1.0
 """SUMO action step length of replayed vehicles, s (their decisions are never used)."""
 
 
-class SimulationError(RuntimeError):
+class SimulationError(RunFailedError):
     """SUMO misbehaved during a scene (failed placement, teleport, vanished vehicle); the message
     names the scene, vehicle and time. Call ``reset()`` to start a new episode."""
 

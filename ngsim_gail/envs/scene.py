@@ -2,7 +2,7 @@
 step by step for replay.
 
 :class:`Trajectories` loads a cleaned-trajectory table (Parquet path or DataFrame in the schema of
-:mod:`preprocessing.schema`) once, checks it and sorts it by ``(frame, vehicle_id)`` so that any
+:mod:`ngsim_gail.base.schema`) once, checks it and sorts it by ``(frame, vehicle_id)`` so that any
 window is a contiguous slice. :func:`make_scene` cuts a window of ``horizon + 1`` frames, picks or
 checks the ego and returns a :class:`Scene` whose per-step lists feed libsumo directly.
 """
@@ -16,8 +16,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
-from preprocessing.schema import FRAME_S
+from ngsim_gail.base.schema import FRAME_S
 
 from .geometry import box_centres
 from .lanes import LaneMap
@@ -30,7 +31,7 @@ MAX_OFFROAD_M = 2.0
 """Recorded positions farther than this from every drivable lane (m) are rejected as bad input."""
 
 
-class SceneError(ValueError):
+class SceneError(BadInputError):
     """Bad input for a scene: names the data source, scene, vehicle and time concerned."""
 
 
@@ -62,7 +63,7 @@ class Trajectories:
         missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
         if missing:
             raise SceneError(f"{self.name}: missing column(s) {missing}; the cleaned schema "
-                             f"(preprocessing/schema.py) needs {list(REQUIRED_COLUMNS)}")
+                             f"(ngsim_gail/base/schema.py) needs {list(REQUIRED_COLUMNS)}")
         frame = frame[list(REQUIRED_COLUMNS)]
         for col in REQUIRED_COLUMNS:
             if not pd.api.types.is_numeric_dtype(frame[col]):

@@ -19,9 +19,10 @@ import numpy as np
 import pandas as pd
 import sumo
 
+from ngsim_gail.base.errors import RunFailedError
 import sumo_networks as net
 from preprocessing.steps import leaders_and_followers
-from preprocessing.schema import CLEAN_COLUMNS, FRAME_S
+from ngsim_gail.base.schema import CLEAN_COLUMNS, FRAME_S
 
 from .fcd import read_fcd
 
@@ -124,7 +125,7 @@ def simulate_traffic(duration_s: float = 20.0, warmup_s: float = 90.0, seed: int
                "--fcd-output", str(fcd), "--device.fcd.begin", str(warmup_s)]
         res = subprocess.run(cmd, capture_output=True, text=True)
         if res.returncode != 0:
-            raise RuntimeError(f"SUMO failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
+            raise RunFailedError(f"SUMO failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
         fcd_frame = read_fcd(fcd)
     fcd_frame = fcd_frame[fcd_frame["time_s"] >= warmup_s - 1e-9]
     frame_no = np.round((fcd_frame["time_s"].to_numpy() - warmup_s) / FRAME_S).astype(np.int64)

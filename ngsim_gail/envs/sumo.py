@@ -16,14 +16,15 @@ from pathlib import Path
 
 import libsumo
 
+from ngsim_gail.base.errors import RunFailedError
 import sumo_networks as net
-from preprocessing.schema import FRAME_S
+from ngsim_gail.base.schema import FRAME_S
 
 _owner: object | None = None
 """The object currently holding this process's libsumo simulation."""
 
 
-class SumoStartError(RuntimeError):
+class SumoStartError(RunFailedError):
     """SUMO could not start or load a simulation; the message holds the options used."""
 
 

@@ -26,7 +26,7 @@ from gymnasium import spaces
 from .data import NgsimInputError
 from .egoenv import ENV_FAMILY, TRAIN_ENV_ID
 from .extract import load_experts_for_env
-from preprocessing.outputs import refuse_existing
+from ngsim_gail.base.outputs import refuse_existing
 
 
 def constant_velocity(obs: np.ndarray) -> np.ndarray:

@@ -14,15 +14,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.scene import Trajectories
-from preprocessing.schema import FRAME_S
+from ngsim_gail.base.schema import FRAME_S
 
 SETS = ("train", "test", "all")
 
 
-class NgsimInputError(ValueError):
+class NgsimInputError(BadInputError):
     """Bad input to the NGSIM study (names the file, vehicle or field and what was expected)."""
 
 

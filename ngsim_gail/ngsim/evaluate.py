@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from preprocessing.outputs import refuse_existing, write_json, write_text
-from preprocessing.schema import FRAME_S
+from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
+from ngsim_gail.base.schema import FRAME_S
 
 from . import metrics as M
 from .data import NgsimInputError

@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.envs.env import NgsimI80Env, feature_names
-from preprocessing.outputs import refuse_existing, write_json
+from ngsim_gail.base.outputs import refuse_existing, write_json
 
 from .data import NgsimInputError, check_egos, load_trajectories
 from .egoenv import EGOS_ENV_ID, ENV_FAMILY
@@ -84,7 +84,7 @@ def expert_ego_ids(path: str | Path) -> list[int]:
     """Ego ids of an expert file, in episode order (from its sidecar)."""
     side = sidecar(path)
     if not side.is_file():
-        raise FileNotFoundError(f"{side}: missing; it lists the expert file's ego ids")
+        raise NgsimInputError(f"{side}: missing; it lists the expert file's ego ids")
     return [int(i) for i in json.loads(side.read_text())["config"]["ego_ids"]]
 
 

@@ -42,7 +42,7 @@ def find_overtakes(traj: pd.DataFrame, steps: int = 100, sides: tuple[str, ...] 
                    lead_in_frames: int | None = None) -> list[Overtake]:
     """All windows of ``steps`` frames that hold an overtaking manoeuvre, best first.
 
-    ``traj`` follows :data:`preprocessing.schema.CLEAN_COLUMNS` (only ``vehicle_id``, ``frame``,
+    ``traj`` follows :data:`ngsim_gail.base.schema.CLEAN_COLUMNS` (only ``vehicle_id``, ``frame``,
     ``x_m``, ``lane`` and ``leader_id`` are used). ``sides``: which lane changes count
     (``"left"``, ``"right"``); ``lead_in_frames``: frames before the change (default ``steps // 4``).
     """

@@ -17,7 +17,7 @@ _UNITS = {"position": "m", "speed": "m/s", "lane_offset": "m"}
 
 
 def _save(fig, path: Path) -> Path:
-    from preprocessing.outputs import atomic_path  # noqa: PLC0415
+    from ngsim_gail.base.outputs import atomic_path  # noqa: PLC0415
 
     with atomic_path(Path(path)) as tmp:
         fig.savefig(tmp, format="png", dpi=110)

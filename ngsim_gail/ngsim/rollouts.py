@@ -23,7 +23,7 @@ import torch
 from tqdm.auto import tqdm
 
 from ngsim_gail.envs.env import NgsimI80Env
-from preprocessing.outputs import write_text
+from ngsim_gail.base.outputs import write_text
 
 from .metrics import inverse_ttc
 

@@ -1,7 +1,7 @@
 """The end-to-end study in one call: :func:`run_study`.
 
 1. data: synthesise I-80-like raw NGSIM data with SUMO (or read the given real NGSIM files),
-   clean it exactly as ``ngsim-gail clean`` does (:func:`preprocessing.cli.do_clean`: the
+   clean it exactly as ``ngsim-gail clean`` does (:func:`preprocessing.jobs.clean_files`: the
    cleaned-trajectory Parquet, its SUMO routes for running the recorded demand in SUMO itself,
    and the data-quality report; the env builds its own per-episode routes);
 2. split the vehicles by id (seeded) into training and held-out test vehicles;
@@ -23,7 +23,7 @@ from typing import Callable
 
 import pandas as pd
 
-from preprocessing.outputs import write_json, write_text
+from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
 
 from .baselines import BCConfig, constant_velocity, load_env_policy, train_bc
 from .data import NgsimInputError, load_trajectories, split_vehicles
@@ -70,12 +70,12 @@ def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, forc
                  progress: bool = True, log: Callable[[str], None] = print) -> tuple[Path, Path]:
     """Cleaned-trajectory Parquet of the study and its SUMO routes: synthetic I-80 data (raw files
     in ``data_dir``), or the real NGSIM files, cleaned by the preprocessing CLI's own
-    :func:`preprocessing.cli.do_clean` into ``data_dir/clean`` (Parquet with its cleaning config,
+    :func:`preprocessing.jobs.clean_files` into ``data_dir/clean`` (Parquet with its cleaning config,
     routes and the data-quality report of every period). With several periods the largest is used:
     the env replays one period's time axis."""
     import pyarrow.parquet as pq  # noqa: PLC0415
 
-    from preprocessing.cli import do_clean  # noqa: PLC0415
+    from preprocessing.jobs import clean_files  # noqa: PLC0415
     from preprocessing.steps import CleanConfig  # noqa: PLC0415
 
     if ngsim_files:
@@ -88,7 +88,7 @@ def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, forc
 
         files = [synthesise(data_dir, SynthConfig(duration_s=duration_s, seed=seed), force=force,
                             progress=progress)["raw"]]
-    written = do_clean(files, data_dir / "clean", CleanConfig(), force=force, progress=progress,
+    written = clean_files(files, data_dir / "clean", CleanConfig(), force=force, progress=progress,
                        log=lambda line: log("    " + line))
     period = max(written, key=lambda p: pq.read_metadata(written[p]["parquet"]).num_rows)
     if len(written) > 1:
@@ -127,8 +127,7 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     cfg = config or (StudyConfig.quick() if quick else StudyConfig())
     if ngsim_files or cleaned:  # nothing is synthesised
         cfg = replace(cfg, synth_duration_s=0.0)
-    if (out / "study.json").exists() and not force:
-        raise FileExistsError(f"{out} holds a study (study.json); pass --force to run it again")
+    refuse_existing([out / "study.json"], force, "it holds a study; pass --force to run it again")
     if force:
         for sub in ("eval", "eval-mean", "train"):
             shutil.rmtree(out / sub, ignore_errors=True)

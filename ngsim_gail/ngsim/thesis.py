@@ -20,7 +20,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from preprocessing.outputs import refuse_existing, write_json, write_text
+from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
 
 from .data import NgsimInputError, load_trajectories
 from .extract import extract_experts

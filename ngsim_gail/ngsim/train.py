@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from ngsim_gail.core.cli import build_config
+from ngsim_gail.core.config import build_config
 from ngsim_gail.core.config import Config
 from ngsim_gail.core.trainer import Trainer
 
@@ -126,7 +126,7 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: b
     trainer.train()
     if timing.rows:
         frame = pd.DataFrame(timing.rows)
-        from preprocessing.outputs import write_text  # noqa: PLC0415
+        from ngsim_gail.base.outputs import write_text  # noqa: PLC0415
 
         path = Path(run_dir) / "timing.csv"
         old = pd.read_csv(path) if resume and path.is_file() else None

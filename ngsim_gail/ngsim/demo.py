@@ -1,4 +1,4 @@
-"""``ngsim-gail demo``: the project's main job on its embedded default data.
+"""The project's main job (``ngsim-gail demo``) on its embedded default data.
 
 The job is the list :data:`STAGES`, run in order; each stage reads what earlier ones left in the
 shared :class:`Run` and adds its own outputs (later issues append expert extraction, training and
@@ -6,7 +6,7 @@ evaluation):
 
 1. ``synth``  - simulate 5 minutes of I-80-like traffic in SUMO and write it as raw NGSIM TXT with
    NGSIM's errors, plus the truth (:mod:`preprocessing.synth`);
-2. ``clean``  - clean it into Parquet with a quality report and SUMO routes (:mod:`preprocessing.cli`);
+2. ``clean``  - clean it into Parquet with a quality report and SUMO routes (:func:`preprocessing.jobs.clean_files`);
 3. ``routes`` - check that the real ``sumo`` binary loads the routes on the I-80 network;
 4. ``study``  - driver imitation on the cleaned data (:func:`ngsim_gail.ngsim.study.run_study`,
    quick sizes): split vehicles into training and held-out ones, extract expert driving with the
@@ -19,24 +19,21 @@ Everything goes under ``--out``; ``demo-config.json`` records the seed and every
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
-from preprocessing.cli import do_clean
-from preprocessing.errors import InputError, OutputExistsError
-from preprocessing.outputs import refuse_existing, write_json
+from ngsim_gail.base.errors import RunFailedError
+from ngsim_gail.base.outputs import refuse_existing, write_json
+from preprocessing.jobs import clean_files
 from preprocessing.pipeline import config_dict
 from preprocessing.routes import check_routes
 from preprocessing.steps import CleanConfig
 from preprocessing.synth import SynthConfig, output_paths, synthesise
 
-from ngsim_gail.ngsim.study import StudyConfig, run_study
-
+from .study import StudyConfig, run_study
 
 DEMO_TRAIN_STEPS = 120_000
 """WGAIL-GP env steps in the demo: "briefly", keeping the whole job near 9 minutes here. The quick
@@ -79,7 +76,7 @@ def stage_synth(run: Run) -> None:
 
 def stage_clean(run: Run) -> None:
     """Clean the raw file: Parquet trajectories, quality report, SUMO routes."""
-    written = do_clean([run.outputs["raw"]], run.out / "clean", run.cfg.clean, force=run.force,
+    written = clean_files([run.outputs["raw"]], run.out / "clean", run.cfg.clean, force=run.force,
                        progress=run.progress, log=lambda m: run.log(f"      {m}"))
     (period, paths), = written.items()
     run.outputs.update(cleaned=paths["parquet"], report=paths["report"] / "report.md",
@@ -94,7 +91,7 @@ def stage_routes(run: Run) -> None:
     """Load the routes in the real sumo binary on the I-80 network; any route problem fails the job."""
     problems = check_routes(run.outputs["routes"])
     if problems:
-        raise RuntimeError(f"sumo reported {len(problems)} route problem(s), first: {problems[0]}")
+        raise RunFailedError(f"sumo reported {len(problems)} route problem(s), first: {problems[0]}")
     run.log("      sumo loaded the routes without errors or route warnings")
 
 
@@ -135,31 +132,3 @@ def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = T
     for name, path in run.outputs.items():
         log(f"  {name:8s} {path}")
     return run.outputs
-
-
-def _run(args) -> int:
-    try:
-        run_demo(args.out, DemoConfig(seed=args.seed), force=args.force, progress=not args.quiet)
-    except (InputError, OutputExistsError) as exc:
-        print(f"ngsim-gail demo: error: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:
-        print(f"ngsim-gail demo: failed: {exc}", file=sys.stderr)
-        return 1
-    return 0
-
-
-def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "demo", help="run the main job on embedded synthetic I-80 data",
-        description="Synthesise I-80-like NGSIM data with SUMO, clean it, write the quality report "
-                    "and SUMO routes, check that sumo loads them, then extract expert driving, fit "
-                    "behavioural cloning, train WGAIL-GP briefly in SUMO and evaluate it against "
-                    "baselines on held-out vehicles (report, plots, FCD files). About 5 minutes on "
-                    "two cores.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--out", type=Path, required=True, help="output folder, e.g. runs/demo")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulation and the corruption")
-    p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier run")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.set_defaults(func=_run)

@@ -7,24 +7,18 @@ expected) or an output that exists without ``--force``, 1 any other failure.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.parquet as pq
+from ngsim_gail.base.guard import Parser, run_command
+from preprocessing.jobs import clean_files, report_files
+from preprocessing.pipeline import REQUIRED_STEPS, STEPS
+from preprocessing.smoothing import SMOOTHERS, SmootherConfig
+from preprocessing.steps import CleanConfig
+from preprocessing.synth import SynthConfig, synthesise
 
-from .errors import InputError, OutputExistsError
-from .ngsim_io import read_ngsim
-from .outputs import atomic_path, json_default, refuse_existing, staged_dir, write_json
-from .pipeline import REQUIRED_STEPS, STEPS, clean_periods, config_dict
-from .quality import REPORT_FILES, build_report, load_steps, write_report
-from .routes import check_routes, write_routes
-from .smoothing import SMOOTHERS, SmootherConfig
-from .steps import CleanConfig
-from .synth import SynthConfig, synthesise
+PROG = "ngsim-preprocess"
 
 EPILOG = """examples:
   ngsim-preprocess synth --out data/synth                      # one 15-min I-80-like period
@@ -33,95 +27,13 @@ EPILOG = """examples:
   ngsim-preprocess clean Next_Generation_Simulation_*.csv --period 0500-0515 --out data/clean
   ngsim-preprocess report data/synth/trajectories-0400-0415.txt --cleaned data/clean --out rep
 
-outputs of clean (per period P): trajectories-P.parquet (schema: preprocessing/schema.py),
+outputs of clean (per period P): trajectories-P.parquet (schema: ngsim_gail/base/schema.py),
 routes-P.rou.xml (SUMO), report-P/ (report.json, report.md, PNG plots), clean-config.json
 """
 
-
-def parquet_path(out_dir: Path, period: str) -> Path:
-    return Path(out_dir) / f"trajectories-{period}.parquet"
-
-
-def routes_path(out_dir: Path, period: str) -> Path:
-    return Path(out_dir) / f"routes-{period}.rou.xml"
-
-
-def report_dir(out_dir: Path, period: str) -> Path:
-    return Path(out_dir) / f"report-{period}"
-
-
-def write_parquet(cleaned, path: Path, steps: list[dict], config: dict) -> None:
-    table = pa.Table.from_pandas(cleaned, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
-    meta[b"ngsim_gail.steps"] = json.dumps(steps, default=json_default).encode()
-    meta[b"ngsim_gail.config"] = json.dumps(config, default=json_default).encode()
-    with atomic_path(path) as tmp:
-        pq.write_table(table.replace_schema_metadata(meta), tmp)
-
-
-def do_clean(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple[str, ...] = (),
-             period: str | None = None, force: bool = False, report: bool = True, routes: bool = True,
-             progress: bool = True, log=print) -> dict[str, dict[str, Path]]:
-    """Read, clean and write every period of ``inputs``; returns the written paths per period."""
-    out_dir = Path(out_dir)
-    t0 = time.perf_counter()
-    raw = read_ngsim(inputs, period, progress=progress)
-    if raw.empty:
-        raise InputError(inputs[0], f"rows of period {period}" if period else "I-80 rows", got="none")
-    periods = sorted(raw["period"].unique())
-    targets = {p: {"parquet": parquet_path(out_dir, p)} for p in periods}
-    for p in periods:
-        if routes:
-            targets[p]["routes"] = routes_path(out_dir, p)
-        if report:
-            targets[p]["report"] = report_dir(out_dir, p)
-    refuse_existing([out_dir / "clean-config.json"] + [
-        report_dir(out_dir, p) / f for p in periods if report for f in REPORT_FILES] + [
-        path for t in targets.values() for k, path in t.items() if k != "report"], force)
-    log(f"read {len(raw):,} rows from {len(inputs)} file(s) in {time.perf_counter() - t0:.1f} s; "
-        f"periods: {', '.join(periods)}")
-    config = {"inputs": [str(p) for p in inputs], "period": period, **config_dict(cfg, skip)}
-    results = clean_periods(raw, cfg, skip, progress)
-    with staged_dir(out_dir) as stage:  # all outputs appear together, or none
-        for p, (cleaned, steps) in results.items():
-            raw_p = raw[(raw["period"] == p).to_numpy()]
-            write_parquet(cleaned, parquet_path(stage, p), steps, config)
-            if routes:
-                write_routes(cleaned, routes_path(stage, p))
-            if report:
-                write_report(build_report(raw_p, cleaned, steps, p, config), raw_p, cleaned, report_dir(stage, p))
-            log(f"period {p}: {len(raw_p):,} raw rows -> {len(cleaned):,} cleaned rows, "
-                f"{cleaned['vehicle_id'].nunique():,} trajectories")
-        write_json(stage / "clean-config.json", config)
-    log(f"cleaned in {time.perf_counter() - t0:.1f} s; outputs in {out_dir}")
-    return targets
-
-
-def do_report(inputs: list[Path], cleaned_dir: Path, out_dir: Path | None, period: str | None,
-              force: bool, log=print) -> list[Path]:
-    """Raw-versus-cleaned report for each period found in both ``inputs`` and ``cleaned_dir``."""
-    import pandas as pd
-    raw = read_ngsim(inputs, period)
-    written = []
-    for p in sorted(raw["period"].unique()):
-        path = parquet_path(cleaned_dir, p)
-        if not path.exists():
-            raise InputError(path, f"the cleaned Parquet of period {p}", got="no such file")
-        target = Path(out_dir) / f"report-{p}" if out_dir else report_dir(cleaned_dir, p)
-        refuse_existing([target / f for f in REPORT_FILES], force)
-        cleaned = pd.read_parquet(path)
-        raw_p = raw[(raw["period"] == p).to_numpy()]
-        written += write_report(build_report(raw_p, cleaned, load_steps(path), p), raw_p, cleaned, target)
-        log(f"report for {p}: {target}")
-    return written
-
-
-# ----------------------------------------------------------------------------------------------
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="ngsim-preprocess", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
+    parser = Parser(
+        prog=PROG, formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
         description="Turn NGSIM I-80 trajectory files (raw TXT, official CSV or the portal's combined "
                     "CSV; plain, gzip or zip) into clean trajectories (Parquet), a quality report and "
                     "SUMO routes. Without the download, 'synth' makes I-80-like data with SUMO.")
@@ -201,30 +113,19 @@ def _clean(args) -> int:
                        sema_passes=args.sema_passes, savgol_window=args.savgol_window,
                        savgol_order=args.savgol_order, butter_cutoff_hz=args.butter_cutoff_hz)
     cfg = replace(base, smoother=smoother, min_frames=args.min_frames, split_gap_frames=args.split_gap_frames)
-    do_clean(args.inputs, args.out, cfg, tuple(args.skip), args.period, args.force,
+    clean_files(args.inputs, args.out, cfg, tuple(args.skip), args.period, args.force,
              report=not args.no_report, routes=not args.no_routes, progress=not args.quiet)
     return 0
 
 
 def _report(args) -> int:
-    do_report(args.inputs, args.cleaned, args.out, args.period, args.force)
+    report_files(args.inputs, args.cleaned, args.out, args.period, args.force)
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    try:
-        return int(args.func(args) or 0)
-    except (InputError, OutputExistsError) as exc:
-        print(f"ngsim-preprocess: error: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:  # a bad option value (e.g. an even Savitzky-Golay window)
-        print(f"ngsim-preprocess: error: {exc}", file=sys.stderr)
-        return 2
+    return run_command(parser, argv)
 
 
 if __name__ == "__main__":

@@ -1,59 +1,21 @@
-"""``ngsim-gail expert {train,sample}``, ``train``, ``plot`` and ``sweep``.
+"""``ngsim-gail expert {train,sample}``, ``train``, ``plot`` and ``sweep``: the learning core's commands.
 
 Exit codes: 0 success, 2 bad input (unknown env / algo / preset, wrong or corrupt file, occupied run
 directory), 1 a run that diverged (NaN) or failed otherwise.
 
-``python -m ngsim_gail.core.cli`` runs the same commands without the other parts' parsers (sweeps
-launch their runs this way, so a run depends on nothing but the core).
+``python -m ngsim_gail.cli.core`` runs the same commands without the other parts' parsers.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
-from typing import Any
 
-from ngsim_gail.cli import dispatch, exit_code
-from ngsim_gail.core.checkpoint import CheckpointError
-from ngsim_gail.core.config import ALGOS, IMITATION_ALGOS, PRESETS, Config, ConfigError
-from ngsim_gail.core.expert_data import ExpertDataError
-from ngsim_gail.core.rollout import EnvIdError
-from ngsim_gail.core.trainer import RunDirError, TrainingDiverged
+from ngsim_gail.base.guard import Parser, run_command
+from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config
 
-BAD_INPUT = (ConfigError, ExpertDataError, EnvIdError, RunDirError, CheckpointError, FileExistsError,
-             FileNotFoundError)
-DEFAULT_PRESET = {"trpo": "expert-trpo", "gail": "gail-small-batch", "wgail": "thesis-wgail",
-                  "wgail-gp": "thesis-wgail-gp"}
-
-
-def parse_overrides(pairs: list[str]) -> dict[str, Any]:
-    """``key=value`` pairs; values are read as JSON where they parse (numbers, lists, true/false)."""
-    out: dict[str, Any] = {}
-    for pair in pairs or []:
-        key, sep, raw = pair.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"--set expects key=value, got {pair!r}")
-        try:
-            out[key.replace("-", "_")] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key.replace("-", "_")] = raw
-    return out
-
-
-def build_config(algo: str, env: str, seed: int, preset: str | None, steps: int | None,
-                 num_envs: int | None, vector_env: str | None, overrides: list[str]) -> Config:
-    if algo not in ALGOS:
-        raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
-    values = {"algo": algo, "env_id": env, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
-              "vector_env": vector_env}
-    values.update(parse_overrides(overrides))  # --set KEY=VALUE wins over the flags above
-    return Config.from_preset(preset or DEFAULT_PRESET[algo], **values)
-
-
-def _run_guarded(fn, *args) -> int:
-    return exit_code(lambda: fn(*args), BAD_INPUT, (TrainingDiverged,))
+PROG = "ngsim-gail"
 
 
 def _train(args: argparse.Namespace, algo: str) -> int:
@@ -74,58 +36,45 @@ def _train(args: argparse.Namespace, algo: str) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     if args.algo not in IMITATION_ALGOS:
-        print(f"error: unknown algo {args.algo!r}: expected one of {', '.join(IMITATION_ALGOS)} "
-              f"(use 'ngsim-gail expert train' for TRPO on the true reward)", file=sys.stderr)
-        return 2
+        raise ConfigError(f"unknown algo {args.algo!r}: expected one of {', '.join(IMITATION_ALGOS)} "
+                          f"(use 'ngsim-gail expert train' for TRPO on the true reward)")
     if not args.expert and not args.resume:
-        print("error: --expert FILE is required", file=sys.stderr)
-        return 2
-    return _run_guarded(_train, args, args.algo)
+        raise ConfigError("--expert FILE is required")
+    return _train(args, args.algo)
 
 
 def _cmd_expert_train(args: argparse.Namespace) -> int:
-    return _run_guarded(_train, args, "trpo")
+    return _train(args, "trpo")
 
 
 def _cmd_expert_sample(args: argparse.Namespace) -> int:
     from ngsim_gail.core.experts import sample_expert
 
-    def run() -> int:
-        data = sample_expert(args.checkpoint, args.trajectories, args.out, seed=args.seed,
-                             deterministic=not args.stochastic, force=args.force, env_id=args.env)
-        print(f"wrote {args.out}: {data.num_episodes} trajectories, {len(data.observations)} steps of "
-              f"{data.env_id}; expert mean return {data.mean_return:.1f} "
-              f"(std {data.episode_returns.std():.1f})")
-        return 0
-    return _run_guarded(run)
+    data = sample_expert(args.checkpoint, args.trajectories, args.out, seed=args.seed,
+                         deterministic=not args.stochastic, force=args.force, env_id=args.env)
+    print(f"wrote {args.out}: {data.num_episodes} trajectories, {len(data.observations)} steps of "
+          f"{data.env_id}; expert mean return {data.mean_return:.1f} "
+          f"(std {data.episode_returns.std():.1f})")
+    return 0
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from ngsim_gail.core.plot import PlotError, plot_runs
+    from ngsim_gail.core.plot import plot_runs
 
-    try:
-        path = plot_runs(args.run_dirs, args.out, metric=args.metric, force=args.force, title=args.title)
-    except (PlotError, FileExistsError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    path = plot_runs(args.run_dirs, args.out, metric=args.metric, force=args.force, title=args.title)
     print(f"wrote {path}")
     return 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ngsim_gail.core.sweep import SweepError, run_sweep
+    from ngsim_gail.core.sweep import run_sweep
 
-    try:
-        results = run_sweep(algos=args.algos, envs=args.envs, seeds=args.seeds, experts=args.expert,
-                            out=Path(args.out), workers=args.workers, ray_address=args.ray_address,
-                            steps=args.steps, overrides=args.set, force=args.force, resume=args.resume)
-    except (SweepError, ConfigError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    failed = [r for r in results if r["returncode"] != 0]
+    results = run_sweep(algos=args.algos, envs=args.envs, seeds=args.seeds, experts=args.expert,
+                        out=Path(args.out), workers=args.workers, ray_address=args.ray_address,
+                        steps=args.steps, overrides=args.set, force=args.force, resume=args.resume)
     for r in results:
         print(f"{r['run_dir']}: exit {r['returncode']}")
-    return 1 if failed else 0
+    return 1 if any(r["returncode"] != 0 for r in results) else 0
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -189,9 +138,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="ngsim-gail", description="The learning core's commands.")
+    parser = Parser(prog=PROG, description="The learning core's commands.")
     register(parser.add_subparsers(dest="command", metavar="COMMAND"))
-    return dispatch(parser, argv)
+    return run_command(parser, argv)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,11 @@
-"""Atomic, non-clobbering output writing: temp file in the same folder, then ``os.replace``."""
+"""Atomic, non-clobbering output writing.
+
+Every file the project writes goes through :func:`atomic_path`: the writer fills a temporary file
+beside the target, which is flushed to disk and then renamed over the target (``os.replace``), so a
+crash or a kill never leaves a half-written result, and an old result stays whole until then.
+:func:`refuse_existing` is the one check before writing that an output is not overwritten without
+``--force``; :func:`staged_dir` makes a set of files appear together or not at all.
+"""
 
 from __future__ import annotations
 
@@ -10,24 +17,36 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from .errors import OutputExistsError
+from ngsim_gail.base.errors import OutputExistsError
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 
+STAGING_PREFIX = ".staging-"
+"""Name prefix of :func:`staged_dir`'s hidden folders (a killed run's leftovers carry it)."""
 
-def refuse_existing(paths: Iterable[Path], force: bool) -> None:
+
+def refuse_existing(paths: Iterable[Path], force: bool, hint: str = "pass --force to overwrite it") -> None:
     """Raise :class:`OutputExistsError` for the first of ``paths`` that exists, unless ``force``."""
     if force:
         return
     for p in paths:
         if Path(p).exists():
-            raise OutputExistsError(Path(p))
+            raise OutputExistsError(Path(p), hint)
+
+
+def _fsync_path(path: Path, directory: bool = False) -> None:
+    fd = os.open(path, os.O_RDONLY | (os.O_DIRECTORY if directory else 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path``, on error it is removed."""
+    """Yield a temporary path beside ``path``; on success it is synced to disk and replaces
+    ``path``, on error it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     # the temporary name ends with the target's suffix, so writers that pick a format from the
@@ -38,7 +57,9 @@ def atomic_path(path: Path) -> Iterator[Path]:
     try:
         yield tmp
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600 files; give outputs the usual mode
+        _fsync_path(tmp)
         os.replace(tmp, path)
+        _fsync_path(path.parent, directory=True)  # the rename itself survives a power cut
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -50,7 +71,7 @@ def staged_dir(out_dir: Path) -> Iterator[Path]:
     moved into ``out_dir`` (same relative path, ``os.replace``), on error nothing is."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out_dir))
+    stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out_dir))
     try:
         yield stage
         for src in sorted(p for p in stage.rglob("*") if p.is_file()):
@@ -61,13 +82,18 @@ def staged_dir(out_dir: Path) -> Iterator[Path]:
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def write_text(path: Path, text: str) -> None:
+def write_bytes(path: Path, data: bytes) -> Path:
     with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        tmp.write_bytes(data)
+    return Path(path)
 
 
-def write_json(path: Path, obj) -> None:
-    write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=json_default) + "\n")
+def write_text(path: Path, text: str) -> Path:
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: Path, obj) -> Path:
+    return write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=json_default) + "\n")
 
 
 def json_default(o):

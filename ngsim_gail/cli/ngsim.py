@@ -9,32 +9,14 @@
     ngsim-gail ngsim study    --out runs/study            (synthetic I-80 data; --ngsim FILE... for real)
 
 Vehicles are split into train and test by id with ``--seed`` and ``--test-fraction`` (the same
-flags give the same split in every command). Exit codes: 0 done, 2 bad input, 1 other failure.
+flags give the same split in every command). Exit codes: 0 done, 2 bad input, 1 a run that failed.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 
-from ngsim_gail.cli import exit_code
-from ngsim_gail.core.checkpoint import CheckpointError
-from ngsim_gail.core.config import ConfigError
-from ngsim_gail.core.expert_data import ExpertDataError
-from ngsim_gail.core.trainer import RunDirError, TrainingDiverged
-from ngsim_gail.envs import SceneError, SimulationError, SumoStartError
-
-from .data import SETS, NgsimInputError, load_trajectories, split_vehicles
-
-BAD_INPUT = (NgsimInputError, SceneError, ExpertDataError, CheckpointError, ConfigError, RunDirError,
-             FileExistsError, FileNotFoundError)
-FAILURE = (SimulationError, SumoStartError, TrainingDiverged)
-
-
-def _guarded(fn):
-    def run(args: argparse.Namespace) -> int:
-        return exit_code(lambda: fn(args), BAD_INPUT, FAILURE, f"ngsim-gail ngsim {args.ngsim_command}")
-    return run
+from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
 
 def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
@@ -62,9 +44,8 @@ def _add_common(p: argparse.ArgumentParser, default_set: str | None) -> None:
         p.add_argument("--max-vehicles", type=int, default=None, help="use only the first N of the set")
 
 
-@_guarded
 def _cmd_extract(args: argparse.Namespace) -> int:
-    from .extract import extract_experts, sidecar
+    from ngsim_gail.ngsim.extract import extract_experts, sidecar
 
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
@@ -74,9 +55,8 @@ def _cmd_extract(args: argparse.Namespace) -> int:
     return 0
 
 
-@_guarded
 def _cmd_bc(args: argparse.Namespace) -> int:
-    from .baselines import BCConfig, train_bc
+    from ngsim_gail.ngsim.baselines import BCConfig, train_bc
 
     hidden = tuple(int(h) for h in args.hidden.split(","))
     summary = train_bc(args.expert, args.out, BCConfig(hidden=hidden, epochs=args.epochs, seed=args.seed),
@@ -86,9 +66,8 @@ def _cmd_bc(args: argparse.Namespace) -> int:
     return 0
 
 
-@_guarded
 def _cmd_train(args: argparse.Namespace) -> int:
-    from .train import ngsim_config, train
+    from ngsim_gail.ngsim.train import ngsim_config, train
 
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
@@ -102,8 +81,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _policy_models(specs: list[str], deterministic: bool):
-    from .baselines import load_env_policy
-    from .rollouts import Model
+    from ngsim_gail.ngsim.baselines import load_env_policy
+    from ngsim_gail.ngsim.rollouts import Model
 
     models = []
     for spec in specs:
@@ -116,18 +95,17 @@ def _policy_models(specs: list[str], deterministic: bool):
     return models
 
 
-@_guarded
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from .baselines import constant_velocity
-    from .evaluate import EvalConfig, evaluate
-    from .rollouts import Model
+    from ngsim_gail.ngsim.baselines import constant_velocity
+    from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
+    from ngsim_gail.ngsim.rollouts import Model
 
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
     models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic)
     models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
                Model("sumo", "sumo", source="SUMO's car-following and lane-change models")]
-    from .data import check_egos
+    from ngsim_gail.ngsim.data import check_egos
 
     check_egos(traj, ids, args.horizon)
     cfg = EvalConfig(args.trajectories, tuple(ids), args.rollouts, args.horizon, args.background, args.seed,
@@ -139,9 +117,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-@_guarded
 def _cmd_thesis(args: argparse.Namespace) -> int:
-    from .thesis import ThesisConfig, run_thesis
+    from ngsim_gail.ngsim.thesis import ThesisConfig, run_thesis
 
     cfg = ThesisConfig(seeds=tuple(args.seeds), iterations=args.iterations, steps_per_iteration=args.steps_per_iteration,
                        num_envs=args.num_envs, horizon=args.horizon, background=args.background,
@@ -152,11 +129,10 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
     return 0
 
 
-@_guarded
 def _cmd_study(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from .study import StudyConfig, run_study
+    from ngsim_gail.ngsim.study import StudyConfig, run_study
 
     cfg = StudyConfig() if args.full else StudyConfig.quick()
     sizes = {"rollouts": args.rollouts, "max_test_vehicles": args.test_vehicles,

@@ -1,0 +1,86 @@
+"""``ngsim-gail rollout``: drive one scene with a given driver and write SUMO's FCD output.
+
+    ngsim-gail rollout --trajectories trajectories-0400-0415.parquet --ego 1234 \\
+        --driver expert|sumo|CHECKPOINT --fcd-output runs/rollout/fcd.xml --seed 0
+
+The FCD format follows the extension (.xml, .csv, .parquet). Next to it, ``<fcd>.rollout.json``
+records the full configuration and the episode's outcome. Existing outputs are kept unless
+``--force``. Exit codes: 0 done, 2 bad input, 1 other failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from ngsim_gail.base.outputs import refuse_existing, write_json
+from ngsim_gail.core.checkpoint import CheckpointError
+from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.episode import Driver, drive_episode
+
+
+def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: bool = True) -> Driver:
+    """A function ``obs -> action`` from a training checkpoint of :mod:`ngsim_gail.core`, checked
+    against ``env``'s observation and action sizes.
+
+    The checkpoint is read by :func:`ngsim_gail.core.policies.load_policy` (``torch.load`` with
+    ``weights_only=True``), which rebuilds the policy from its ``policy_spec`` and ``policy``
+    state dict, observation standardisation included.
+    """
+    from ngsim_gail.core.policies import load_policy  # torch only when a checkpoint drives
+
+    policy = load_policy(checkpoint)
+    n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
+    if policy.obs_dim != n_obs or getattr(policy, "act_dim", None) != n_act:
+        raise CheckpointError(f"--driver {checkpoint}: the policy maps {policy.obs_dim} observations to "
+                              f"{getattr(policy, 'act_dim', '?')} actions; this env has {n_obs} and {n_act}")
+    return lambda obs: policy.act(obs, deterministic=deterministic)
+
+
+def _cmd_rollout(args: argparse.Namespace) -> int:
+    fcd = Path(args.fcd_output)
+    record = fcd.with_name(fcd.name + ".rollout.json")
+    refuse_existing([fcd, record], args.force)
+    env_driver = args.driver if args.driver in ("expert", "sumo") else "policy"
+    # the env writes the FCD here; it becomes the output only once the episode has succeeded
+    partial = fcd.with_name(f".{fcd.stem}.rollout-{os.getpid()}{fcd.suffix}")
+    env = NgsimI80Env(args.trajectories, horizon=args.horizon, driver=env_driver,
+                      background=args.background, fcd_output=partial)
+    summary = None
+    try:
+        policy = None if env_driver != "policy" else load_policy_driver(args.driver, env, not args.stochastic)
+        summary = drive_episode(env, policy, args.seed, ego_id=None if args.random else args.ego,
+                                t_start_s=args.t_start)
+    finally:
+        env.close()  # SUMO finishes the FCD file
+        if summary is None:
+            partial.unlink(missing_ok=True)
+    os.replace(partial, fcd)
+    config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
+              if k not in ("func", "command_prog")}
+    write_json(record, {"config": config, "summary": summary, "fcd_output": str(fcd)})
+    print(f"rollout: ego {summary['ego_id']} from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
+          f"ended by {summary['end']}, {summary['background_vehicles']} background vehicles, "
+          f"final position error {summary['final_position_error_m']:.2f} m -> {fcd}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``rollout`` sub-command."""
+    p = subparsers.add_parser("rollout", help="drive one I-80 scene in SUMO and write its FCD output",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--trajectories", required=True, help="cleaned-trajectory Parquet file")
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--ego", type=int, help="vehicle_id of the ego")
+    who.add_argument("--random", action="store_true", help="draw the ego (with --seed) among those that fit")
+    p.add_argument("--driver", required=True,
+                   help="'expert' (the recording), 'sumo' (SUMO's own models) or a policy checkpoint path")
+    p.add_argument("--fcd-output", required=True, help="FCD file to write (.xml, .csv or .parquet)")
+    p.add_argument("--seed", type=int, required=True, help="seed of the episode (ego draw, SUMO)")
+    p.add_argument("--t-start", type=float, default=None, help="window start, data time in s (default: ego's first frame)")
+    p.add_argument("--horizon", type=int, default=100, help="steps of 0.1 s (default 100)")
+    p.add_argument("--background", choices=("replay", "reactive"), default="replay")
+    p.add_argument("--stochastic", action="store_true", help="sample the policy instead of its mean")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.set_defaults(func=_cmd_rollout)
