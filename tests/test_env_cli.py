@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from env_fixtures import traffic, traffic_parquet  # noqa: F401  (fixtures)
 from ngsim_gail.cli import main
 from ngsim_gail.envs import read_fcd
 from ngsim_gail.envs.env import NgsimI80Env

@@ -8,7 +8,6 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ngsim_gail.envs  # noqa: F401  (registers NgsimI80-v0)
-from env_fixtures import traffic, traffic_parquet  # noqa: F401  (fixtures)
 from ngsim_gail.envs import read_fcd
 from ngsim_gail.envs.env import EGO, NgsimI80Env
 

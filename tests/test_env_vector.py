@@ -6,7 +6,6 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import ngsim_gail.envs  # noqa: F401  (registers NgsimI80-v0)
-from env_fixtures import traffic, traffic_parquet  # noqa: F401  (fixtures)
 from ngsim_gail.envs.env import NgsimI80Env
 
 

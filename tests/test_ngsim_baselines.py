@@ -15,7 +15,6 @@ from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_traje
 from ngsim_gail.ngsim.egoenv import TRAIN_ENV_ID
 from ngsim_gail.ngsim.extract import extract_experts
 from ngsim_gail.ngsim.rollouts import Model, run_model
-from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 
 
 @pytest.fixture(scope="module")

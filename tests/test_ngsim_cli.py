@@ -10,7 +10,6 @@ from ngsim_gail.core.expert_data import write_expert_data
 from ngsim_gail.core.policies import make_policy
 from ngsim_gail.envs.scenes import straight_scene
 from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories
-from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 
 
 @pytest.fixture(scope="module")
@@ -80,5 +79,5 @@ def test_thesis_without_overtake_and_study_with_missing_ngsim_file_exit_2(tmp_pa
     assert main(["ngsim", "study", "--out", str(tmp_path / "s"), "--ngsim", str(tmp_path / "missing.txt")]) == 2
     assert "do not exist" in capsys.readouterr().err
     assert main(["ngsim", "study", "--out", str(tmp_path / "s"), "--rollouts", "0"]) == 2
-    assert "--rollouts must be >= 1" in capsys.readouterr().err
+    assert "argument --rollouts: expected an integer >= 1, got '0'" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()

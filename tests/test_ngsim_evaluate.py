@@ -10,7 +10,6 @@ from ngsim_gail.ngsim.baselines import constant_velocity
 from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
 from ngsim_gail.ngsim.rollouts import Model
-from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 
 
 @pytest.fixture(scope="module")

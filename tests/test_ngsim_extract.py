@@ -11,7 +11,6 @@ from ngsim_gail.envs.env import FEATURE_NAMES, NgsimI80Env
 from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories, split_vehicles
 from ngsim_gail.ngsim.egoenv import EGOS_ENV_ID
 from ngsim_gail.ngsim.extract import expert_ego_ids, extract_experts, load_experts_for_env, sidecar
-from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 
 
 @pytest.fixture(scope="module")

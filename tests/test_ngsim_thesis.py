@@ -9,7 +9,6 @@ from ngsim_gail.core.expert_data import load_expert_data
 from ngsim_gail.envs.scenes import straight_scene
 from ngsim_gail.ngsim.data import NgsimInputError
 from ngsim_gail.ngsim.thesis import ThesisConfig, choose_overtake, run_thesis
-from ngsim_fixtures import overtaking_parquet  # noqa: F401  (fixture)
 
 
 def test_gail_and_wgail_gp_curves_and_figure(overtaking_parquet, tmp_path):

@@ -12,7 +12,6 @@ from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_traje
 from ngsim_gail.ngsim.egoenv import make_env
 from ngsim_gail.ngsim.extract import extract_experts
 from ngsim_gail.ngsim.train import ngsim_config, train
-from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 
 
 @pytest.fixture(scope="module")

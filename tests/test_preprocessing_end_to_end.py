@@ -20,7 +20,7 @@ from preprocessing.routes import check_routes, departures, routes_xml
 from ngsim_gail.base.schema import CLEAN_COLUMNS, RAW_COLUMNS
 from preprocessing.synth import SynthConfig, synthesise
 
-from preprocessing_fixtures import SMALL_SYNTH, raw_table, small_synth  # noqa: F401
+from preprocessing_fixtures import SMALL_SYNTH
 
 
 def test_synth_writes_the_raw_txt_layout_with_ngsim_errors(small_synth, raw_table):

@@ -17,8 +17,7 @@ from ngsim_gail.base.errors import InputError
 from preprocessing.ngsim_io import detect_layout, period_epoch_ms, read_ngsim, sources
 from ngsim_gail.base.schema import RAW_COLUMNS
 
-from preprocessing_fixtures import (gzip_file, raw_table, small_synth, write_combined,  # noqa: F401
-                                    write_csv18, zip_file)
+from preprocessing_fixtures import gzip_file, write_combined, write_csv18, zip_file
 
 
 def _sorted(df: pd.DataFrame) -> pd.DataFrame:

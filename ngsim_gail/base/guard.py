@@ -59,10 +59,36 @@ class Parser(argparse.ArgumentParser):
 
 def run_command(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run the chosen command's ``func(args)`` in :func:`run_guarded`; print
-    help and return 2 when no command was chosen."""
-    args = parser.parse_args(argv)
+    help and return 2 when no command was chosen. Usage errors and ``--help`` return argparse's
+    exit code instead of raising ``SystemExit``, so that callers in-process get a code too."""
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     func = getattr(args, "func", None)
     if func is None:
         parser.print_help()
         return EXIT_BAD_INPUT
     return run_guarded(lambda: func(args), getattr(args, "command_prog", parser.prog))
+
+
+def _number(kind: type, test: Callable[[float], bool], expected: str) -> Callable[[str], int | float]:
+    """An argparse ``type`` that parses ``kind`` and checks ``test``; a failure is a usage error
+    naming the value and what was expected."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not test(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+    parse.__name__ = expected  # argparse names the type in some messages
+    return parse
+
+
+seed = _number(int, lambda v: 0 <= v < 2**32, "a seed (an integer in [0, 2**32))")
+positive_int = _number(int, lambda v: v >= 1, "an integer >= 1")
+non_negative_int = _number(int, lambda v: v >= 0, "an integer >= 0")
+positive_float = _number(float, lambda v: 0.0 < v < float("inf"), "a finite number > 0")
+fraction = _number(float, lambda v: 0.0 < v < 1.0, "a number in (0, 1)")

@@ -17,7 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from ngsim_gail.base.errors import OutputExistsError
+from .errors import BadInputError, OutputExistsError
 
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
@@ -33,6 +33,17 @@ def refuse_existing(paths: Iterable[Path], force: bool, hint: str = "pass --forc
     for p in paths:
         if Path(p).exists():
             raise OutputExistsError(Path(p), hint)
+
+
+def ensure_dir(path: Path) -> Path:
+    """Create the output folder ``path`` (and its parents) if needed; a path that cannot be a
+    folder (a file is in the way, no permission) is a :class:`BadInputError` naming it."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInputError(f"{path}: cannot be used as an output folder ({exc.strerror or exc})") from exc
+    return path
 
 
 def _fsync_path(path: Path, directory: bool = False) -> None:

@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ngsim_gail.base.guard import Parser, run_command
+from ngsim_gail.base.guard import Parser, positive_int, run_command, seed
 from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config
 
 PROG = "ngsim-gail"
@@ -79,11 +79,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", required=True, help="Gymnasium env id, e.g. Hopper-v5 (module:Id also works)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--out", help="run directory (default runs/ALGO-ENV-sSEED)")
-    p.add_argument("--steps", type=int, help="total env steps (default: the preset's, 2,000,000)")
+    p.add_argument("--steps", type=positive_int, help="total env steps (default: the preset's, 2,000,000)")
     p.add_argument("--preset", choices=sorted(PRESETS), help="hyperparameter preset (default per algo)")
-    p.add_argument("--num-envs", type=int, help="parallel envs (default 8)")
+    p.add_argument("--num-envs", type=positive_int, help="parallel envs (default 8)")
     p.add_argument("--vector-env", choices=("sync", "async"), help="sync (in-process) or async (processes)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config field")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
@@ -99,10 +99,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     et.set_defaults(func=_cmd_expert_train)
     es = esub.add_parser("sample", help="write expert trajectories from a policy checkpoint")
     es.add_argument("--checkpoint", required=True, help="checkpoint.pt of an expert run")
-    es.add_argument("--trajectories", type=int, default=18)
+    es.add_argument("--trajectories", type=positive_int, default=18)
     es.add_argument("--out", required=True, help="expert .npz to write")
     es.add_argument("--env", help="env id (default: the checkpoint's)")
-    es.add_argument("--seed", type=int, default=12345)
+    es.add_argument("--seed", type=seed, default=12345)
     es.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     es.add_argument("--force", action="store_true")
     es.set_defaults(func=_cmd_expert_sample)
@@ -124,13 +124,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw = subparsers.add_parser("sweep", help="a grid algos × envs × seeds, local processes or Ray")
     sw.add_argument("--algos", nargs="+", required=True)
     sw.add_argument("--envs", nargs="+", required=True)
-    sw.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    sw.add_argument("--seeds", nargs="+", type=seed, default=[0, 1, 2])
     sw.add_argument("--expert", action="append", default=[], metavar="ENV=FILE",
                     help="expert file per env (repeat), or one FILE for all envs")
     sw.add_argument("--out", required=True, help="directory for the runs (one sub-directory per run)")
-    sw.add_argument("--workers", type=int, default=2, help="parallel runs on this machine")
+    sw.add_argument("--workers", type=positive_int, default=2, help="parallel runs on this machine")
     sw.add_argument("--ray-address", help="run on this Ray cluster ('local' = Ray's local mode)")
-    sw.add_argument("--steps", type=int)
+    sw.add_argument("--steps", type=positive_int)
     sw.add_argument("--set", action="append", metavar="KEY=VALUE")
     sw.add_argument("--resume", action="store_true")
     sw.add_argument("--force", action="store_true")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ngsim_gail.base.guard import seed
 from ngsim_gail.ngsim.demo import DemoConfig, run_demo
 
 
@@ -23,7 +24,7 @@ def register(subparsers) -> None:
                     "two cores.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--out", type=Path, required=True, help="output folder, e.g. runs/demo")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulation and the corruption")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the simulation and the corruption")
     p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier run")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_run)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 
+from ngsim_gail.base.guard import fraction, positive_int, seed
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
 
@@ -32,16 +33,16 @@ def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
 
 def _add_common(p: argparse.ArgumentParser, default_set: str | None) -> None:
     p.add_argument("--trajectories", required=True, help="cleaned-trajectory Parquet file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the split, SUMO and learning (default 0)")
-    p.add_argument("--test-fraction", type=float, default=0.2, help="share of vehicles held out (default 0.2)")
-    p.add_argument("--horizon", type=int, default=100, help="steps of 0.1 s per episode (default 100)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the split, SUMO and learning (default 0)")
+    p.add_argument("--test-fraction", type=fraction, default=0.2, help="share of vehicles held out (default 0.2)")
+    p.add_argument("--horizon", type=positive_int, default=100, help="steps of 0.1 s per episode (default 100)")
     p.add_argument("--background", choices=("replay", "reactive"), default="replay")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     if default_set is not None:
         p.add_argument("--vehicle-set", dest="vehicle_set", choices=SETS, default=default_set,
                        help=f"which vehicles of the split (default {default_set})")
         p.add_argument("--egos", help="comma-separated vehicle ids instead of --vehicle-set")
-        p.add_argument("--max-vehicles", type=int, default=None, help="use only the first N of the set")
+        p.add_argument("--max-vehicles", type=positive_int, default=None, help="use only the first N of the set")
 
 
 def _cmd_extract(args: argparse.Namespace) -> int:
@@ -138,9 +139,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
     sizes = {"rollouts": args.rollouts, "max_test_vehicles": args.test_vehicles,
              "max_train_vehicles": args.train_vehicles, "train_steps": args.train_steps,
              "num_envs": args.num_envs}
-    for name, value in sizes.items():
-        if value is not None and value < 1:
-            raise NgsimInputError(f"--{name.replace('max_', '').replace('_', '-')} must be >= 1, got {value}")
     cfg = replace(cfg, **{k: v for k, v in sizes.items() if v is not None})
     run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg)
     return 0
@@ -163,8 +161,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--expert", required=True)
     p.add_argument("--out", required=True, help="checkpoint to write (core format)")
     p.add_argument("--hidden", default="100,100", help="hidden layer sizes (default 100,100)")
-    p.add_argument("--epochs", type=int, default=300)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=positive_int, default=300)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_bc)
 
@@ -173,8 +171,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--expert", required=True, help="expert file from 'ngsim extract'")
     p.add_argument("--algo", default="wgail-gp", choices=("trpo", "gail", "wgail", "wgail-gp"))
     p.add_argument("--preset", help="core preset (default per algo)")
-    p.add_argument("--steps", type=int, default=200_000, help="total env steps (default 200000)")
-    p.add_argument("--num-envs", type=int, default=2, help="parallel SUMO processes (default 2)")
+    p.add_argument("--steps", type=positive_int, default=200_000, help="total env steps (default 200000)")
+    p.add_argument("--num-envs", type=positive_int, default=2, help="parallel SUMO processes (default 2)")
     p.add_argument("--init-policy", help="start from this policy checkpoint (e.g. 'ngsim bc')")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")
@@ -185,7 +183,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_common(p, "test")
     p.add_argument("--policy", action="append", metavar="NAME=CHECKPOINT", help="learned policy (repeatable)")
     p.add_argument("--bc", help="behavioural-cloning checkpoint ('ngsim bc')")
-    p.add_argument("--rollouts", type=int, default=20, help="rollouts per vehicle (default 20)")
+    p.add_argument("--rollouts", type=positive_int, default=20, help="rollouts per vehicle (default 20)")
     p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampling")
     p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
     p.add_argument("--out", required=True, help="output directory")
@@ -193,23 +191,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("thesis", help="the thesis' single overtaking trajectory: GAIL vs WGAIL-GP (Fig. 4.6)")
     _add_common(p, None)
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--iterations", type=int, default=50)
-    p.add_argument("--steps-per-iteration", type=int, default=1000)
-    p.add_argument("--num-envs", type=int, default=2)
+    p.add_argument("--seeds", type=seed, nargs="+", default=[0, 1, 2])
+    p.add_argument("--iterations", type=positive_int, default=50)
+    p.add_argument("--steps-per-iteration", type=positive_int, default=1000)
+    p.add_argument("--num-envs", type=positive_int, default=2)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", required=True)
     p.set_defaults(func=_cmd_thesis)
 
     p = sub.add_parser("study", help="the whole study: data, experts, BC, WGAIL-GP, evaluation, report")
     p.add_argument("--out", default="runs/study", help="output directory (default runs/study)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--ngsim", nargs="+", metavar="FILE", help="real NGSIM files instead of synthetic data")
     p.add_argument("--full", action="store_true", help="full sizes (900 s of data, 1M steps) instead of quick")
-    p.add_argument("--rollouts", type=int, help="rollouts per held-out vehicle (quick 5, full 20)")
-    p.add_argument("--test-vehicles", type=int, help="held-out vehicles evaluated (quick and full 50)")
-    p.add_argument("--train-vehicles", type=int, help="training vehicles used (quick 80, full all)")
-    p.add_argument("--train-steps", type=int, help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
-    p.add_argument("--num-envs", type=int, help="parallel SUMO processes for training (default 2)")
+    p.add_argument("--rollouts", type=positive_int, help="rollouts per held-out vehicle (quick 5, full 20)")
+    p.add_argument("--test-vehicles", type=positive_int, help="held-out vehicles evaluated (quick and full 50)")
+    p.add_argument("--train-vehicles", type=positive_int, help="training vehicles used (quick 80, full all)")
+    p.add_argument("--train-steps", type=positive_int, help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
+    p.add_argument("--num-envs", type=positive_int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_study)

@@ -11,7 +11,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ngsim_gail.base.guard import Parser, run_command
+from ngsim_gail.base.guard import Parser, positive_float, positive_int, run_command, seed
 from preprocessing.jobs import clean_files, report_files
 from preprocessing.pipeline import REQUIRED_STEPS, STEPS
 from preprocessing.smoothing import SMOOTHERS, SmootherConfig
@@ -44,9 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "a downstream bottleneck), write it in the raw 18-column TXT layout with "
                                    "NGSIM's errors added, plus the uncorrupted truth (TXT and Parquet).")
     s.add_argument("--out", type=Path, required=True, help="output folder")
-    s.add_argument("--duration-s", type=float, default=SynthConfig.duration_s,
+    s.add_argument("--duration-s", type=positive_float, default=SynthConfig.duration_s,
                    help="recorded seconds (default 900 = one NGSIM period, about 1.2 million rows)")
-    s.add_argument("--seed", type=int, default=0, help="seed of the simulation and the corruption")
+    s.add_argument("--seed", type=seed, default=0, help="seed of the simulation and the corruption")
     s.add_argument("--period", default=SynthConfig.period, help="period label the timestamps get (default 0400-0415)")
     s.add_argument("--force", action="store_true", help="overwrite existing outputs")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -62,23 +62,23 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--period", help="clean only this period, e.g. 0400-0415; every period found when omitted")
     c.add_argument("--smoother", choices=SMOOTHERS, default=CleanConfig().smoother.method,
                    help="position smoother (see docs/preprocessing.md)")
-    c.add_argument("--lq-width-s", type=float, default=SmootherConfig.lq_width_s,
+    c.add_argument("--lq-width-s", type=positive_float, default=SmootherConfig.lq_width_s,
                    help="local_quadratic: std of the Gaussian weights, s")
-    c.add_argument("--sema-width-s", type=float, default=SmootherConfig.sema_width_s,
+    c.add_argument("--sema-width-s", type=positive_float, default=SmootherConfig.sema_width_s,
                    help="sema: Thiemann et al.'s T, s")
-    c.add_argument("--sema-passes", type=int, default=SmootherConfig.sema_passes, help="sema: passes")
+    c.add_argument("--sema-passes", type=positive_int, default=SmootherConfig.sema_passes, help="sema: passes")
     c.add_argument("--savgol-window", type=int, default=SmootherConfig.savgol_window,
                    help="savgol: window, frames (odd)")
     c.add_argument("--savgol-order", type=int, default=SmootherConfig.savgol_order, help="savgol: order")
-    c.add_argument("--butter-cutoff-hz", type=float, default=SmootherConfig.butter_cutoff_hz,
+    c.add_argument("--butter-cutoff-hz", type=positive_float, default=SmootherConfig.butter_cutoff_hz,
                    help="butterworth: cut-off frequency, Hz")
     c.add_argument("--skip", action="append", default=[], metavar="STEP",
                    choices=[s for s in STEPS if s not in REQUIRED_STEPS],
                    help="switch a step off (repeatable); one of: "
                         + ", ".join(s for s in STEPS if s not in REQUIRED_STEPS))
-    c.add_argument("--min-frames", type=int, default=CleanConfig.min_frames,
+    c.add_argument("--min-frames", type=positive_int, default=CleanConfig.min_frames,
                    help="drop trajectories shorter than this many 0.1-s frames")
-    c.add_argument("--split-gap-frames", type=int, default=CleanConfig.split_gap_frames,
+    c.add_argument("--split-gap-frames", type=positive_int, default=CleanConfig.split_gap_frames,
                    help="split a Vehicle_ID where its frames jump by more than this")
     c.add_argument("--no-report", action="store_true", help="do not write the quality report")
     c.add_argument("--no-routes", action="store_true", help="do not write SUMO routes")

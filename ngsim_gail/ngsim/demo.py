@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Callable
 
 from ngsim_gail.base.errors import RunFailedError
-from ngsim_gail.base.outputs import refuse_existing, write_json
+from ngsim_gail.base.outputs import ensure_dir, refuse_existing, write_json
 from preprocessing.jobs import clean_files
 from preprocessing.pipeline import config_dict
 from preprocessing.routes import check_routes
@@ -120,6 +120,7 @@ def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = T
     refuse_existing([run.out / "demo-config.json", run.out / "clean" / "clean-config.json",
                      run.out / "study" / "study.json",
                      *output_paths(run.out / "data", run.synth_cfg.period).values()], force)
+    ensure_dir(run.out)
     t0 = time.perf_counter()
     for i, (name, stage) in enumerate(STAGES, 1):
         log(f"[{i}/{len(STAGES)}] {name}: {stage.__doc__.splitlines()[0]}")
