@@ -83,7 +83,22 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return _run_guarded(_train, args, args.algo)
 
 
+def _train_sac(args: argparse.Namespace) -> int:
+    from ngsim_gail.core.sac import train_sac_expert  # SB3 only when asked for (the 'experts' extra)
+
+    given = [flag for flag, value in (("--preset", args.preset), ("--num-envs", args.num_envs),
+                                      ("--vector-env", args.vector_env)) if value is not None]
+    if given:
+        raise ConfigError(f"{', '.join(given)}: TRPO options; SAC takes --set KEY=VALUE (SACConfig fields)")
+    out = Path(args.out or f"runs/sac-{args.env.rpartition(':')[2]}-s{args.seed}")
+    train_sac_expert(args.env, args.seed, args.steps, out, resume=args.resume, force=args.force,
+                     overrides=parse_overrides(args.set))
+    return 0
+
+
 def _cmd_expert_train(args: argparse.Namespace) -> int:
+    if args.algo == "sac":
+        return _run_guarded(_train_sac, args)
     return _run_guarded(_train, args, "trpo")
 
 
@@ -145,7 +160,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     expert = subparsers.add_parser("expert", help="train a TRPO expert / sample expert trajectories")
     esub = expert.add_subparsers(dest="expert_command", metavar="{train,sample}")
     expert.set_defaults(func=lambda a: (expert.print_help(), 2)[1])
-    et = esub.add_parser("train", help="TRPO on the env's true reward")
+    et = esub.add_parser("train", help="TRPO (or SAC, --algo sac) on the env's true reward")
+    et.add_argument("--algo", choices=("trpo", "sac"), default="trpo",
+                    help="trpo (default) or sac (Stable-Baselines3, pip install -e \".[experts]\")")
     _add_run_options(et)
     et.set_defaults(func=_cmd_expert_train)
     es = esub.add_parser("sample", help="write expert trajectories from a policy checkpoint")

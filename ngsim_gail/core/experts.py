@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ngsim_gail.core.checkpoint import load_checkpoint
+from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.core.policies import load_policy
 from ngsim_gail.core.rollout import make_env_fn, resolve_env_id, run_episode
@@ -22,12 +22,21 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
     ckpt = load_checkpoint(checkpoint)
     env_id = env_id or ckpt["config"]["env_id"]
     resolve_env_id(env_id)
+    if _env_name(env_id) != _env_name(ckpt["config"]["env_id"]):  # another version of the same env is fine
+        raise CheckpointError(f"{checkpoint}: the policy is an expert for {ckpt['config']['env_id']!r}, "
+                              f"not {env_id!r}")
     env_kwargs = ckpt["config"].get("env_kwargs", {}) if env_id == ckpt["config"]["env_id"] else {}
     policy = load_policy(checkpoint)
     env = make_env_fn(env_id, env_kwargs)()
     if int(np.prod(env.observation_space.shape)) != policy.obs_dim:
-        raise ValueError(f"{checkpoint}: policy observes {policy.obs_dim} values, {env_id} gives "
-                         f"{env.observation_space.shape}")
+        env.close()
+        raise CheckpointError(f"{checkpoint}: policy observes {policy.obs_dim} values, {env_id} gives "
+                              f"{env.observation_space.shape}")
+    act_dim = getattr(policy, "act_dim", None)
+    if act_dim is not None and int(np.prod(env.action_space.shape)) != act_dim:
+        env.close()
+        raise CheckpointError(f"{checkpoint}: policy acts with {act_dim} values, {env_id} takes "
+                              f"{env.action_space.shape}")
     act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)  # noqa: E731
     try:
         episodes = [run_episode(env, act, seed + k)
@@ -39,3 +48,8 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
                       env_id, rewards=np.concatenate([e.rewards for e in episodes]),
                       episode_terminated=[e.terminated for e in episodes], force=force)
     return load_expert_data(out)
+
+
+def _env_name(env_id: str) -> str:
+    """``module:Name-v5`` -> ``Name``: the env without its module and version."""
+    return env_id.rpartition(":")[2].split("-v")[0]

@@ -3,6 +3,9 @@
 * :class:`GaussianMLPPolicy`: two tanh hidden layers of 100, a linear mean and a learned,
   state-independent log standard deviation: π(a|s) = N(μ_θ(s), diag(exp(2·log σ))).
 * :class:`CategoricalMLPPolicy`: the same trunk with a softmax over discrete actions.
+* :class:`TanhGaussianMLPPolicy`: SAC's actor (Stable-Baselines3's layout): a ReLU trunk, a linear mean μ
+  and a linear, state-dependent log σ (clamped to [-20, 2]); a = centre + half-range · tanh(u),
+  u ~ N(μ, σ²), so the mean action is tanh(μ) scaled to the action bounds (``ngsim_gail.core.sac``).
 * :class:`ValueNet`: V_φ(s), the same trunk with a linear output.
 
 Each policy owns a :class:`RunningMeanStd` so that the standardisation travels with it: a checkpoint's
@@ -19,7 +22,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
-from torch.distributions import Categorical, Distribution, Independent, Normal
+from torch.distributions import (AffineTransform, Categorical, Distribution, Independent, Normal,
+                                 TanhTransform, TransformedDistribution)
 
 
 class RunningMeanStd(nn.Module):
@@ -163,6 +167,58 @@ class CategoricalMLPPolicy(Policy):
                 "hidden": list(self.hidden), "obs_clip": self.obs_rms.clip}
 
 
+class TanhGaussianMLPPolicy(Policy):
+    """SAC's squashed Gaussian; its layers are named as SB3's actor's (``latent_pi``, ``mu``, ``log_std``),
+    so that the actor's weights copy in unchanged. Raw observations by default (``obs_clip`` inf and the
+    statistics at mean 0, variance 1, as SB3 trains without normalisation)."""
+
+    discrete = False
+    LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (256, 256),
+                 obs_clip: float = float("inf"), action_low: np.ndarray | None = None,
+                 action_high: np.ndarray | None = None):
+        super().__init__(obs_dim, hidden, obs_clip)
+        self.act_dim = act_dim
+        layers: list[nn.Module] = []
+        for n_in, n_out in zip((obs_dim, *hidden[:-1]), hidden):
+            layers += [nn.Linear(n_in, n_out), nn.ReLU()]
+        self.latent_pi = nn.Sequential(*layers)
+        last = hidden[-1] if hidden else obs_dim
+        self.mu = nn.Linear(last, act_dim)
+        self.log_std = nn.Linear(last, act_dim)
+        low = -np.ones(act_dim) if action_low is None else np.asarray(action_low, np.float64)
+        high = np.ones(act_dim) if action_high is None else np.asarray(action_high, np.float64)
+        if not (np.isfinite(low).all() and np.isfinite(high).all()):
+            raise ValueError("a tanh-squashed policy needs finite action bounds")
+        self.register_buffer("action_low", torch.as_tensor(low, dtype=torch.float64))
+        self.register_buffer("action_high", torch.as_tensor(high, dtype=torch.float64))
+
+    def _squash(self) -> list:
+        low, high = self.action_low.float(), self.action_high.float()
+        return [TanhTransform(cache_size=1), AffineTransform((high + low) / 2, (high - low) / 2)]
+
+    def distribution(self, obs: torch.Tensor) -> Distribution:
+        latent = self.latent_pi(self.normalize(obs))
+        mu = self.mu(latent)
+        std = self.log_std(latent).clamp(self.LOG_STD_MIN, self.LOG_STD_MAX).exp()
+        return Independent(TransformedDistribution(Normal(mu, std), self._squash()), 1)
+
+    def mode(self, dist: Distribution) -> torch.Tensor:
+        """The mean action: tanh(μ) scaled to the bounds (a squashed Gaussian's mean has no closed form)."""
+        action = dist.base_dist.base_dist.loc
+        for transform in dist.base_dist.transforms:
+            action = transform(action)
+        return action
+
+    def to_env(self, action: np.ndarray) -> np.ndarray:
+        return np.clip(action, self.action_low.numpy(), self.action_high.numpy()).astype(np.float32)
+
+    def spec(self) -> dict[str, Any]:
+        return {"kind": "tanh_gaussian", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                "hidden": list(self.hidden), "obs_clip": self.obs_rms.clip}
+
+
 class ValueNet(nn.Module):
     """V_φ(s) on standardised observations (the policy's statistics)."""
 
@@ -195,6 +251,8 @@ def policy_from_spec(spec: dict[str, Any]) -> Policy:
     if spec["kind"] == "categorical":
         return CategoricalMLPPolicy(spec["obs_dim"], spec["n_actions"], tuple(spec["hidden"]),
                                     spec["obs_clip"])
+    if spec["kind"] == "tanh_gaussian":  # the bounds come with the state dict
+        return TanhGaussianMLPPolicy(spec["obs_dim"], spec["act_dim"], tuple(spec["hidden"]), spec["obs_clip"])
     raise ValueError(f"unknown policy kind {spec['kind']!r}")
 
 
