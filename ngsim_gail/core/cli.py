@@ -89,7 +89,7 @@ def _train_sac(args: argparse.Namespace) -> int:
     given = [flag for flag, value in (("--preset", args.preset), ("--num-envs", args.num_envs),
                                       ("--vector-env", args.vector_env)) if value is not None]
     if given:
-        raise ConfigError(f"{', '.join(given)}: TRPO options; SAC takes --set KEY=VALUE (SACConfig fields)")
+        raise ConfigError(f"{', '.join(given)}: not used by --algo sac (it takes --set KEY=VALUE, SACConfig's fields)")
     out = Path(args.out or f"runs/sac-{args.env.rpartition(':')[2]}-s{args.seed}")
     train_sac_expert(args.env, args.seed, args.steps, out, resume=args.resume, force=args.force,
                      overrides=parse_overrides(args.set))
