@@ -66,8 +66,12 @@ def test_sac_expert_trains_resumes_and_samples_in_the_core_format(tmp_path, caps
     sb3_action, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(policy.act(obs, deterministic=True), sb3_action, atol=1e-5)
     assert np.abs(sb3_action).max() > 1.0  # Pendulum's bounds are ±2: the rescaling is exercised
-    sampled = policy.distribution(torch.from_numpy(obs)).sample().numpy()
-    assert np.all(np.abs(sampled) <= 2.0)
+    np.testing.assert_allclose(policy.act(obs[0]), sb3_action[0], atol=1e-5)
+    with torch.no_grad():  # act's shortcut is the distribution's mode; samples stay within the bounds
+        dist = policy.distribution(torch.from_numpy(obs))
+        np.testing.assert_allclose(policy.mode(dist).numpy(), policy.act(obs), atol=1e-6)
+        sampled = dist.sample()
+    assert torch.all(sampled.abs() <= 2.0) and torch.isfinite(dist.log_prob(sampled)).all()
 
     npz = tmp_path / "pendulum.npz"
     assert main(["expert", "sample", "--checkpoint", str(run / "checkpoint.pt"), "--trajectories", "2",
