@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ngsim_gail.base.guard import Parser, positive_int, run_command, seed
-from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config
+from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config, parse_overrides
 
 PROG = "ngsim-gail"
 
@@ -43,7 +43,22 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return _train(args, args.algo)
 
 
+def _train_sac(args: argparse.Namespace) -> int:
+    from ngsim_gail.core.sac import train_sac_expert  # SB3 only when asked for (the 'experts' extra)
+
+    given = [flag for flag, value in (("--preset", args.preset), ("--num-envs", args.num_envs),
+                                      ("--vector-env", args.vector_env)) if value is not None]
+    if given:
+        raise ConfigError(f"{', '.join(given)}: not used by --algo sac (it takes --set KEY=VALUE, SACConfig's fields)")
+    out = Path(args.out or f"runs/sac-{args.env.rpartition(':')[2]}-s{args.seed}")
+    train_sac_expert(args.env, args.seed, args.steps, out, resume=args.resume, force=args.force,
+                     overrides=parse_overrides(args.set))
+    return 0
+
+
 def _cmd_expert_train(args: argparse.Namespace) -> int:
+    if args.algo == "sac":
+        return _train_sac(args)
     return _train(args, "trpo")
 
 
@@ -81,7 +96,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", required=True, help="Gymnasium env id, e.g. Hopper-v5 (module:Id also works)")
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--out", help="run directory (default runs/ALGO-ENV-sSEED)")
-    p.add_argument("--steps", type=positive_int, help="total env steps (default: the preset's, 2,000,000)")
+    p.add_argument("--steps", type=positive_int, help="total env steps (default: the preset's, 2,000,000; SAC: 1,000,000)")
     p.add_argument("--preset", choices=sorted(PRESETS), help="hyperparameter preset (default per algo)")
     p.add_argument("--num-envs", type=positive_int, help="parallel envs (default 8)")
     p.add_argument("--vector-env", choices=("sync", "async"), help="sync (in-process) or async (processes)")
@@ -94,7 +109,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     expert = subparsers.add_parser("expert", help="train a TRPO expert / sample expert trajectories")
     esub = expert.add_subparsers(dest="expert_command", metavar="{train,sample}")
     expert.set_defaults(func=lambda a: (expert.print_help(), 2)[1])
-    et = esub.add_parser("train", help="TRPO on the env's true reward")
+    et = esub.add_parser("train", help="TRPO (or SAC, --algo sac) on the env's true reward")
+    et.add_argument("--algo", choices=("trpo", "sac"), default="trpo",
+                    help="trpo (default) or sac (Stable-Baselines3, pip install -e \".[experts]\")")
     _add_run_options(et)
     et.set_defaults(func=_cmd_expert_train)
     es = esub.add_parser("sample", help="write expert trajectories from a policy checkpoint")
