@@ -15,5 +15,5 @@ fi
 if ! .venv/bin/python -c "import torch" >/dev/null 2>&1; then
   .venv/bin/python -m pip install -q "torch==2.13.0"
 fi
-.venv/bin/python -m pip install -q -e ".[test,experts]"  # experts: Stable-Baselines3 (SAC experts)
+.venv/bin/python -m pip install -q -e ".[test,lint,experts]"  # lint: import-linter, ruff; experts: SB3 (SAC)
 echo "set-up done: $(.venv/bin/python -c 'import torch, libsumo, mujoco; print("torch", torch.__version__, "| libsumo ok | mujoco", mujoco.__version__)')"

@@ -17,7 +17,7 @@ import pandas as pd
 from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
 from ngsim_gail.envs.lanes import lane_map
-from ngsim_gail.envs.scene import Trajectories
+from ngsim_gail.envs.scene import SceneError, Trajectories
 from ngsim_gail.base.schema import FRAME_S
 
 SETS = ("train", "test", "all")
@@ -33,7 +33,7 @@ def load_trajectories(source: str | Path | pd.DataFrame | Trajectories) -> Traje
         return source
     try:
         return Trajectories(source)
-    except ValueError as exc:  # SceneError
+    except SceneError as exc:
         raise NgsimInputError(str(exc)) from exc
 
 
