@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from ngsim_gail.base.outputs import refuse_existing
@@ -16,7 +17,12 @@ from ngsim_gail.core.rollout import make_env_fn, resolve_env_id, run_episode
 
 def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, seed: int = 12345,
                   deterministic: bool = True, force: bool = False, env_id: str | None = None) -> ExpertData:
-    """Roll out the checkpoint's policy for ``trajectories`` episodes and write them as an expert file."""
+    """Roll out the checkpoint's policy for ``trajectories`` episodes and write them as an expert file.
+
+    Torch runs with the checkpoint's ``torch_threads`` (1 by default) while sampling, as in training:
+    one observation a step, where more threads only contend on a shared machine; the previous setting
+    is restored afterwards.
+    """
     out = Path(out)
     refuse_existing([out], force)
     ckpt = load_checkpoint(checkpoint)
@@ -37,11 +43,14 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
         env.close()
         raise CheckpointError(f"{checkpoint}: policy acts with {act_dim} values, {env_id} takes "
                               f"{env.action_space.shape}")
-    act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)  # noqa: E731
+    act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(int(ckpt["config"].get("torch_threads", 1)))
     try:
         episodes = [run_episode(env, act, seed + k)
                     for k in tqdm(range(trajectories), desc=f"expert {env_id}", unit="traj")]
     finally:
+        torch.set_num_threads(threads)
         env.close()
     write_expert_data(out, np.concatenate([e.observations for e in episodes]),
                       np.concatenate([e.actions for e in episodes]), [len(e.rewards) for e in episodes],
