@@ -12,19 +12,25 @@ A run directory holds
   :func:`ngsim_gail.core.policies.load_policy` with ``weights_only=True``), so ``ngsim-gail expert
   sample`` and the evaluations work on it unchanged; replaced atomically at every checkpoint and
   evaluation;
-* ``sb3/``: the SB3 state to resume from (``model_N.zip`` with the networks, optimisers and entropy
-  coefficient; ``replay_buffer_N.pkl``; ``state.json`` naming the pair, written last, so a kill at any
-  moment leaves the previous complete pair in force);
+* ``sb3/``: the SAC state to resume from, in files that load without executing code:
+  ``model_N.pt`` (``torch.save`` of plain state dicts, read with ``weights_only=True``: the policy with
+  actor, critics and critic target, the three Adam optimisers, the entropy coefficient, the step,
+  update and episode counters, the last training episodes' returns, and the torch / numpy / Python /
+  action-space RNG states) and ``replay_buffer_N.npz`` (the buffer's arrays, read with
+  ``allow_pickle=False``; see :func:`replay_buffer_arrays`); ``state.json`` naming the pair is written
+  last, so a kill at any moment leaves the previous complete pair in force. A resume builds a new SAC
+  from ``config.json`` exactly as a new run does and restores these into it (never ``SAC.load`` or
+  ``load_replay_buffer``, which unpickle);
 * ``metrics.csv``: one row per evaluation (mean action, ``eval_episodes`` fresh episodes).
 
 Hyper-parameters: RL Baselines3 Zoo's tuned SAC settings for the MuJoCo tasks (``hyperparams/sac.yml``:
 learning_starts 10,000; otherwise SB3's defaults: lr 3e-4, batch 256, buffer 1e6, τ 0.005, γ 0.99,
 train_freq 1, gradient_steps 1, automatic entropy coefficient, net [256, 256]).
 
-A resumed run continues from the last checkpoint with its networks, optimisers and replay buffer; the
-episode that was running is restarted (and the transition of the checkpoint step itself, which SB3
-stores after the callback that saves, is not in the saved buffer), so it is not bit-identical to an
-uninterrupted run.
+A resumed run continues from the last checkpoint with its networks, optimisers, replay buffer and RNG
+states; the episode that was running is restarted (the env reset with seed ``seed + env_steps``), and
+the transition of the checkpoint step itself, which SB3 stores after the callback that saves, is not in
+the saved buffer, so it is not bit-identical to an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -33,10 +39,13 @@ import csv
 import dataclasses
 import json
 import math
+import random
 import time
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -44,6 +53,7 @@ import torch
 from ngsim_gail.base.outputs import atomic_path, write_text
 from ngsim_gail.core.checkpoint import save_checkpoint
 from ngsim_gail.core.config import ConfigError
+from ngsim_gail.core.metrics_file import truncate_rows
 from ngsim_gail.core.policies import TanhGaussianMLPPolicy, flat_size
 from ngsim_gail.core.rollout import make_env_fn, random_policy_return, resolve_env_id, run_episode
 
@@ -54,6 +64,9 @@ METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "eval
 action's return over ``eval_episodes`` fresh episodes; ``scaled_return``: that of ``eval_return``."""
 EVAL_SEED = 10_000
 """Evaluation episodes use seeds EVAL_SEED + k (as benchmarks/bench_core_returns.py), the same every time."""
+RESUME_FORMAT = "ngsim-gail-sac-resume"
+RESUME_VERSION = 1
+"""Tag and version of the resume state (``state.json``, ``model_N.pt``, ``replay_buffer_N.npz``)."""
 
 
 class SACUnavailable(ConfigError):
@@ -158,11 +171,136 @@ def evaluate_policy_return(policy, env_id: str, env_kwargs: dict, episodes: int,
     """Mean and std of the return of ``policy``'s mean action over ``episodes`` seeded episodes."""
     env = make_env_fn(env_id, env_kwargs)()
     try:
-        act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=True)  # noqa: E731
+        act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=True)
         returns = [run_episode(env, act, seed + k).total_return for k in range(episodes)]
     finally:
         env.close()
     return float(np.mean(returns)), float(np.std(returns))
+
+
+_NUMPY_GLOBAL_RNG = np.random.mtrand._rand
+"""numpy's legacy global ``RandomState`` (``np.random.get_state`` is its method): SB3 samples the replay
+buffer with ``np.random.randint``, so its state is part of the resume state."""
+
+
+def new_sac_model(config: SACConfig, env):
+    """The SB3 SAC of a run (a new run's, and the one a resume restores its state into)."""
+    from stable_baselines3 import SAC
+
+    return SAC("MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+               learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
+               gamma=config.gamma, train_freq=config.train_freq, gradient_steps=config.gradient_steps,
+               ent_coef=config.ent_coef, policy_kwargs={"net_arch": list(config.net_arch)},
+               seed=config.seed, device="cpu", verbose=0)
+
+
+def sac_state(model) -> dict[str, Any]:
+    """Everything of ``model`` but its replay buffer, as tensors and plain values (``torch.save``-able,
+    read back with ``weights_only=True``): SB3's ``get_parameters()`` (the policy, i.e. actor, critic and
+    critic target, and the actor, critic and entropy optimisers), the entropy coefficient, counters,
+    the last training episodes (``ep_info_buffer``) and the global torch / numpy / Python RNG states and
+    the action space's (which draws the actions before ``learning_starts``)."""
+    np_rng = _NUMPY_GLOBAL_RNG.get_state(legacy=True)
+    state: dict[str, Any] = {
+        "format": RESUME_FORMAT, "version": RESUME_VERSION, "params": model.get_parameters(),
+        "num_timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates),
+        "episode_num": int(model._episode_num),
+        "ep_info": [[float(i["r"]), int(i["l"]), float(i["t"])] for i in (model.ep_info_buffer or [])],
+        "rng": {"torch": torch.get_rng_state(),
+                "numpy": {"keys": torch.from_numpy(np_rng[1].astype(np.int64)), "pos": int(np_rng[2]),
+                          "has_gauss": int(np_rng[3]), "cached_gaussian": float(np_rng[4])},
+                "python": random.getstate(),
+                "action_space": model.action_space.np_random.bit_generator.state}}
+    if model.ent_coef_optimizer is not None:
+        state["log_ent_coef"] = model.log_ent_coef.detach().clone()
+    else:
+        state["ent_coef_tensor"] = model.ent_coef_tensor.detach().clone()
+    return state
+
+
+def restore_sac_state(model, state: dict[str, Any]) -> None:
+    """Load :func:`sac_state`'s ``state`` into a new ``model`` of the same config (in place)."""
+    if state.get("format") != RESUME_FORMAT or state.get("version") != RESUME_VERSION:
+        raise ValueError(f"not a {RESUME_FORMAT} version {RESUME_VERSION} state")
+    model.set_parameters(state["params"], exact_match=True, device=model.device)
+    with torch.no_grad():  # in place: the entropy optimiser holds this very tensor
+        if model.ent_coef_optimizer is not None:
+            model.log_ent_coef.copy_(state["log_ent_coef"])
+        else:
+            model.ent_coef_tensor.copy_(state["ent_coef_tensor"])
+    model.num_timesteps = int(state["num_timesteps"])
+    model._n_updates = int(state["n_updates"])
+    model._episode_num = int(state["episode_num"])
+    window = model._stats_window_size
+    model.ep_info_buffer = deque(({"r": r, "l": n, "t": t} for r, n, t in state["ep_info"]), maxlen=window)
+    model.ep_success_buffer = deque(maxlen=window)
+    rng = state["rng"]
+    torch.set_rng_state(rng["torch"])
+    npr = rng["numpy"]
+    _NUMPY_GLOBAL_RNG.set_state(("MT19937", npr["keys"].numpy().astype(np.uint32), npr["pos"],
+                                 npr["has_gauss"], npr["cached_gaussian"]))
+    version, internal, gauss = rng["python"]
+    random.setstate((version, tuple(internal), gauss))
+    model.action_space.np_random.bit_generator.state = rng["action_space"]
+
+
+REPLAY_FIELDS = ("observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """``a`` viewed as unsigned integers of its width when it is a float (exact comparison: -0.0, NaN)."""
+    return a.view(np.dtype(f"u{a.itemsize}")) if a.dtype.kind == "f" else a
+
+
+def replay_buffer_arrays(buffer) -> dict[str, np.ndarray]:
+    """The filled part of SB3's ``ReplayBuffer`` as plain arrays for ``np.savez`` (no object arrays).
+
+    Arrays keep SB3's dtypes (observations in the observation space's, e.g. float32 for Pendulum-v1,
+    float64 for the MuJoCo envs; actions float32), so the restored buffer is bit-identical and SB3
+    samples the same batches. ``next_observations`` is stored only for the rows where it is not the
+    next row's observation (episode ends and the write position), as ``next_observations_rows`` with the
+    mask ``next_differs``: about half the size of the full arrays.
+    """
+    if buffer.optimize_memory_usage or type(buffer).__name__ != "ReplayBuffer":
+        raise ValueError("only SB3's plain ReplayBuffer (no optimize_memory_usage) is saved")
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    obs, nxt = buffer.observations[:n], buffer.next_observations[:n]
+    differs = np.ones(n, dtype=bool)
+    if n > 1:
+        differs[:-1] = (_bits(nxt[:-1]) != _bits(obs[1:])).reshape(n - 1, -1).any(axis=1)
+        differs[-1] = bool((_bits(nxt[-1]) != _bits(obs[0])).any())
+    arrays = {name: getattr(buffer, name)[:n] for name in REPLAY_FIELDS}
+    arrays.update(next_observations_rows=nxt[differs], next_differs=differs, pos=np.int64(buffer.pos),
+                  full=np.bool_(buffer.full), buffer_size=np.int64(buffer.buffer_size),
+                  format=np.array(RESUME_FORMAT), version=np.int64(RESUME_VERSION))
+    return arrays
+
+
+def restore_replay_buffer(buffer, arrays: dict[str, np.ndarray]) -> None:
+    """Fill a new ``ReplayBuffer`` (same config) from :func:`replay_buffer_arrays`' ``arrays``."""
+    if str(arrays["format"]) != RESUME_FORMAT or int(arrays["version"]) != RESUME_VERSION:
+        raise ValueError(f"not a {RESUME_FORMAT} version {RESUME_VERSION} replay buffer")
+    if int(arrays["buffer_size"]) != buffer.buffer_size:
+        raise ValueError(f"buffer_size {int(arrays['buffer_size'])} saved, {buffer.buffer_size} configured")
+    n = len(arrays["observations"])
+    for name in REPLAY_FIELDS:
+        target, saved = getattr(buffer, name), arrays[name]
+        if saved.dtype != target.dtype or saved.shape[1:] != target.shape[1:] or len(saved) != n:
+            raise ValueError(f"{name}: saved {saved.dtype} {saved.shape}, the buffer holds "
+                             f"{target.dtype} {target.shape}")
+        target[:n] = saved
+    differs = arrays["next_differs"]
+    rows = arrays["next_observations_rows"]
+    if differs.shape != (n,) or rows.dtype != buffer.next_observations.dtype or len(rows) != int(differs.sum()):
+        raise ValueError("next_observations_rows / next_differs do not match the observations")
+    nxt = buffer.next_observations
+    if n:
+        nxt[:n - 1] = arrays["observations"][1:]
+        nxt[n - 1] = arrays["observations"][0]
+        nxt[:n][differs] = rows
+    buffer.pos, buffer.full = int(arrays["pos"]), bool(arrays["full"])
+    if not 0 <= buffer.pos < buffer.buffer_size or n != (buffer.buffer_size if buffer.full else buffer.pos):
+        raise ValueError(f"pos {buffer.pos}, full {buffer.full} do not match {n} saved transitions")
 
 
 class SACRun:
@@ -179,8 +317,6 @@ class SACRun:
         torch.set_num_threads(config.torch_threads)
         state = self._check_run_dir(resume, force)  # every check before anything is written
 
-        from stable_baselines3 import SAC
-
         self.env = make_env_fn(config.env_id, config.env_kwargs)()
         self.sb3_version = sb3.__version__
         self.last_row: dict[str, float] | None = None
@@ -190,12 +326,7 @@ class SACRun:
                               "random_return": random_policy_return(config.env_id, 10, config.seed,
                                                                     config.env_kwargs),
                               "expert_return": None, "solved_return": _solved(config.env_id)}
-            self.model = SAC("MlpPolicy", self.env, learning_rate=config.learning_rate,
-                             buffer_size=config.buffer_size, learning_starts=config.learning_starts,
-                             batch_size=config.batch_size, tau=config.tau, gamma=config.gamma,
-                             train_freq=config.train_freq, gradient_steps=config.gradient_steps,
-                             ent_coef=config.ent_coef, policy_kwargs={"net_arch": list(config.net_arch)},
-                             seed=config.seed, device="cpu", verbose=0)
+            self.model = new_sac_model(config, self.env)
             self.wall_time, self.evaluations = 0.0, 0
             for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
                 (self.run_dir / name).unlink(missing_ok=True)
@@ -208,17 +339,16 @@ class SACRun:
             write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
         else:
             self.reference = json.loads((self.run_dir / "reference.json").read_text())
+            self.model = new_sac_model(config, self.env)
             try:
-                self.model = SAC.load(self.sb3_dir / state["model"], env=self.env, device="cpu")
-                self.model.load_replay_buffer(self.sb3_dir / state["replay_buffer"])
-            except Exception as exc:  # noqa: BLE001  (a damaged file: say which, keep the run)
+                self._restore(state)
+            except Exception as exc:  # a damaged file: say which, keep the run
                 self.env.close()
                 raise ConfigError(f"{self.sb3_dir}: cannot resume from {state['model']} / "
                                   f"{state['replay_buffer']} ({type(exc).__name__}: {exc})") from exc
-            self.model.set_random_seed(config.seed + int(state["env_steps"]))
             self.wall_time, self.evaluations = float(state["wall_time_s"]), int(state["evaluations"])
-            last = _truncate_metrics(self.metrics_path, int(state["env_steps"]))
-            self._last_eval_step, self._last_ckpt_step = last, int(state["env_steps"])
+            last = truncate_rows(self.metrics_path, METRICS_COLUMNS, "env_steps", int(state["env_steps"]))
+            self._last_eval_step, self._last_ckpt_step = -1 if last is None else last, int(state["env_steps"])
             self.log(f"resumed {self.run_dir} at {self.model.num_timesteps} env steps "
                      f"(replay buffer {self.model.replay_buffer.size()} transitions)")
 
@@ -233,7 +363,16 @@ class SACRun:
                 a, b = saved.to_dict(), self.cfg.to_dict()
                 diff = ", ".join(f"{k} ({a[k]!r} vs {b[k]!r})" for k in a if a[k] != b[k])
                 raise ConfigError(f"{self.run_dir}: --resume needs the run's own config; it differs in {diff}")
-            return json.loads(state_path.read_text())
+            state = json.loads(state_path.read_text())
+            if state.get("format") != RESUME_FORMAT:
+                raise ConfigError(f"{self.run_dir}: the resume state ({state.get('model')}, "
+                                  f"{state.get('replay_buffer')}) is in the old SB3 zip / pickle format, "
+                                  f"which is not loaded because loading it executes code; start over "
+                                  f"with --force")
+            if state.get("version") != RESUME_VERSION:
+                raise ConfigError(f"{self.run_dir}: resume state version {state.get('version')}, this "
+                                  f"code reads {RESUME_VERSION}")
+            return state
         if self.run_dir.exists() and any(self.run_dir.iterdir()) and not force:
             raise ConfigError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
                               f"--force to start over")
@@ -255,20 +394,33 @@ class SACRun:
             "trainer": f"stable-baselines3 {self.sb3_version} SAC"})
 
     def save_sb3(self) -> None:
-        """Model and replay buffer under step-named files, then ``state.json`` names them (atomic)."""
+        """The resume state under step-named files (``model_N.pt``: :func:`sac_state`;
+        ``replay_buffer_N.npz``: :func:`replay_buffer_arrays`), then ``state.json`` names them (atomic)."""
         n = self.env_steps
-        model_name, buffer_name = f"model_{n}.zip", f"replay_buffer_{n}.pkl"
+        model_name, buffer_name = f"model_{n}.pt", f"replay_buffer_{n}.npz"
         self.sb3_dir.mkdir(parents=True, exist_ok=True)
         with atomic_path(self.sb3_dir / model_name) as tmp:
-            self.model.save(tmp)
-        with atomic_path(self.sb3_dir / buffer_name) as tmp:
-            self.model.save_replay_buffer(tmp)
+            torch.save(sac_state(self.model), tmp)
+        with atomic_path(self.sb3_dir / buffer_name) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, **replay_buffer_arrays(self.model.replay_buffer))
         write_text(self.sb3_dir / "state.json", json.dumps(
-            {"env_steps": n, "wall_time_s": round(self.wall_time, 3), "evaluations": self.evaluations,
+            {"format": RESUME_FORMAT, "version": RESUME_VERSION, "env_steps": n,
+             "wall_time_s": round(self.wall_time, 3), "evaluations": self.evaluations,
              "model": model_name, "replay_buffer": buffer_name}, indent=2) + "\n")
         for p in self.sb3_dir.iterdir():  # older pairs (and temporaries of a killed save)
             if p.name not in (model_name, buffer_name, "state.json"):
                 p.unlink(missing_ok=True)
+
+    def _restore(self, state: dict) -> None:
+        """The saved state into the new ``self.model``; the env restarts with seed ``seed + env_steps``."""
+        saved = torch.load(self.sb3_dir / state["model"], map_location="cpu", weights_only=True)
+        restore_sac_state(self.model, saved)
+        with np.load(self.sb3_dir / state["replay_buffer"], allow_pickle=False) as z:
+            restore_replay_buffer(self.model.replay_buffer, {k: z[k] for k in z.files})
+        if self.env_steps != int(state["env_steps"]):
+            raise ValueError(f"{state['model']} holds {self.env_steps} env steps, state.json "
+                             f"{state['env_steps']}")
+        self.model.env.seed(self.cfg.seed + self.env_steps)  # used by the first reset of learn()
 
     def evaluate(self, train_return: float, episodes: int, steps_per_s: float) -> dict[str, float]:
         mean, std = evaluate_policy_return(self.policy(), self.cfg.env_id, self.cfg.env_kwargs,
@@ -366,17 +518,6 @@ def _solved(env_id: str) -> float:
     from ngsim_gail.core.trainer import solved_return
 
     return solved_return(env_id, None)
-
-
-def _truncate_metrics(path: Path, env_steps: int) -> int:
-    """Drop metric rows after the checkpoint (they will be evaluated again); the last kept row's steps."""
-    if not path.is_file():
-        write_text(path, ",".join(METRICS_COLUMNS) + "\n")
-        return -1
-    lines = path.read_text().splitlines()
-    keep = [lines[0]] + [ln for ln in lines[1:] if ln and int(ln.split(",")[1]) <= env_steps]
-    write_text(path, "\n".join(keep) + "\n")
-    return int(keep[-1].split(",")[1]) if len(keep) > 1 else -1
 
 
 def build_sac_config(env_id: str, seed: int, steps: int | None, overrides: dict[str, Any] | None = None,
