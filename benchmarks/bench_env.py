@@ -76,9 +76,11 @@ def lidar_timing(scene, repeats: int = 2000):
     """Median microseconds of one scan vs. the 150-ish vehicles of a frame; numpy and shapely."""
     import shapely
 
-    r = scene.bg_step_rows[0]
-    h, ln, wd = scene.bg_heading[r], scene.bg_length[r], scene.bg_width[r]
-    cx, cy, vx, vy = scene.bg_cx[r], scene.bg_cy[r], scene.bg_vx[r], scene.bg_vy[r]
+    bg = scene.bg
+    r = bg.step_rows[0]
+    h, ln, wd = bg.heading[r], bg.length[r], bg.width[r]
+    (cx, cy), (vx, vy) = bg.centres, bg.velocity
+    cx, cy, vx, vy = cx[r], cy[r], vx[r], vy[r]
     ecx, ecy = geometry.box_centres(scene.ego_x[0], scene.ego_y[0], scene.ego_heading[0], scene.ego_length)
     rel = geometry.beam_angles(20)
     times = []
@@ -115,8 +117,8 @@ def main() -> None:
     ego_id, t0 = busiest_ego(traj, args.horizon)
     env = NgsimI80Env(traj, ego_id=ego_id, t_start_s=t0, horizon=args.horizon, driver="expert")
     env.reset(seed=0)
-    scene = env._scene
-    counts = [r.stop - r.start for r in scene.bg_step_rows]
+    scene = env.scene
+    counts = [r.stop - r.start for r in scene.bg.step_rows]
     print(f"scene: {scene.name}: {scene.n_background} background vehicles, {min(counts)}-{max(counts)} "
           f"at once (mean {np.mean(counts):.1f}); built in {time.perf_counter() - t:.1f} s")
     bare, envs, resets = [], [], []

@@ -192,12 +192,17 @@ def kinematics(x_m: np.ndarray, y_m: np.ndarray, time_s: np.ndarray, g: Groups,
     """
     vx, vy = gradient(x_m, time_s, g), gradient(y_m, time_s, g)
     speed = np.hypot(vx, vy)
-    accel = gradient(speed, time_s, g)
-    jerk = gradient(accel, time_s, g)
     heading = forward_fill(np.arctan2(vy, vx), speed >= heading_min_speed_mps, g)
-    yaw_rate = angle_gradient(heading, time_s, g)
-    return {"speed_mps": speed, "accel_mps2": accel, "jerk_mps3": jerk,
-            "heading_rad": heading, "yaw_rate_radps": yaw_rate}
+    return {"speed_mps": speed, "heading_rad": heading, **speed_derivatives(speed, heading, time_s, g)}
+
+
+def speed_derivatives(speed_mps: np.ndarray, heading_rad: np.ndarray, time_s: np.ndarray,
+                      g: Groups) -> dict[str, np.ndarray]:
+    """Acceleration a = dv/dt, jerk = da/dt and yaw rate = d heading/dt per trajectory, by
+    central differences (one-sided at each trajectory's ends; see :func:`gradient`)."""
+    accel = gradient(speed_mps, time_s, g)
+    return {"accel_mps2": accel, "jerk_mps3": gradient(accel, time_s, g),
+            "yaw_rate_radps": angle_gradient(heading_rad, time_s, g)}
 
 
 def distance_error(df: pd.DataFrame, min_distance_m: float = 10.0) -> np.ndarray:
@@ -299,8 +304,8 @@ def lanes_from_position(x_m: np.ndarray, y_m: np.ndarray, g: Groups, hysteresis_
     on-ramp's acceleration lane) on the merge section and lane 9 (shoulder) elsewhere.
     """
     depth = -np.asarray(y_m, dtype=float) / net.LANE_WIDTH_M  # lane-widths from the left edge
-    lane = np.floor(depth).astype(np.int64) + 1
-    into = (depth - np.floor(depth)) * net.LANE_WIDTH_M
+    lane = net.lane_from_y(y_m)
+    into = (depth - (lane - 1)) * net.LANE_WIDTH_M
     sure = np.minimum(into, net.LANE_WIDTH_M - into) >= hysteresis_m
     lane = np.clip(lane, 1, net.MAINLINE_LANES + 1)
     sure |= (depth < 0) | (depth > net.MAINLINE_LANES + 1)

@@ -77,6 +77,17 @@ def lane_center_y(lane_id):
     return -(np.asarray(lane_id, dtype=float) - 0.5) * LANE_WIDTH_M
 
 
+def lane_from_y(y_m):
+    """Lane count from the left road edge holding lateral position ``y_m`` (m): NGSIM lane id
+    ``k`` holds ``-k * LANE_WIDTH_M < y <= -(k - 1) * LANE_WIDTH_M``.
+
+    A point exactly on a lane line belongs to the lane on its right (the larger id): ``y = 0``
+    is lane 1, ``y = -LANE_WIDTH_M`` lane 2. Not clipped: left of the road gives 0 or less,
+    right of lane 6 gives 7, 8, ... (callers map those to the ramp or shoulder lane).
+    """
+    return np.floor(-np.asarray(y_m, dtype=float) / LANE_WIDTH_M).astype(np.int64) + 1
+
+
 def heading_to_sumo_angle(heading_rad):
     """Network heading (rad, CCW from +x) to SUMO's navigational angle (deg, 0 = north, CW)."""
     return (90.0 - np.degrees(heading_rad)) % 360.0

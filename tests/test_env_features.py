@@ -5,7 +5,7 @@ import pytest
 import shapely
 
 from env_fixtures import LANE, three_car_scene
-from ngsim_gail.envs import FEATURE_NAMES, geometry
+from ngsim_gail.envs import FEATURE_INDEX, FEATURE_NAMES, geometry
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.scenes import straight_scene
 
@@ -38,7 +38,7 @@ def test_core_and_beam_features_of_a_three_car_scene():
         assert obs[F["beam5_range_rate_mps"]] == pytest.approx(0.0, abs=1e-6)
         assert obs[F["beam10_range_m"]] == pytest.approx(100.0)  # nothing behind
         assert obs[F["beam15_range_m"]] == pytest.approx(100.0)  # nothing to the right
-        assert not obs[-3:].any()
+        assert not obs[FEATURE_INDEX["flags"]].any()
         assert info["lane_id"] == 3 and info["leader_id"] == 2
         assert info["leader_gap_m"] == pytest.approx(25.4, abs=1e-6)
         # one policy step with +2 m/s^2 and no turn: speed 10.2, leader 1.8 m farther... minus ego gain

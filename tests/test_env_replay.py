@@ -8,7 +8,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ngsim_gail.envs  # noqa: F401  (registers NgsimI80-v0)
-from ngsim_gail.envs import read_fcd
+from ngsim_gail.envs import FEATURE_INDEX, read_fcd
 from ngsim_gail.envs.env import EGO, NgsimI80Env
 
 
@@ -26,15 +26,15 @@ def test_replay_places_every_vehicle_exactly_and_inserts_and_removes_on_time(tra
         env.reset(seed=0)
         scene = env._scene
         assert scene.n_background > 100
-        assert sum(map(len, scene.enter[1:])) > 0 and sum(map(len, scene.leave)) > 0
+        assert sum(map(len, scene.bg.enter[1:])) > 0 and sum(map(len, scene.bg.leave)) > 0
         for k in range(1, 41):
             _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
-            rows = scene.bg_step_rows[k]
+            rows = scene.bg.step_rows[k]
             present = set(libsumo.vehicle.getIDList())
-            assert present == set(scene.bg_ids[rows]) | {EGO}
-            pos = np.array([libsumo.vehicle.getPosition(v) for v in scene.bg_ids[rows]])
-            np.testing.assert_allclose(pos[:, 0], scene.bg_x[rows], atol=1e-9)
-            np.testing.assert_allclose(pos[:, 1], scene.bg_y[rows], atol=1e-9)
+            assert present == set(scene.bg.ids[rows]) | {EGO}
+            pos = np.array([libsumo.vehicle.getPosition(v) for v in scene.bg.ids[rows]])
+            np.testing.assert_allclose(pos[:, 0], scene.bg.x[rows], atol=1e-9)
+            np.testing.assert_allclose(pos[:, 1], scene.bg.y[rows], atol=1e-9)
             assert info["ego_x_m"] == info["recorded_x_m"] and info["ego_y_m"] == info["recorded_y_m"]
             assert libsumo.vehicle.getPosition(EGO) == pytest.approx((info["ego_x_m"], info["ego_y_m"]))
         assert trunc and not term
@@ -83,15 +83,15 @@ def test_reactive_background_is_driven_by_sumo(traffic):
             obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
             if term or trunc:
                 break
-        rows = scene.bg_step_rows[env._k]
-        ids = [v for v in scene.bg_ids[rows] if v in set(libsumo.vehicle.getIDList())]
+        rows = scene.bg.step_rows[env._k]
+        ids = [v for v in scene.bg.ids[rows] if v in set(libsumo.vehicle.getIDList())]
         assert len(ids) > 50
         assert libsumo.vehicle.getSpeedMode(ids[0]) != 0  # SUMO's own model, not replay
         pos = np.array([libsumo.vehicle.getPosition(v) for v in ids])
-        rec = {v: (x, y) for v, x, y in zip(scene.bg_ids[rows], scene.bg_x[rows], scene.bg_y[rows])}
+        rec = {v: (x, y) for v, x, y in zip(scene.bg.ids[rows], scene.bg.x[rows], scene.bg.y[rows])}
         err = np.abs(pos - np.array([rec[v] for v in ids]))
         assert err.max() > 0.01  # they drive themselves: not pinned to the recording
-        assert (obs[8:28] < 100).sum() > 3  # the lidar sees them
+        assert (obs[FEATURE_INDEX["beam_range"]] < 100).sum() > 3  # the lidar sees them
 
 
 def test_same_seed_same_episode_and_different_seed_other_ego(traffic_parquet):

@@ -10,8 +10,11 @@ Importing the package registers ``NgsimI80-v0``::
 
 from gymnasium.envs.registration import register, registry
 
-from .env import FEATURE_NAMES, NgsimI80Env, feature_names
+from .backgrounds import BACKGROUNDS, Background, ReactiveBackground, ReplayBackground
+from .drivers import DRIVERS, Driver, ExpertDriver, PolicyDriver, SumoDriver
+from .env import NgsimI80Env
 from .fcd import read_fcd
+from .features import FEATURE_INDEX, FEATURE_NAMES, feature_index, feature_names
 from .replay import SimulationError
 from .scene import SceneError, Trajectories
 from .sumo import SumoStartError
@@ -22,5 +25,7 @@ if ENV_ID not in registry:
     register(id=ENV_ID, entry_point="ngsim_gail.envs.env:NgsimI80Env",
              max_episode_steps=None, disable_env_checker=False)
 
-__all__ = ["ENV_ID", "FEATURE_NAMES", "NgsimI80Env", "SceneError", "SimulationError",
-           "SumoStartError", "Trajectories", "feature_names", "read_fcd"]
+__all__ = ["BACKGROUNDS", "DRIVERS", "ENV_ID", "FEATURE_INDEX", "FEATURE_NAMES", "Background", "Driver",
+           "ExpertDriver", "NgsimI80Env", "PolicyDriver", "ReactiveBackground", "ReplayBackground",
+           "SceneError", "SimulationError", "SumoDriver", "SumoStartError", "Trajectories", "feature_index",
+           "feature_names", "read_fcd"]

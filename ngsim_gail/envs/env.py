@@ -36,30 +36,15 @@ import sumo_networks as net
 from ngsim_gail.base.schema import FRAME_S
 
 from . import geometry, kinematics
+from .backgrounds import Background, make_background
+from .drivers import EGO, Driver, EgoState, make_driver
+from .features import FEATURE_NAMES, feature_index, feature_names
 from .lanes import lane_map
-from .replay import SimulationError, add_routes, reactive_step, replay_step
-from .scene import MAX_OFFROAD_M, Scene, Trajectories, make_scene
+from .replay import SimulationError, add_routes
+from .scene import MAX_OFFROAD_M, Scene, Trajectories, check_egos, make_scene
 from .sumo import SumoSession
 
-EGO = "ego"
-"""SUMO id of the ego vehicle."""
-
-CORE_FEATURES = ("speed_mps", "length_m", "width_m", "lane_offset_m", "relative_heading_rad",
-                 "lane_angle_rad", "left_marking_m", "right_marking_m")
-FLAG_FEATURES = ("collision", "offroad", "reversing")
-
-
-def feature_names(n_beams: int = 20) -> list[str]:
-    """Names of the observation's entries, in order (see docs/env.md for units and signs)."""
-    return (list(CORE_FEATURES) + [f"beam{k}_range_m" for k in range(n_beams)]
-            + [f"beam{k}_range_rate_mps" for k in range(n_beams)] + list(FLAG_FEATURES))
-
-
-FEATURE_NAMES = tuple(feature_names())
-"""The 51 features of the thesis' Table 4.1 with 20 beams."""
-
-DRIVERS = ("policy", "expert", "sumo")
-BACKGROUNDS = ("replay", "reactive")
+__all__ = ["EGO", "FEATURE_NAMES", "NgsimI80Env", "feature_names"]
 
 
 class NgsimI80Env(gym.Env):
@@ -71,18 +56,25 @@ class NgsimI80Env(gym.Env):
         Cleaned-trajectory Parquet path or DataFrame (schema of :mod:`ngsim_gail.base.schema`),
         or an already loaded :class:`~ngsim_gail.envs.scene.Trajectories`.
     ego_id:
-        Vehicle id of the ego; ``None`` draws one per episode (with the env's seed) among those
-        whose recording covers the window. ``reset(options={"ego_id": ...})`` overrides it.
+        Vehicle id of the ego; ``None`` draws one per episode (see ``ego_ids``).
+        ``reset(options={"ego_id": ...})`` overrides it.
+    ego_ids:
+        Vehicle ids among which the ego is drawn at each reset (with the env's seeded
+        ``np_random``) when neither ``ego_id`` nor ``options["ego_id"]`` names one. Checked at
+        construction (:func:`~ngsim_gail.envs.scene.check_egos`: present, and without
+        ``t_start_s`` recorded without gaps for ``horizon + 1`` frames from a start on a lane);
+        ``None`` draws among all vehicles whose recording covers the window.
     t_start_s:
         Data time (s) of the window's first frame; ``None`` starts at the ego's first frame.
     horizon:
         Steps per episode (default 100 = 10 s, the thesis' episode length).
     driver:
-        ``"policy"`` (the action drives the ego), ``"expert"`` (the ego follows its recording) or
-        ``"sumo"`` (SUMO's own models drive the ego).
+        ``"policy"`` (the action drives the ego), ``"expert"`` (the ego follows its recording),
+        ``"sumo"`` (SUMO's own models drive the ego), or a
+        :class:`~ngsim_gail.envs.drivers.Driver`.
     background:
-        ``"replay"`` (exact recorded positions) or ``"reactive"`` (SUMO drives the others from
-        their recorded entry).
+        ``"replay"`` (exact recorded positions), ``"reactive"`` (SUMO drives the others from
+        their recorded entry), or a :class:`~ngsim_gail.envs.backgrounds.Background`.
     n_beams, max_range_m:
         Lidar beams over 360 degrees and their range (default 20 and 100 m).
     fcd_output:
@@ -105,24 +97,20 @@ class NgsimI80Env(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / FRAME_S))}
 
     def __init__(self, trajectories, ego_id: int | None = None, t_start_s: float | None = None,
-                 horizon: int = 100, driver: str = "policy", background: str = "replay",
+                 horizon: int = 100, driver: str | Driver = "policy", background: str | Background = "replay",
                  n_beams: int = 20, max_range_m: float = 100.0,
                  fcd_output: str | Path | None = None, render_mode: str | None = None,
                  net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None,
                  accel_bounds_mps2: tuple[float, float] = kinematics.ACCEL_BOUNDS_MPS2,
                  turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
-                 terminate_on_flags: bool = True):
-        if driver not in DRIVERS:
-            raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
-        if background not in BACKGROUNDS:
-            raise ValueError(f"background must be one of {BACKGROUNDS}, got {background!r}")
+                 terminate_on_flags: bool = True, ego_ids=None):
+        self.driver, self.background = make_driver(driver), make_background(background)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if int(horizon) < 1:
             raise ValueError(f"horizon must be at least 1 step, got {horizon}")
         self.traj = trajectories if isinstance(trajectories, Trajectories) else Trajectories(trajectories)
         self.ego_id, self.t_start_s, self.horizon = ego_id, t_start_s, int(horizon)
-        self.driver, self.background = driver, background
         self.n_beams, self.max_range_m = int(n_beams), float(max_range_m)
         self.fcd_output = None if fcd_output is None else str(fcd_output)
         self.render_mode = render_mode
@@ -131,29 +119,40 @@ class NgsimI80Env(gym.Env):
         self.terminate_on_flags = bool(terminate_on_flags)
         self.lanes = lane_map(self.net_file)
         self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road raster now, not in a reset
+        start = None if t_start_s is None else self.traj.frame_at(float(t_start_s))
+        self.ego_ids = None if ego_ids is None else np.asarray(
+            check_egos(self.traj, self.lanes, ego_ids, self.horizon, start), dtype=np.int64)
         self.beam_rel = geometry.beam_angles(self.n_beams)
         self.action_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
         self._action_bounds = (self.action_space.low.tolist(), self.action_space.high.tolist())
-        n_obs = len(CORE_FEATURES) + 2 * self.n_beams + len(FLAG_FEATURES)
+        self.feature_index = feature_index(self.n_beams)
+        fi = self.feature_index
+        n_obs = fi["flags"].stop
         low = np.full(n_obs, -np.inf, dtype=np.float32)
         high = np.full(n_obs, np.inf, dtype=np.float32)
-        low[1:3] = 0.0
-        beams = slice(len(CORE_FEATURES), len(CORE_FEATURES) + self.n_beams)
-        low[beams], high[beams] = 0.0, self.max_range_m
-        low[-3:], high[-3:] = 0.0, 1.0
+        low[fi["length_m"]] = low[fi["width_m"]] = 0.0
+        low[fi["beam_range"]], high[fi["beam_range"]] = 0.0, self.max_range_m
+        low[fi["flags"]], high[fi["flags"]] = 0.0, 1.0
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._sumo = SumoSession()
         self._scene: Scene | None = None
         self._ready = False   # an episode is running and may be stepped
         self._episode = -1
 
+    @property
+    def scene(self) -> Scene | None:
+        """The current episode's :class:`~ngsim_gail.envs.scene.Scene` (None before the first reset)."""
+        return self._scene
+
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
         self._ready = False
-        scene = make_scene(self.traj, self.lanes, self.horizon, self.np_random,
-                           ego_id=options.get("ego_id", self.ego_id),
+        ego_id = options.get("ego_id", self.ego_id)
+        if ego_id is None and self.ego_ids is not None:
+            ego_id = int(self.np_random.choice(self.ego_ids))
+        scene = make_scene(self.traj, self.lanes, self.horizon, self.np_random, ego_id=ego_id,
                            t_start_s=options.get("t_start_s", self.t_start_s))
         self._scene = scene
         self._episode += 1
@@ -165,20 +164,19 @@ class NgsimI80Env(gym.Env):
         self._sumo.load(scene.t0_s, seed=int(self.np_random.integers(2**31 - 1)),
                         extra=self.sumo_options, fcd_path=fcd, net_file=self.net_file)
         add_routes()
-        self._expert = scene.expert_actions()
         # centre distance within which the ego can touch the largest vehicle of the scene
-        largest = float(np.hypot(scene.bg_length, scene.bg_width).max()) if len(scene.bg_ids) else 0.0
+        bg = scene.bg
+        largest = float(np.hypot(bg.length, bg.width).max()) if len(bg.ids) else 0.0
         self._touch_radius2 = (0.5 * (np.hypot(scene.ego_length, scene.ego_width) + largest)) ** 2
         self._reach2 = (self.max_range_m + 0.5 * largest) ** 2
         self._k = 0
         self._count = 0
         self._arrived: set[str] = set()
-        self.ego_x, self.ego_y = float(scene.ego_x[0]), float(scene.ego_y[0])
-        self.ego_heading, self.ego_speed = float(scene.ego_heading[0]), float(scene.ego_speed[0])
-        self._last_action = np.zeros(2)
+        self.ego = EgoState.recorded(scene, 0, np.zeros(2))
         try:
-            self._insert_ego(scene)
-            self._advance(0)
+            self.driver.insert(scene)
+            self.background.start(scene, self.max_range_m)
+            self._advance(0, ego_added=True)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.t0_s:.1f} s: {exc}") from exc
         obs, info = self._observe(0)
@@ -195,26 +193,18 @@ class NgsimI80Env(gym.Env):
                                "processes (gymnasium AsyncVectorEnv)")
         scene, k = self._scene, self._k + 1
         act = self._checked_action(action, scene.time_of(self._k))
-        if self.driver == "policy":
-            self.ego_x, self.ego_y, self.ego_heading, self.ego_speed = kinematics.integrate(
-                self.ego_x, self.ego_y, self.ego_heading, self.ego_speed, act[0], act[1], FRAME_S)
-            self._last_action = act
-        elif self.driver == "expert":
-            self._last_action = self._expert[k - 1]
-            self.ego_x, self.ego_y = float(scene.ego_x[k]), float(scene.ego_y[k])
-            self.ego_heading, self.ego_speed = float(scene.ego_heading[k]), float(scene.ego_speed[k])
         self._ready = False  # until this step has fully succeeded
+        self.ego = self.driver.next_pose(self.ego, scene, k, act)
         self._k = k
         try:
-            if self.driver != "sumo":
-                angle_deg = (90.0 - math.degrees(self.ego_heading)) % 360.0  # SUMO's navigational angle
-                libsumo.vehicle.moveToXY(EGO, "", -1, self.ego_x, self.ego_y, angle_deg, 2)
+            self.driver.command(self.ego)
             self._advance(k)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
         obs, info = self._observe(k)
         # the ego leaving the network ends any episode: there is nothing left to drive
-        terminated = bool(obs[-3:].any()) if self.terminate_on_flags else EGO in self._arrived
+        flags = obs[self.feature_index["flags"]]
+        terminated = bool(flags.any()) if self.terminate_on_flags else EGO in self._arrived
         truncated = (k >= self.horizon) and not terminated
         self._ready = not (terminated or truncated)
         return obs, 0.0, terminated, truncated, info
@@ -225,43 +215,16 @@ class NgsimI80Env(gym.Env):
         super().close()
 
     # ------------------------------------------------------------------ SUMO side
-    def _insert_ego(self, scene: Scene) -> None:
-        v = libsumo.vehicle
-        x, y = float(scene.ego_x[0]), float(scene.ego_y[0])
-        angle = float(net.heading_to_sumo_angle(scene.ego_heading[0]))
-        route = f"from_{net.edge_at(x, int(scene.ego_lane[0]))}"
-        v.add(EGO, route, depart="now", departSpeed=f"{max(scene.ego_speed[0], 0.0):.3f}")
-        v.setLength(EGO, scene.ego_length)
-        v.setWidth(EGO, scene.ego_width)
-        v.setColor(EGO, (230, 57, 53, 255))
-        if self.driver == "sumo":
-            v.moveToXY(EGO, "", -1, x, y, angle, 1)
-        else:
-            v.setSpeedMode(EGO, 0)
-            v.setLaneChangeMode(EGO, 0)
-            v.moveToXY(EGO, "", -1, x, y, angle, 2)
-        self._count_expected_delta = 1
-        if self.background == "reactive" or self.driver == "sumo":
-            tc = libsumo.constants
-            self._ctx_vars = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_LENGTH, tc.VAR_WIDTH)
-            if self.background == "reactive":
-                v.subscribeContext(EGO, tc.CMD_GET_VEHICLE_VARIABLE, self.max_range_m + 20.0, self._ctx_vars)
-
-    def _advance(self, k: int) -> None:
-        """Move, insert and remove the background for step ``k``, step SUMO, then check it."""
+    def _advance(self, k: int, ego_added: bool = False) -> None:
+        """Move, insert and remove the background for step ``k``, step SUMO, then check that it
+        holds every vehicle it should (the ego among them once ``ego_added`` at this step)."""
         scene = self._scene
         t = scene.time_of(k)
-        expected = self._count + self._count_expected_delta
-        self._count_expected_delta = 0
-        if self.background == "replay":
-            expected += replay_step(scene, k)
-        else:
-            expected += reactive_step(scene, k)
+        expected = self._count + int(ego_added) + self.background.step(scene, k)
         try:
             libsumo.simulationStep()
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed in the step to t={t:.1f} s: {exc}") from exc
-        v, ids = libsumo.vehicle, scene.bg_ids
         sim = libsumo.simulation
         if sim.getStartingTeleportNumber():
             raise SimulationError(f"scene {scene.name}: SUMO teleported {list(sim.getStartingTeleportIDList())} "
@@ -270,50 +233,23 @@ class NgsimI80Env(gym.Env):
         if arrived:
             self._arrived.update(sim.getArrivedIDList())
         expected -= arrived
+        v = libsumo.vehicle
         self._count = v.getIDCount()
         if self._count != expected:
-            present = set(v.getIDList())
-            if self.background == "replay":
-                should = set(ids[scene.bg_step_rows[k]])
-            else:
-                should = {ids[r] for step in scene.enter[:k + 1] for r in step} - self._arrived
-            should |= {EGO} - self._arrived
-            missing = sorted(should - present) or ["?"]
+            should = self.background.expected_ids(scene, k, self._arrived) | ({EGO} - self._arrived)
+            missing = sorted(should - set(v.getIDList())) or ["?"]
             raise SimulationError(f"scene {scene.name}: {expected - self._count} vehicle(s) missing from SUMO "
                                   f"at t={t:.1f} s (first: {missing[0]}); SUMO did not insert or dropped them")
 
     # ------------------------------------------------------------------ features
-    def _background_state(self, k: int):
-        """The other vehicles at step ``k`` as rectangles: centres (m), headings (rad), lengths and
-        widths (m), velocity components (m/s) and SUMO ids; from the recording (replay) or from
-        SUMO's context subscription around the ego (reactive)."""
-        scene = self._scene
-        if self.background == "replay":
-            r = scene.bg_step_rows[k]
-            return (scene.bg_cx[r], scene.bg_cy[r], scene.bg_heading[r], scene.bg_length[r],
-                    scene.bg_width[r], scene.bg_vx[r], scene.bg_vy[r], scene.bg_ids[r])
-        res = libsumo.vehicle.getContextSubscriptionResults(EGO) if EGO not in self._arrived else {}
-        ids = [i for i in res if i != EGO]
-        if not ids:
-            e = np.empty(0)
-            return e, e, e, e, e, e, e, []
-        pos_k, ang_k, spd_k, len_k, wid_k = self._ctx_vars
-        xy = np.array([res[i][pos_k] for i in ids], dtype=float)
-        heading = net.sumo_angle_to_heading(np.array([res[i][ang_k] for i in ids], dtype=float))
-        speed = np.array([res[i][spd_k] for i in ids], dtype=float)
-        length = np.array([res[i][len_k] for i in ids], dtype=float)
-        width = np.array([res[i][wid_k] for i in ids], dtype=float)
-        cx, cy = geometry.box_centres(xy[:, 0], xy[:, 1], heading, length)
-        return cx, cy, heading, length, width, speed * np.cos(heading), speed * np.sin(heading), ids
-
     def _observe(self, k: int):
         scene = self._scene
-        if self.driver == "sumo":
-            self._read_sumo_ego()
-        h, spd = self.ego_heading, self.ego_speed
+        gone = EGO in self._arrived
+        self.ego = ego = self.driver.observed(self.ego, k, gone)
+        h, spd = ego.heading, ego.speed
         ch, sh = math.cos(h), math.sin(h)
-        ecx, ecy = self.ego_x - 0.5 * scene.ego_length * ch, self.ego_y - 0.5 * scene.ego_length * sh
-        cx, cy, hd, ln, wd, vx, vy, ids = self._background_state(k)
+        ecx, ecy = ego.x - 0.5 * scene.ego_length * ch, ego.y - 0.5 * scene.ego_length * sh
+        cx, cy, hd, ln, wd, vx, vy, ids = self.background.state(scene, k, gone)
         # one distance cull (lidar reach plus the longest vehicle's half-length) serves the
         # lidar, the collision test and the leader search; positions relative to the ego centre
         rx, ry = cx - ecx, cy - ecy
@@ -329,42 +265,31 @@ class NgsimI80Env(gym.Env):
         collision = bool(close.size) and bool(geometry.boxes_overlap(
             0.0, 0.0, h, scene.ego_length, scene.ego_width, rx[close], ry[close], hd[close],
             ln[close], wd[close]).any())
-        offroad = (not on_road) or EGO in self._arrived
+        offroad = (not on_road) or gone
         reversing = spd < 0.0
+        fi = self.feature_index
         obs = np.empty(self.observation_space.shape[0], dtype=np.float32)
-        obs[:8] = (spd, scene.ego_length, scene.ego_width, off, rel, lane_angle, left, right)
-        nb = self.n_beams
-        obs[8:8 + nb] = ranges
-        obs[8 + nb:8 + 2 * nb] = rates
-        obs[-3:] = (collision, offroad, reversing)
+        obs[fi["core"]] = (spd, scene.ego_length, scene.ego_width, off, rel, lane_angle, left, right)
+        obs[fi["beam_range"]] = ranges
+        obs[fi["beam_range_rate"]] = rates
+        obs[fi["flags"]] = (collision, offroad, reversing)
         self._beams = (np.array([ecx, ecy]), ranges)
         gap, lead = _leader(lane_angle, off, 0.5 * (left + right), scene.ego_length, rx, ry, ln)
         leader = int(ids[near[lead]]) if lead >= 0 else 0
+        rec_x, rec_y = float(scene.ego_x[k]), float(scene.ego_y[k])
         info = {
             "time_s": scene.time_of(k), "step": k, "ego_id": scene.ego_id,
-            "ego_x_m": self.ego_x, "ego_y_m": self.ego_y, "ego_heading_rad": h, "ego_speed_mps": spd,
-            "recorded_x_m": float(scene.ego_x[k]), "recorded_y_m": float(scene.ego_y[k]),
+            "ego_x_m": ego.x, "ego_y_m": ego.y, "ego_heading_rad": h, "ego_speed_mps": spd,
+            "recorded_x_m": rec_x, "recorded_y_m": rec_y,
             "recorded_heading_rad": float(scene.ego_heading[k]), "recorded_speed_mps": float(scene.ego_speed[k]),
+            "position_error_m": math.hypot(ego.x - rec_x, ego.y - rec_y),
             "lane_id": lane_id, "lane_offset_m": off,
             "leader_gap_m": gap, "leader_id": leader,
-            "ego_action": self._last_action.copy(),
-            "expert_action": self._expert[k] if k < self.horizon else np.full(2, np.nan),
+            "ego_action": np.array(ego.action, dtype=float),
+            "expert_action": scene.expert_action(k),
             "collision": collision, "offroad": offroad, "reversing": reversing,
         }
         return obs, info
-
-    def _read_sumo_ego(self) -> None:
-        if EGO in self._arrived:
-            return  # it left the network: keep its last pose (reported as off-road)
-        v = libsumo.vehicle
-        x, y = v.getPosition(EGO)
-        heading = float(net.sumo_angle_to_heading(v.getAngle(EGO)))
-        speed = v.getSpeed(EGO)
-        if self._k > 0:
-            dh = heading - self.ego_heading
-            self._last_action = np.array([(speed - self.ego_speed) / FRAME_S,
-                                          np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S])
-        self.ego_x, self.ego_y, self.ego_heading, self.ego_speed = x, y, heading, speed
 
     def _checked_action(self, action, t: float) -> np.ndarray:
         a = np.asarray(action, dtype=float)
@@ -387,17 +312,17 @@ class NgsimI80Env(gym.Env):
             return None
         from .render import draw_frame  # noqa: PLC0415  (matplotlib only when rendering)
 
-        scene = self._scene
+        scene, ego = self._scene, self.ego
         k = min(self._k, self.horizon)
-        cx, cy, hd, ln, wd, *_ = self._background_state(k)
+        cx, cy, hd, ln, wd, *_ = self.background.state(scene, k, EGO in self._arrived)
         origin, ranges = self._beams
-        angles = self.ego_heading + self.beam_rel
+        angles = ego.heading + self.beam_rel
         ends = origin + ranges[:, None] * np.stack([np.cos(angles), np.sin(angles)], 1)
-        ecx, ecy = geometry.box_centres(self.ego_x, self.ego_y, self.ego_heading, scene.ego_length)
-        ego = geometry.box_corners(ecx, ecy, self.ego_heading, scene.ego_length, scene.ego_width)
+        ecx, ecy = geometry.box_centres(ego.x, ego.y, ego.heading, scene.ego_length)
+        ego_box = geometry.box_corners(ecx, ecy, ego.heading, scene.ego_length, scene.ego_width)
         others = geometry.box_corners(cx, cy, hd, ln, wd) if len(cx) else np.empty((0, 4, 2))
-        return draw_frame(self.lanes, np.asarray(ego), others, origin, ends, float(ecx),
-                          title=f"{scene.name}  t={scene.time_of(k):.1f} s  driver={self.driver}")
+        return draw_frame(self.lanes, np.asarray(ego_box), others, origin, ends, float(ecx),
+                          title=f"{scene.name}  t={scene.time_of(k):.1f} s  driver={self.driver.name}")
 
 
 def _leader(lane_angle, ego_offset, half_width, ego_length, rx, ry, length):

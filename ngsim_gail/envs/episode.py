@@ -27,9 +27,9 @@ def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: in
         action = zero if driver is None else np.clip(np.asarray(driver(obs), dtype=np.float32), low, high)
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
-        position_error.append(np.hypot(info["ego_x_m"] - info["recorded_x_m"], info["ego_y_m"] - info["recorded_y_m"]))
+        position_error.append(info["position_error_m"])
     reason = "horizon" if truncated else next(f for f in ("collision", "offroad", "reversing") if info[f])
-    return {"ego_id": int(info["ego_id"]), "t0_s": round(env._scene.t0_s, 3), "steps": steps, "end": reason,
-            "background_vehicles": env._scene.n_background,
+    return {"ego_id": int(info["ego_id"]), "t0_s": round(env.scene.t0_s, 3), "steps": steps, "end": reason,
+            "background_vehicles": env.scene.n_background,
             "final_position_error_m": float(position_error[-1]),
             "mean_position_error_m": float(np.mean(position_error))}

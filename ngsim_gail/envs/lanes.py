@@ -62,7 +62,7 @@ class LaneMap:
         # NGSIM lane of each segment from its centre line's lateral position (1 at the left edge);
         # the curved on-ramp lies right of lane 7 and is lane 7.
         mid_y = self.ay + 0.5 * dy
-        self.lane_id = np.clip(np.round(-mid_y / net.LANE_WIDTH_M + 0.5), 1, net.RAMP_LANE_ID).astype(int)
+        self.lane_id = np.clip(net.lane_from_y(mid_y), 1, net.RAMP_LANE_ID).astype(int)
         self.x_min, self.x_max = float(min(ax + bx)), float(max(ax + bx))
         self.y_min, self.y_max = float(min(ay + by)), float(max(ay + by))
         self._rasters: dict[float, np.ndarray] = {}

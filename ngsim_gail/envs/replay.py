@@ -47,47 +47,50 @@ def _failed(scene: Scene, k: int, vid: str, exc: Exception) -> SimulationError:
 
 def replay_step(scene: Scene, k: int) -> int:
     """Remove the vehicles gone since step ``k - 1``, add those appearing at step ``k``
-    (speed and lane-change models off, decisions once a second) and place every vehicle of step ``k`` exactly at its
-    recorded pose. Returns the change in SUMO's vehicle count once the next simulation step has run."""
+    (speed and lane-change models off, decisions once a second) and place every vehicle of step
+    ``k`` exactly at its recorded pose. Returns the change in SUMO's vehicle count once the next
+    simulation step has run."""
     v = libsumo.vehicle
-    ids = scene.bg_ids
+    bg = scene.bg
+    ids = bg.ids
     vid = "?"
     try:
-        for vid in scene.leave[k]:
+        for vid in bg.leave[k]:
             v.remove(vid)
-        for r in scene.enter[k]:
+        for r in bg.enter[k]:
             vid = ids[r]
-            v.add(vid, REPLAY_ROUTE, depart="now", departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
-            v.setLength(vid, scene.bg_length[r])
-            v.setWidth(vid, scene.bg_width[r])
+            v.add(vid, REPLAY_ROUTE, depart="now", departSpeed=f"{max(bg.speed[r], 0.0):.3f}")
+            v.setLength(vid, bg.length[r])
+            v.setWidth(vid, bg.width[r])
             v.setSpeedMode(vid, 0)
             v.setLaneChangeMode(vid, 0)
             # its own driving decisions are overridden every step: let SUMO make them once a
             # second instead of every 0.1 s (cuts SUMO's step time about threefold)
             v.setActionStepLength(vid, REPLAY_ACTION_STEP_S)
-        rows = scene.bg_step_rows[k]
+        rows = bg.step_rows[k]
         move = v.moveToXY
-        for vid, x, y, a in zip(ids[rows], scene.bg_xs[rows], scene.bg_ys[rows], scene.bg_angle_deg[rows]):
+        for vid, x, y, a in zip(ids[rows], bg.xs[rows], bg.ys[rows], bg.angle_deg[rows]):
             move(vid, "", -1, x, y, a, 2)
     except libsumo.TraCIException as exc:
         raise _failed(scene, k, vid, exc) from exc
-    return len(scene.enter[k]) - len(scene.leave[k])
+    return len(bg.enter[k]) - len(bg.leave[k])
 
 
 def reactive_step(scene: Scene, k: int) -> int:
     """Insert the vehicles appearing at step ``k`` at their recorded lane position and speed
     and leave them to SUMO's models. Returns the change in SUMO's vehicle count."""
     v = libsumo.vehicle
+    bg = scene.bg
     vid = "?"
     try:
-        for r in scene.enter[k]:
-            vid = scene.bg_ids[r]
-            x, y = float(scene.bg_x[r]), float(scene.bg_y[r])
-            v.add(vid, f"from_{net.edge_at(x, int(scene.bg_lane[r]))}", depart="now",
-                  departSpeed=f"{max(scene.bg_speed[r], 0.0):.3f}")
-            v.setLength(vid, scene.bg_length[r])
-            v.setWidth(vid, scene.bg_width[r])
-            v.moveToXY(vid, "", -1, x, y, scene.bg_angle_deg[r], 1)  # onto its route's lane
+        for r in bg.enter[k]:
+            vid = bg.ids[r]
+            x, y = float(bg.x[r]), float(bg.y[r])
+            v.add(vid, f"from_{net.edge_at(x, int(bg.lane[r]))}", depart="now",
+                  departSpeed=f"{max(bg.speed[r], 0.0):.3f}")
+            v.setLength(vid, bg.length[r])
+            v.setWidth(vid, bg.width[r])
+            v.moveToXY(vid, "", -1, x, y, bg.angle_deg[r], 1)  # onto its route's lane
     except libsumo.TraCIException as exc:
         raise _failed(scene, k, vid, exc) from exc
-    return len(scene.enter[k])
+    return len(bg.enter[k])

@@ -10,6 +10,7 @@ checks the ego and returns a :class:`Scene` whose per-step lists feed libsumo di
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -98,12 +99,8 @@ class Trajectories:
         self.lane = frame["lane"].to_numpy(np.int64)
         self.length = frame["length_m"].to_numpy(float)
         self.width = frame["width_m"].to_numpy(float)
-        # derived once for all rows, so that cutting a scene at reset is only slicing
         ids, self._id_index = np.unique(self.vid, return_inverse=True)
         self._id_str = ids.astype(str).astype(object)  # one SUMO id string per vehicle, not per row
-        self.angle_deg = net.heading_to_sumo_angle(self.heading)
-        self.cx, self.cy = box_centres(self.x, self.y, self.heading, self.length)
-        self.vx, self.vy = self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)
         per_vehicle = frame.groupby("vehicle_id")["frame"].agg(["min", "max", "size"])
         self.first_frame = per_vehicle["min"]
         self.last_frame = per_vehicle["max"]
@@ -111,6 +108,15 @@ class Trajectories:
         ids, first_row = np.unique(self.vid, return_index=True)  # rows are in frame order
         self.first_row = pd.Series(first_row, index=ids)
         self._starts_on_road: pd.Series | None = None
+
+    @property
+    def vehicle_ids(self) -> np.ndarray:
+        """Sorted ids of the recorded vehicles."""
+        return self.first_frame.index.to_numpy()
+
+    def sumo_ids(self, rows) -> list[str]:
+        """SUMO ids (the vehicle ids as strings) of rows ``rows`` (a slice, mask or index array)."""
+        return self._id_str[self._id_index[rows]].tolist()
 
     def starts_on_road(self, lanes: LaneMap) -> pd.Series:
         """Per vehicle id: whether its first recorded position lies on a drivable lane."""
@@ -144,16 +150,111 @@ class Trajectories:
         return self.n_frames.index[ok.to_numpy()].to_numpy()
 
 
+def eligible_egos(traj: Trajectories, lanes: LaneMap, horizon: int) -> np.ndarray:
+    """Sorted ids of the vehicles that can be the ego of an episode of ``horizon`` steps from
+    their own first frame: recorded at every frame (no gaps) for at least ``horizon + 1`` frames
+    and starting on a drivable lane."""
+    cands = traj.candidates(horizon)
+    return np.sort(cands[traj.starts_on_road(lanes).loc[cands].to_numpy()])
+
+
+def check_egos(traj: Trajectories, lanes: LaneMap, ego_ids, horizon: int,
+               start_frame: int | None = None) -> list[int]:
+    """``ego_ids`` as ints, or :class:`SceneError` naming the first id that is absent, or whose
+    recording cannot give an episode of ``horizon`` steps, and why: from its own first frame
+    (``start_frame`` None, see :func:`eligible_egos`), or from ``start_frame`` (recorded at every
+    frame of the window)."""
+    ids = [int(i) for i in ego_ids]
+    if not ids:
+        raise SceneError(f"{traj.name}: no ego vehicle given")
+    known = traj.first_frame.index
+    absent = [i for i in ids if i not in known]
+    if absent:
+        raise SceneError(f"{traj.name}: ego id(s) {absent[:5]} absent from the data "
+                         f"(ids range {int(known.min())}..{int(known.max())})")
+    if start_frame is not None:
+        ok = set(traj.candidates(horizon, start_frame).tolist())
+        for i in ids:
+            if i not in ok:
+                raise SceneError(f"{traj.name}: vehicle {i} is not recorded at every one of the {horizon + 1} "
+                                 f"frames from t={traj.time_of(start_frame):.1f} s (its recording spans "
+                                 f"t=[{traj.time_of(int(traj.first_frame[i])):.1f}, "
+                                 f"{traj.time_of(int(traj.last_frame[i])):.1f}] s)")
+        return ids
+    ok = set(eligible_egos(traj, lanes, horizon).tolist())
+    for i in ids:
+        if i in ok:
+            continue
+        n, first, last = int(traj.n_frames[i]), int(traj.first_frame[i]), int(traj.last_frame[i])
+        if n < horizon + 1:
+            raise SceneError(f"{traj.name}: trajectory of vehicle {i} is too short for the horizon: "
+                             f"{n} frames ({n * FRAME_S:.1f} s), {horizon} steps need {horizon + 1}")
+        if n != last - first + 1:
+            raise SceneError(f"{traj.name}: trajectory of vehicle {i} has missing frames "
+                             f"({n} of {last - first + 1} between its first and last frame)")
+        raise SceneError(f"{traj.name}: vehicle {i} does not start on a drivable lane")
+    return ids
+
+
+@dataclass
+class Tracks:
+    """Every vehicle of a scene but the ego, one row per (step, vehicle), sorted by step then id.
+
+    ``step_rows[k]`` is the slice of step ``k``'s rows. ``enter[k]`` lists the rows of the
+    vehicles appearing at step ``k``, ``leave[k]`` the SUMO ids of those gone since step
+    ``k - 1``. Positions ``x, y`` are front bumpers (m), as recorded.
+    """
+
+    ids: list
+    """SUMO id (the vehicle id as a string) of each row."""
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    lane: np.ndarray
+    step_rows: list
+    enter: list
+    leave: list
+
+    @cached_property
+    def angle_deg(self) -> list:
+        """SUMO navigational angle (deg) of each row, as a list for the per-vehicle libsumo calls."""
+        return net.heading_to_sumo_angle(self.heading).tolist()
+
+    @cached_property
+    def xs(self) -> list:
+        """``x`` as a list for the per-vehicle libsumo calls."""
+        return self.x.tolist()
+
+    @cached_property
+    def ys(self) -> list:
+        """``y`` as a list for the per-vehicle libsumo calls."""
+        return self.y.tolist()
+
+    @cached_property
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rectangle centres ``(cx, cy)`` (m) of each row."""
+        return box_centres(self.x, self.y, self.heading, self.length)
+
+    @cached_property
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity components ``(vx, vy)`` (m/s) of each row."""
+        return self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)
+
+    @property
+    def n_vehicles(self) -> int:
+        """Number of distinct vehicles."""
+        return len(set(self.ids))
+
+
 @dataclass
 class Scene:
-    """One episode's data: the ego's recording and every other vehicle's, step by step.
+    """One episode's data: the ego's recording and every other vehicle's (:class:`Tracks`).
 
-    Step ``k`` (0..horizon) is frame ``start_frame + k``, at data time ``t0_s + 0.1 k``.
-    ``bg_*`` hold background rows sorted by (step, vehicle), with ``bg_step_rows[k]`` the slice of
-    step ``k``; ``bg_cx, bg_cy`` are rectangle centres (m), ``bg_vx, bg_vy`` velocities (m/s);
-    ``bg_ids``, ``bg_xs``, ``bg_ys`` and ``bg_angle_deg`` are Python lists for the per-vehicle
-    libsumo calls. ``enter[k]`` / ``leave[k]`` list the row indices of vehicles appearing at step
-    ``k`` and the SUMO ids of those gone since step ``k - 1``.
+    Step ``k`` (0..horizon) is frame ``start_frame + k``, at data time ``t0_s + 0.1 k``; the
+    ``ego_*`` arrays hold the ego's recording per step.
     """
 
     name: str
@@ -168,29 +269,12 @@ class Scene:
     ego_lane: np.ndarray
     ego_length: float
     ego_width: float
-    bg_ids: list
-    bg_x: np.ndarray
-    bg_y: np.ndarray
-    bg_heading: np.ndarray
-    bg_speed: np.ndarray
-    bg_length: np.ndarray
-    bg_width: np.ndarray
-    bg_lane: np.ndarray
-    bg_angle_deg: list
-    bg_xs: list
-    bg_ys: list
-    bg_cx: np.ndarray
-    bg_cy: np.ndarray
-    bg_vx: np.ndarray
-    bg_vy: np.ndarray
-    bg_step_rows: list
-    enter: list
-    leave: list
+    bg: Tracks
 
     @property
     def n_background(self) -> int:
         """Number of distinct background vehicles in the window."""
-        return len(set(self.bg_ids))
+        return self.bg.n_vehicles
 
     def time_of(self, step: int) -> float:
         """Data time (s) of step ``step``."""
@@ -200,10 +284,18 @@ class Scene:
         """The recording's actions ``(accel_mps2, turn_rate_radps)`` per step, shape (horizon, 2):
         the finite differences that the ego's kinematic model integrates back to the recorded
         speed and heading."""
+        return self._expert_actions.copy()
+
+    @cached_property
+    def _expert_actions(self) -> np.ndarray:
         accel = np.diff(self.ego_speed) / FRAME_S
         dh = np.diff(self.ego_heading)
         turn = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
         return np.stack([accel, turn], axis=1)
+
+    def expert_action(self, step: int) -> np.ndarray:
+        """The recording's action from step ``step`` to ``step + 1`` (NaN at the horizon)."""
+        return self._expert_actions[step].copy() if step < self.horizon else np.full(2, np.nan)
 
 
 def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.Generator,
@@ -223,9 +315,8 @@ def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.
             raise SceneError(f"{src}: the window t=[{t_start_s}, {t_start_s + horizon * FRAME_S:.1f}] s "
                              f"holds no frames (data covers t=[{traj.time_s[0]}, {traj.time_s[-1]}] s)")
     if ego_id is None:
-        cands = traj.candidates(horizon, start)
-        if start is None:  # only those starting on the road can be drawn
-            cands = cands[traj.starts_on_road(lanes).loc[cands].to_numpy()]
+        # only those starting on the road can be drawn for their own first frame
+        cands = eligible_egos(traj, lanes, horizon) if start is None else traj.candidates(horizon, start)
         if cands.size == 0:
             where = "any window" if start is None else f"the window starting at t={t_start_s} s"
             raise SceneError(f"{src}: no vehicle's recording covers {horizon + 1} frames of {where}")
@@ -278,18 +369,16 @@ def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.
         if k <= horizon:
             leave[k].append(str(b_vid[r]))
     heading = col(traj.heading)
+    rows = np.arange(window.start, window.stop)[bg]
+    background = Tracks(
+        ids=traj.sumo_ids(rows), x=bx, y=by, heading=heading[bg], speed=col(traj.speed)[bg],
+        length=col(traj.length)[bg], width=col(traj.width)[bg], lane=col(traj.lane)[bg],
+        step_rows=step_rows, enter=enter, leave=leave)
     return Scene(
         name=name, ego_id=ego_id, start_frame=start, horizon=horizon, t0_s=traj.time_of(start),
         ego_x=ex, ego_y=ey, ego_heading=heading[is_ego], ego_speed=col(traj.speed)[is_ego],
         ego_lane=col(traj.lane)[is_ego], ego_length=float(col(traj.length)[is_ego][0]),
-        ego_width=float(col(traj.width)[is_ego][0]),
-        bg_ids=traj._id_str[col(traj._id_index)[bg]].tolist(), bg_x=bx, bg_y=by, bg_heading=heading[bg],
-        bg_speed=col(traj.speed)[bg], bg_length=col(traj.length)[bg], bg_width=col(traj.width)[bg],
-        bg_lane=col(traj.lane)[bg], bg_angle_deg=col(traj.angle_deg)[bg].tolist(),
-        bg_xs=bx.tolist(), bg_ys=by.tolist(), bg_cx=col(traj.cx)[bg], bg_cy=col(traj.cy)[bg],
-        bg_vx=col(traj.vx)[bg], bg_vy=col(traj.vy)[bg],
-        bg_step_rows=step_rows, enter=enter, leave=leave,
-    )
+        ego_width=float(col(traj.width)[is_ego][0]), bg=background)
 
 
 def _first_rows(ids: np.ndarray) -> np.ndarray:

@@ -21,8 +21,9 @@ import sumo
 
 from ngsim_gail.base.errors import RunFailedError
 import sumo_networks as net
-from preprocessing.steps import leaders_and_followers
 from ngsim_gail.base.schema import CLEAN_COLUMNS, FRAME_S
+from preprocessing.grouped import Groups
+from preprocessing.steps import leaders_and_followers, speed_derivatives
 
 from .fcd import read_fcd
 
@@ -42,13 +43,10 @@ def complete_schema(frame: pd.DataFrame, period: str = "synthetic") -> pd.DataFr
     df["source_id"] = df["vehicle_id"]
     df["time_s"] = df["frame"] * FRAME_S
     df["global_time_ms"] = 1113433200000 + df["frame"] * 100  # 13 April 2005, 16:00 PDT
-    g = df.groupby("vehicle_id", sort=False)
-    df["accel_mps2"] = g["speed_mps"].diff().fillna(0.0) / FRAME_S
-    df["jerk_mps3"] = df.groupby("vehicle_id", sort=False)["accel_mps2"].diff().fillna(0.0) / FRAME_S
-    dh = g["heading_rad"].diff().fillna(0.0)
-    df["yaw_rate_radps"] = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
-    lane = np.clip(np.floor(-df["y_m"] / net.LANE_WIDTH_M) + 1, 1, net.RAMP_LANE_ID)
-    df["lane"] = lane.astype("int8")
+    derived = speed_derivatives(df["speed_mps"].to_numpy(), df["heading_rad"].to_numpy(),
+                                df["time_s"].to_numpy(), Groups.from_ids(df["vehicle_id"].to_numpy()))
+    df = df.assign(**derived)
+    df["lane"] = np.clip(net.lane_from_y(df["y_m"].to_numpy()), 1, net.RAMP_LANE_ID).astype("int8")
     df["leader_id"], df["follower_id"], _ = leaders_and_followers(
         df["frame"].to_numpy(), df["lane"].to_numpy(), df["x_m"].to_numpy(), df["vehicle_id"].to_numpy())
     df["period"] = period

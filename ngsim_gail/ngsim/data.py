@@ -17,8 +17,8 @@ import pandas as pd
 from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
 from ngsim_gail.envs.lanes import lane_map
-from ngsim_gail.envs.scene import SceneError, Trajectories
-from ngsim_gail.base.schema import FRAME_S
+from ngsim_gail.envs.scene import SceneError, Trajectories, eligible_egos
+from ngsim_gail.envs.scene import check_egos as scene_check_egos
 
 SETS = ("train", "test", "all")
 
@@ -39,35 +39,16 @@ def load_trajectories(source: str | Path | pd.DataFrame | Trajectories) -> Traje
 
 def eligible_vehicles(traj: Trajectories, horizon: int) -> np.ndarray:
     """Sorted ids of the vehicles whose first ``horizon`` steps can be replayed."""
-    cands = traj.candidates(horizon)
-    cands = cands[traj.starts_on_road(lane_map(str(net.I80_NET))).loc[cands].to_numpy()]
-    return np.sort(cands)
+    return eligible_egos(traj, lane_map(str(net.I80_NET)), horizon)
 
 
 def check_egos(traj: Trajectories, ego_ids, horizon: int) -> list[int]:
     """``ego_ids`` as ints, or :class:`NgsimInputError` naming the first id that is absent or too
-    short for ``horizon`` steps."""
-    ids = [int(i) for i in ego_ids]
-    if not ids:
-        raise NgsimInputError(f"{traj.name}: no ego vehicle given")
-    known = traj.first_frame.index
-    absent = [i for i in ids if i not in known]
-    if absent:
-        raise NgsimInputError(f"{traj.name}: ego id(s) {absent[:5]} absent from the data "
-                              f"(ids range {int(known.min())}..{int(known.max())})")
-    ok = set(eligible_vehicles(traj, horizon).tolist())
-    for i in ids:
-        if i in ok:
-            continue
-        n, first, last = int(traj.n_frames[i]), int(traj.first_frame[i]), int(traj.last_frame[i])
-        if n < horizon + 1:
-            raise NgsimInputError(f"{traj.name}: trajectory of vehicle {i} is too short for the horizon: "
-                                  f"{n} frames ({n * FRAME_S:.1f} s), {horizon} steps need {horizon + 1}")
-        if n != last - first + 1:
-            raise NgsimInputError(f"{traj.name}: trajectory of vehicle {i} has missing frames "
-                                  f"({n} of {last - first + 1} between its first and last frame)")
-        raise NgsimInputError(f"{traj.name}: vehicle {i} does not start on a drivable lane")
-    return ids
+    short for ``horizon`` steps (:func:`ngsim_gail.envs.scene.check_egos`)."""
+    try:
+        return scene_check_egos(traj, lane_map(str(net.I80_NET)), ego_ids, horizon)
+    except SceneError as exc:
+        raise NgsimInputError(str(exc)) from exc
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.base.outputs import write_text
+from ngsim_gail.envs.features import feature_index
 
 from .metrics import inverse_ttc
 
@@ -63,7 +64,9 @@ class RolloutSet:
 def _inverse_ttc_from_beam(obs: np.ndarray, n_beams: int, max_range_m: float) -> float:
     """Inverse TTC (1/s) to whatever the straight-ahead beam hits: gap = range - length / 2 (the
     beam starts at the ego's centre), closing speed = -range rate."""
-    rng, rate, length = float(obs[8]), float(obs[8 + n_beams]), float(obs[1])
+    fi = feature_index(n_beams)
+    rng, rate = float(obs[fi["beam0_range_m"]][0]), float(obs[fi["beam0_range_rate_mps"]][0])
+    length = float(obs[fi["length_m"]][0])
     if rng >= max_range_m:
         return 0.0
     return float(inverse_ttc(rng - 0.5 * length, -rate, 0.0))

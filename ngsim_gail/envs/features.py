@@ -1,0 +1,47 @@
+"""Names and positions of the observation's features (Table 4.1 of the thesis).
+
+:func:`feature_names` lists the entries in order; :func:`feature_index` maps every name and
+every group (``"core"``, ``"beam_range"``, ``"beam_range_rate"``, ``"flags"``) to its slice of
+the observation, so code reads features by name: ``obs[..., FEATURE_INDEX["speed_mps"]]`` (a
+length-1 slice keeps the axis) or ``obs[FEATURE_INDEX["flags"]]``.
+"""
+
+from __future__ import annotations
+
+CORE_FEATURES = ("speed_mps", "length_m", "width_m", "lane_offset_m", "relative_heading_rad",
+                 "lane_angle_rad", "left_marking_m", "right_marking_m")
+FLAG_FEATURES = ("collision", "offroad", "reversing")
+FEATURE_GROUPS = ("core", "beam_range", "beam_range_rate", "flags")
+"""Groups of consecutive features, in observation order."""
+
+
+def _groups(n_beams: int) -> dict[str, list[str]]:
+    return {"core": list(CORE_FEATURES),
+            "beam_range": [f"beam{k}_range_m" for k in range(n_beams)],
+            "beam_range_rate": [f"beam{k}_range_rate_mps" for k in range(n_beams)],
+            "flags": list(FLAG_FEATURES)}
+
+
+def feature_names(n_beams: int = 20) -> list[str]:
+    """Names of the observation's entries, in order (see docs/env.md for units and signs)."""
+    return [name for names in _groups(n_beams).values() for name in names]
+
+
+def feature_index(n_beams: int = 20) -> dict[str, slice]:
+    """Slice of the observation holding each feature (by name) and each group of
+    :data:`FEATURE_GROUPS`, for ``n_beams`` lidar beams."""
+    index: dict[str, slice] = {}
+    start = 0
+    for group, names in _groups(n_beams).items():
+        index[group] = slice(start, start + len(names))
+        for i, name in enumerate(names, start):
+            index[name] = slice(i, i + 1)
+        start += len(names)
+    return index
+
+
+FEATURE_NAMES = tuple(feature_names())
+"""The 51 features of the thesis' Table 4.1 with 20 beams."""
+
+FEATURE_INDEX = feature_index()
+""":func:`feature_index` for the default 20 beams."""
