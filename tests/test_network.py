@@ -58,3 +58,19 @@ def test_sumo_runs_the_config_without_warnings():
     res = subprocess.run([str(sumo_bin), "-c", str(net.I80_SUMOCFG), "--end", "5"],
                          capture_output=True, text=True, check=True)
     assert "Warning" not in res.stderr and "Error" not in res.stderr
+
+
+def test_lane_from_y_boundaries_belong_to_the_lane_on_the_right():
+    from preprocessing.grouped import Groups
+    from preprocessing.steps import lanes_from_position
+
+    k = np.arange(0, 8)
+    on_line = -k * net.LANE_WIDTH_M
+    assert (net.lane_from_y(on_line) == k + 1).all()            # y = 0 is lane 1, y = -W lane 2, ...
+    assert (net.lane_from_y(on_line + 1e-9) == k).all()         # just left of a line: the lane to its left
+    assert (net.lane_from_y(net.lane_center_y(np.arange(1, 8))) == np.arange(1, 8)).all()
+    # the pipeline's lanes (no hysteresis) use the same convention: lane 7 is the ramp on the merge
+    y = on_line[1:7]
+    g = Groups.from_ids(np.arange(y.size))
+    assert (lanes_from_position(np.full(y.size, 100.0), y, g, 0.0) == [2, 3, 4, 5, 6, 7]).all()
+    assert (lanes_from_position(np.full(y.size, 300.0), y, g, 0.0) == [2, 3, 4, 5, 6, 9]).all()
