@@ -60,7 +60,11 @@ class SynthConfig:
     truck_share: float = 0.04
     motorcycle_share: float = 0.01
     bottleneck_speed_mps: float = 5.8
-    """Speed limit set on i80_down once recording starts: the queue grows upstream from there."""
+    """Speed limit set on i80_down from ``bottleneck_from_s``: the queue grows upstream from there."""
+    bottleneck_from_s: float | None = None
+    """Simulation time (s) from which the bottleneck applies; None: once recording starts."""
+    record_x_m: tuple[float, float] = (0.0, net.STUDY_LENGTH_M)
+    """Vehicles are recorded while their front's x (m) lies in this range (default: the study area)."""
     period: str = "0400-0415"
     first_frame: int = 12
     seed: int = 0
@@ -118,8 +122,8 @@ def _routes_xml(cfg: SynthConfig) -> str:
 def simulate(cfg: SynthConfig, progress: bool = True) -> pd.DataFrame:
     """Run SUMO and return the truth: one row per vehicle and 0.1 s frame inside the study area.
 
-    Columns: sumo_id, true_id, frame, x_m, y_m, speed_mps, accel_mps2, length_m, width_m,
-    v_class, lane. libsumo holds one simulation per process and a second start silently replaces
+    Columns: sumo_id, true_id, frame, x_m, y_m, heading_rad, speed_mps, accel_mps2, length_m,
+    width_m, v_class, lane. libsumo holds one simulation per process and a second start silently replaces
     the first, so when this process already runs one (an environment, say) the simulation runs in
     a fresh child process instead.
     """
@@ -145,12 +149,15 @@ def _simulate_here(cfg: SynthConfig, progress: bool) -> pd.DataFrame:
                      "--time-to-teleport", "-1", "--collision.action", "none",
                      "--lanechange.duration", "3", "--step-method.ballistic", "true",
                      "--default.speeddev", "0.1"])
-    variables = [tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ACCELERATION]
+    variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ACCELERATION]
     dims: dict[str, tuple[float, float, int]] = {}
     class_of = {vc: cls for _, vc, cls, *_ in VEHICLE_TYPES}
-    cols: dict[str, list] = {k: [] for k in ("sumo_id", "frame", "x_m", "y_m", "speed_mps", "accel_mps2")}
+    cols: dict[str, list] = {k: [] for k in ("sumo_id", "frame", "x_m", "y_m", "angle_deg", "speed_mps",
+                                             "accel_mps2")}
     n_warm = int(round(cfg.warmup_s / FRAME_S))
     n_steps = n_warm + int(round(cfg.duration_s / FRAME_S))
+    n_bottleneck = n_warm if cfg.bottleneck_from_s is None else int(round(cfg.bottleneck_from_s / FRAME_S))
+    x_lo, x_hi = cfg.record_x_m
     try:
         for step in tqdm(range(n_steps), desc="SUMO", unit="step", disable=not progress,
                          mininterval=1.0, leave=False):
@@ -159,7 +166,7 @@ def _simulate_here(cfg: SynthConfig, progress: bool) -> pd.DataFrame:
                 traci.vehicle.subscribe(vid, variables)
                 dims[vid] = (traci.vehicle.getLength(vid), traci.vehicle.getWidth(vid),
                              class_of[traci.vehicle.getVehicleClass(vid)])
-            if step == n_warm:
+            if step == n_bottleneck:
                 for edge_lane in range(net.MAINLINE_LANES):
                     traci.lane.setMaxSpeed(f"{net.EDGE_DOWN}_{edge_lane}", cfg.bottleneck_speed_mps)
             if step < n_warm:
@@ -167,16 +174,18 @@ def _simulate_here(cfg: SynthConfig, progress: bool) -> pd.DataFrame:
             frame = cfg.first_frame + step - n_warm
             for vid, res in traci.vehicle.getAllSubscriptionResults().items():
                 x, y = res[tc.VAR_POSITION]
-                if 0.0 <= x <= net.STUDY_LENGTH_M:
+                if x_lo <= x <= x_hi:
                     cols["sumo_id"].append(vid)
                     cols["frame"].append(frame)
                     cols["x_m"].append(x)
                     cols["y_m"].append(y)
+                    cols["angle_deg"].append(res[tc.VAR_ANGLE])
                     cols["speed_mps"].append(res[tc.VAR_SPEED])
                     cols["accel_mps2"].append(res[tc.VAR_ACCELERATION])
     finally:
         traci.close()
     truth = pd.DataFrame(cols)
+    truth.insert(4, "heading_rad", net.sumo_angle_to_heading(truth.pop("angle_deg").to_numpy()))
     d = np.array([dims[v] for v in truth["sumo_id"].unique()]) if len(truth) else np.zeros((0, 3))
     lookup = pd.DataFrame(d, columns=["length_m", "width_m", "v_class"], index=truth["sumo_id"].unique())
     truth = truth.join(lookup, on="sumo_id")
@@ -354,7 +363,7 @@ def synthesise(out_dir: Path, cfg: SynthConfig, force: bool = False, progress: b
     bar.update()
     write_text(paths["truth_txt"], format_raw_txt(true_raw))
     with atomic_path(paths["truth"]) as tmp:
-        truth.drop(columns="sumo_id").to_parquet(tmp, index=False)
+        truth.drop(columns=["sumo_id", "heading_rad"]).to_parquet(tmp, index=False)
     bar.update()
     bar.close()
     write_json(paths["config"], {"synth": asdict(cfg), "rows": len(raw), "truth_rows": len(truth),
