@@ -7,7 +7,6 @@ SUMO what to do with the ego before the simulation step, and reads the pose back
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -57,11 +56,6 @@ def add_ego(scene: Scene) -> tuple[float, float, float]:
     return x, y, float(net.heading_to_sumo_angle(scene.ego_heading[0]))
 
 
-def sumo_angle(heading_rad: float) -> float:
-    """SUMO's navigational angle (deg) of a network heading, for one vehicle."""
-    return (90.0 - math.degrees(heading_rad)) % 360.0
-
-
 class Driver(ABC):
     """Interface of the ego's driver. The default SUMO side places the ego exactly at each pose
     (``moveToXY`` with ``keepRoute=2``, its own speed and lane-change models off)."""
@@ -84,7 +78,7 @@ class Driver(ABC):
 
     def command(self, ego: EgoState) -> None:
         """What SUMO must do with the ego before the simulation step: place it at ``ego``."""
-        libsumo.vehicle.moveToXY(EGO, "", -1, ego.x, ego.y, sumo_angle(ego.heading), 2)
+        libsumo.vehicle.moveToXY(EGO, "", -1, ego.x, ego.y, float(net.heading_to_sumo_angle(ego.heading)), 2)
 
     def observed(self, ego: EgoState, k: int, gone: bool) -> EgoState:
         """The ego's pose once SUMO has stepped to step ``k`` (``gone``: it left the network)."""

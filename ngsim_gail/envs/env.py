@@ -6,17 +6,20 @@ Episode
 reloads SUMO (``libsumo.load``, no new process) at the scene's start time and inserts every
 vehicle recorded at the first frame, the ego at its recorded pose. Each ``step``:
 
-1. the ego's next pose comes from the ``driver``: ``"policy"`` integrates the action with the
-   kinematic model of :mod:`~ngsim_gail.envs.kinematics`; ``"expert"`` takes the recording's next
-   pose (the action is checked, then ignored; ``info["expert_action"]`` is the recording's action);
-   ``"sumo"`` lets SUMO's own car-following and lane-change models drive it;
-2. the background moves: ``"replay"`` places each vehicle exactly at its recorded position and
-   heading (``moveToXY`` with ``keepRoute=2``, its own speed and lane-change models off),
-   inserting it at its first frame and removing it after its last; ``"reactive"`` inserts each
-   vehicle at its recorded time, position and speed and then leaves it to SUMO's models, so it
-   reacts to the ego;
+1. the ego's next pose comes from the ``driver`` (a :class:`~ngsim_gail.envs.drivers.Driver`,
+   named by a string of :data:`~ngsim_gail.envs.drivers.DRIVERS`): ``"policy"`` integrates the
+   action with the kinematic model of :mod:`~ngsim_gail.envs.kinematics`; ``"expert"`` takes the
+   recording's next pose (the action is checked, then ignored; ``info["expert_action"]`` is the
+   recording's action); ``"sumo"`` lets SUMO's own car-following and lane-change models drive it;
+2. the background moves (a :class:`~ngsim_gail.envs.backgrounds.Background`, named by a string
+   of :data:`~ngsim_gail.envs.backgrounds.BACKGROUNDS`): ``"replay"`` places each vehicle
+   exactly at its recorded position and heading (``moveToXY`` with ``keepRoute=2``, its own speed
+   and lane-change models off), inserting it at its first frame and removing it after its last;
+   ``"reactive"`` inserts each vehicle at its recorded time, position and speed and then leaves it
+   to SUMO's models, so it reacts to the ego;
 3. SUMO advances 0.1 s, the env checks that no vehicle teleported, vanished or failed to insert,
-   and computes the 51 features of Table 4.1 (:data:`FEATURE_NAMES`).
+   and computes the 51 features of Table 4.1 (:data:`FEATURE_NAMES`, positions in
+   :data:`~ngsim_gail.envs.features.FEATURE_INDEX`).
 
 Any of the collision, off-road and reversing flags terminates the episode; reaching ``horizon``
 steps truncates it. The env gives no reward (always 0.0): the learner supplies it.
