@@ -306,8 +306,7 @@ def corrupt(truth: pd.DataFrame, cfg: SynthConfig) -> tuple[pd.DataFrame, np.nda
     accel = np.clip(accel, -sat, sat)
     # lane ids from the noisy lateral position, plus flicker near the lane lines
     lane = lanes_from_position(truth["x_m"].to_numpy(), y, g, 0.0).astype(np.int64)
-    depth = -y / net.LANE_WIDTH_M
-    frac = depth - np.floor(depth)
+    frac = -y / net.LANE_WIDTH_M - (net.lane_from_y(y) - 1)  # lane-widths into the lane from its left line
     near = np.minimum(frac, 1 - frac) * net.LANE_WIDTH_M < cfg.flicker_band_m
     flick = near & (rng.random(y.size) < cfg.flicker_prob) & (lane <= net.MAINLINE_LANES)
     other = np.where(frac < 0.5, lane - 1, lane + 1)

@@ -2,6 +2,7 @@
 error in ``info`` and the feature index, in real SUMO."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from env_fixtures import LANE, three_car_scene
@@ -118,3 +119,15 @@ def test_position_error_is_zero_for_the_expert_in_replay_and_the_distance_otherw
         assert i["position_error_m"] == pytest.approx(np.hypot(i["ego_x_m"] - i["recorded_x_m"],
                                                                i["ego_y_m"] - i["recorded_y_m"]))
     assert infos[0]["position_error_m"] == 0.0 and infos[-1]["position_error_m"] > 1.0
+
+
+def test_test_scenes_derive_acceleration_by_the_pipelines_central_differences():
+    from ngsim_gail.envs.scenes import complete_schema
+
+    t = np.arange(30) * 0.1
+    speed = 10.0 + 0.5 * t ** 2                      # dv/dt = t, exactly by central differences
+    df = complete_schema(pd.DataFrame({"vehicle_id": 1, "frame": np.arange(30), "x_m": 100.0 + 10.0 * t,
+                                       "y_m": LANE[2] - 1.83, "heading_rad": 0.0, "speed_mps": speed,
+                                       "length_m": 4.6, "width_m": 1.8, "v_class": 2}))
+    np.testing.assert_allclose(df["accel_mps2"].to_numpy()[1:-1], t[1:-1], atol=1e-9)
+    assert (df["lane"] == 3).all()                  # on the line between lanes 2 and 3: lane 3
