@@ -120,12 +120,13 @@ def _routes_xml(cfg: SynthConfig) -> str:
 
 
 def simulate(cfg: SynthConfig, progress: bool = True) -> pd.DataFrame:
-    """Run SUMO and return the truth: one row per vehicle and 0.1 s frame inside the study area.
+    """Run SUMO and return the truth: one row per vehicle and 0.1 s frame inside
+    ``cfg.record_x_m`` (the study area by default).
 
     Columns: sumo_id, true_id, frame, x_m, y_m, heading_rad, speed_mps, accel_mps2, length_m,
-    width_m, v_class, lane. libsumo holds one simulation per process and a second start silently replaces
-    the first, so when this process already runs one (an environment, say) the simulation runs in
-    a fresh child process instead.
+    width_m, v_class, lane. libsumo holds one simulation per process and a second start silently
+    replaces the first, so when this process already runs one (an environment, say) the
+    simulation runs in a fresh child process instead.
     """
     import libsumo
 

@@ -109,11 +109,6 @@ class Trajectories:
         self.first_row = pd.Series(first_row, index=ids)
         self._starts_on_road: pd.Series | None = None
 
-    @property
-    def vehicle_ids(self) -> np.ndarray:
-        """Sorted ids of the recorded vehicles."""
-        return self.first_frame.index.to_numpy()
-
     def sumo_ids(self, rows) -> list[str]:
         """SUMO ids (the vehicle ids as strings) of rows ``rows`` (a slice, mask or index array)."""
         return self._id_str[self._id_index[rows]].tolist()
