@@ -116,7 +116,7 @@ def test_vanished_vehicle_is_an_error_and_reset_works_afterwards(traffic):
     with NgsimI80Env(traffic, horizon=20, driver="expert") as env:
         env.reset(seed=0)
         env.step(ZERO)
-        victim = env._scene.bg.ids[env._scene.bg.step_rows[2]][0]
+        victim = env.scene.bg.ids[env.scene.bg.step_rows[2]][0]
         libsumo.vehicle.remove(victim)  # as if SUMO had dropped it
         with pytest.raises(SimulationError, match=rf"SUMO failed on vehicle {victim} at t=0.2 s"):
             env.step(ZERO)

@@ -24,7 +24,7 @@ def test_replay_places_every_vehicle_exactly_and_inserts_and_removes_on_time(tra
     ego = busy_ego(traffic, 40)
     with NgsimI80Env(traffic, ego_id=ego, t_start_s=0.0, horizon=40, driver="expert") as env:
         env.reset(seed=0)
-        scene = env._scene
+        scene = env.scene
         assert scene.n_background > 100
         assert sum(map(len, scene.bg.enter[1:])) > 0 and sum(map(len, scene.bg.leave)) > 0
         for k in range(1, 41):
@@ -48,7 +48,7 @@ def test_policy_fed_the_expert_actions_reproduces_speed_and_heading(traffic):
         for _ in range(29):
             _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
             actions.append(info["expert_action"])
-        recorded = env._scene
+        recorded = env.scene
     with NgsimI80Env(traffic, ego_id=ego, t_start_s=0.0, horizon=30, driver="policy") as env:
         env.reset(seed=0)
         for k, a in enumerate(actions, start=1):
@@ -78,7 +78,7 @@ def test_reactive_background_is_driven_by_sumo(traffic):
     ego = busy_ego(traffic, 30)
     with NgsimI80Env(traffic, ego_id=ego, t_start_s=0.0, horizon=30, background="reactive") as env:
         obs, _ = env.reset(seed=0)
-        scene = env._scene
+        scene = env.scene
         for _ in range(30):
             obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
             if term or trunc:
@@ -172,6 +172,6 @@ def test_random_ego_fits_a_given_window(traffic):
     with NgsimI80Env(traffic, t_start_s=3.0, horizon=40, driver="expert") as env:
         for seed in range(3):
             _, info = env.reset(seed=seed)
-            assert info["time_s"] == pytest.approx(3.0) and env._scene.t0_s == pytest.approx(3.0)
+            assert info["time_s"] == pytest.approx(3.0) and env.scene.t0_s == pytest.approx(3.0)
             rec = traffic[traffic["vehicle_id"] == info["ego_id"]]
             assert rec["time_s"].min() <= 3.0 + 1e-9 and rec["time_s"].max() >= 7.0 - 1e-9

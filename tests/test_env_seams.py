@@ -4,11 +4,22 @@ error in ``info`` and the feature index, in real SUMO."""
 import numpy as np
 import pandas as pd
 import pytest
-
 from env_fixtures import LANE, three_car_scene
-from ngsim_gail.envs import (BACKGROUNDS, DRIVERS, FEATURE_INDEX, FEATURE_NAMES, ExpertDriver, PolicyDriver,
-                             ReactiveBackground, ReplayBackground, SceneError, SumoDriver, feature_index,
-                             feature_names)
+
+from ngsim_gail.envs import (
+    BACKGROUNDS,
+    DRIVERS,
+    FEATURE_INDEX,
+    FEATURE_NAMES,
+    ExpertDriver,
+    PolicyDriver,
+    ReactiveBackground,
+    ReplayBackground,
+    SceneError,
+    SumoDriver,
+    feature_index,
+    feature_names,
+)
 from ngsim_gail.envs.drivers import EgoState
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.scenes import straight_scene

@@ -46,6 +46,7 @@ class Background(ABC):
     name: str = ""
     """The env's ``background`` string."""
 
+    @abstractmethod
     def start(self, scene: Scene, reach_m: float) -> None:
         """Once the ego is in SUMO at reset: prepare to report the vehicles within ``reach_m``
         of the ego."""
@@ -71,6 +72,9 @@ class ReplayBackground(Background):
     own models off), inserted at its first frame and removed after its last."""
 
     name = "replay"
+
+    def start(self, scene, reach_m):
+        pass  # the recording says where everyone is
 
     def step(self, scene, k):
         return replay_step(scene, k)

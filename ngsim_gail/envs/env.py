@@ -313,7 +313,7 @@ class NgsimI80Env(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self._scene is None:
             return None
-        from .render import draw_frame  # noqa: PLC0415  (matplotlib only when rendering)
+        from .render import draw_frame  # matplotlib only when rendering
 
         scene, ego = self._scene, self.ego
         k = min(self._k, self.horizon)

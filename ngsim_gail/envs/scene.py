@@ -17,8 +17,8 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
+from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.schema import FRAME_S
 
 from .geometry import box_centres
