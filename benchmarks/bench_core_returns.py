@@ -34,7 +34,7 @@ def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, 
     policy = load_policy(checkpoint)
     torch.manual_seed(seed)  # sampled actions draw from torch's RNG: the same episodes on every run
     env = make_env_fn(env_id, {})()
-    act = lambda obs: policy.act(np.asarray(obs, np.float32), deterministic)  # noqa: E731
+    act = lambda obs: policy.act(np.asarray(obs, np.float32), deterministic)
     returns = [run_episode(env, act, seed + k).total_return for k in range(episodes)]
     env.close()
     return float(np.mean(returns))

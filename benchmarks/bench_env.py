@@ -1,8 +1,8 @@
 """Speed of the NgsimI80 environment against a bare libsumo replay of the same scene.
 
 Prints: env steps/s (ego + features + checks) and bare-replay steps/s measured back to back, in
-pairs, in the same process on the same scene (the machine is shared and noisy), their ratio, the reset time, one 20-beam lidar scan against
-150 vehicles (numpy vs. a shapely reference), and the machine's load.
+pairs, in the same process on the same scene (the machine is shared and noisy), their ratio, the reset
+time, one 20-beam lidar scan against 150 vehicles (numpy vs. a shapely reference), and the machine's load.
 
     .venv/bin/python benchmarks/bench_env.py [--pairs 10] [--horizon 150] [--seed 0]
 

@@ -23,8 +23,8 @@ import pandas as pd
 
 from preprocessing.grouped import Groups, gradient
 from preprocessing.ngsim_io import to_network_frame
-from preprocessing.quality import cleaned_view, indicators, raw_view
 from preprocessing.pipeline import clean
+from preprocessing.quality import cleaned_view, indicators, raw_view
 from preprocessing.smoothing import SmootherConfig
 from preprocessing.steps import CleanConfig
 from preprocessing.synth import SynthConfig, corrupt, simulate
@@ -73,7 +73,8 @@ def main() -> None:
     print(f"\n{'data':32s} {'position RMSE m':>16s} {'speed RMSE m/s':>15s} {'accel RMSE m/s2':>16s}")
     for name, r in results.items():
         print(f"{name:32s} {r['position_m']:16.3f} {r['speed_mps']:15.3f} {r['accel_mps2']:16.3f}")
-    raw_r, sg, default = results["raw (v_Vel, v_Acc as given)"], results["Savitzky-Golay (21, 3)"], results["default pipeline"]
+    raw_r, sg = results["raw (v_Vel, v_Acc as given)"], results["Savitzky-Golay (21, 3)"]
+    default = results["default pipeline"]
     checks = {
         "default accel RMSE / raw accel RMSE <= 0.25": default["accel_mps2"] / raw_r["accel_mps2"],
         "default accel RMSE / Savitzky-Golay(21,3) accel RMSE <= 1": default["accel_mps2"] / sg["accel_mps2"],
@@ -88,7 +89,8 @@ def main() -> None:
     truth_view = pd.DataFrame({"key": truth["true_id"], "frame": truth["frame"], "x_m": truth["x_m"],
                                "y_m": truth["y_m"], "speed_mps": truth["speed_mps"],
                                "accel_mps2": truth["accel_mps2"], "lane": truth["lane"],
-                               "jerk_mps3": gradient(truth["accel_mps2"].to_numpy(), truth["frame"].to_numpy() * 0.1, g)})
+                               "jerk_mps3": gradient(truth["accel_mps2"].to_numpy(),
+                                                     truth["frame"].to_numpy() * 0.1, g)})
     table = {"raw": indicators(raw_view(si)), "default pipeline": indicators(cleaned_view(default_cleaned)),
              "truth": indicators(truth_view)}
     print(f"\n{'indicator':44s} {'raw':>9s} {'cleaned':>9s} {'truth':>9s}")

@@ -23,7 +23,7 @@ class Groups:
     code: np.ndarray
 
     @classmethod
-    def from_ids(cls, ids: np.ndarray) -> "Groups":
+    def from_ids(cls, ids: np.ndarray) -> Groups:
         """Groups from a per-row id column in which each trajectory's rows are contiguous."""
         ids = np.asarray(ids)
         n = ids.size

@@ -9,16 +9,16 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict
-from typing import Callable, Iterable
 
-import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
 from ngsim_gail.base.errors import BadInputError
-from . import steps as st
 from ngsim_gail.base.schema import CLEAN_COLUMNS, FRAME_S
+
+from . import steps as st
 from .steps import CleanConfig
 
 Step = Callable[[pd.DataFrame, CleanConfig], "tuple[pd.DataFrame, dict]"]

@@ -21,13 +21,14 @@ import matplotlib
 import matplotlib.ticker
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from .grouped import Groups, backward_difference, count_changes  # noqa: E402
-from ngsim_gail.base.outputs import atomic_path, write_json, write_text  # noqa: E402
-from ngsim_gail.base.schema import FRAME_S  # noqa: E402
+from ngsim_gail.base.outputs import atomic_path, write_json, write_text
+from ngsim_gail.base.schema import FRAME_S
+
+from .grouped import Groups, backward_difference, count_changes
 
 ACCEL_LIMIT_MPS2 = 3.0
 JERK_LIMIT_MPS3 = 15.0
@@ -140,7 +141,8 @@ def report_markdown(report: dict) -> str:
                      f"{r['rows_out']:,} | {r['seconds']:.2f} | {counts} |")
     worst = next((r.get("worst_overlaps") for r in report["steps"] if r["step"] == "neighbours"), None)
     if worst:
-        lines += ["", "## Worst leader/follower overlaps", "", "| follower | leader | min gap (m) |", "|---:|---:|---:|"]
+        lines += ["", "## Worst leader/follower overlaps", "", "| follower | leader | min gap (m) |",
+                  "|---:|---:|---:|"]
         lines += [f"| {w['follower']} | {w['leader']} | {w['gap_m']:.2f} |" for w in worst]
     lines += ["", "## Plots", "", "![acceleration](accel_hist.png)", "![jerk](jerk_hist.png)",
               "![example vehicle](example_vehicle.png)", "![time-space](time_space.png)", ""]

@@ -18,7 +18,6 @@ import numpy as np
 import pandas as pd
 
 import sumo_networks as net
-
 from ngsim_gail.base.outputs import write_text
 
 SUMO_VCLASS = {1: "motorcycle", 2: "passenger", 3: "truck"}

@@ -22,8 +22,9 @@ import numpy as np
 from scipy import signal
 
 from ngsim_gail.base.errors import BadInputError
-from .grouped import Groups, local_polynomial_filter, symmetric_kernel_filter
 from ngsim_gail.base.schema import FRAME_S
+
+from .grouped import Groups, local_polynomial_filter, symmetric_kernel_filter
 
 SMOOTHERS: tuple[str, ...] = ("local_quadratic", "sema", "savgol", "butterworth", "none")
 

@@ -14,11 +14,20 @@ import numpy as np
 import pandas as pd
 
 import sumo_networks as net
-
-from .grouped import (Groups, angle_gradient, count_changes, dilate, forward_fill, gradient,
-                      interpolate_rows,
-                      local_polynomial_filter, segment_sum, symmetric_kernel_filter)
 from ngsim_gail.base.schema import FRAME_S
+
+from .grouped import (
+    Groups,
+    angle_gradient,
+    count_changes,
+    dilate,
+    forward_fill,
+    gradient,
+    interpolate_rows,
+    local_polynomial_filter,
+    segment_sum,
+    symmetric_kernel_filter,
+)
 from .smoothing import SmootherConfig, savgol, smooth
 
 

@@ -15,7 +15,6 @@ layout, then corrupted with the raw data's known errors (REFERENCE.md §1).
 
 from __future__ import annotations
 
-import os
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -24,13 +23,13 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
+from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.outputs import atomic_path, refuse_existing, write_json, write_text
+from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 
 from .grouped import Groups, symmetric_kernel_filter
 from .ngsim_io import format_raw_txt, period_epoch_ms
-from ngsim_gail.base.outputs import atomic_path, refuse_existing, write_json, write_text
-from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 from .steps import lanes_from_position, leaders_and_followers
 
 ACC_SATURATION_FTPS2 = 11.2
@@ -114,7 +113,8 @@ def _routes_xml(cfg: SynthConfig) -> str:
   <route id="r_main" edges="{' '.join(net.ROUTE_MAINLINE)}"/>
   <route id="r_ramp" edges="{' '.join(net.ROUTE_RAMP)}"/>
 {flows}
-  <flow id="ramp" type="mix" route="r_ramp" begin="0" end="{end}" probability="{cfg.ramp_veh_per_h / 3600.0:.5f}" departLane="0" departSpeed="desired"/>
+  <flow id="ramp" type="mix" route="r_ramp" begin="0" end="{end}"
+        probability="{cfg.ramp_veh_per_h / 3600.0:.5f}" departLane="0" departSpeed="desired"/>
 </routes>
 """
 

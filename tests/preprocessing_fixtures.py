@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from preprocessing.ngsim_io import COMBINED_COLUMNS
 from ngsim_gail.base.schema import RAW_COLUMNS
+from preprocessing.ngsim_io import COMBINED_COLUMNS
 from preprocessing.synth import SynthConfig, synthesise
 
 SMALL_SYNTH = SynthConfig(duration_s=60.0, warmup_s=40.0, seed=3)

@@ -3,17 +3,23 @@ weight clipping, the gradient penalty and the reward transforms."""
 
 from __future__ import annotations
 
+import core_fixtures  # noqa: F401  (one torch thread per test worker)
 import numpy as np
 import pytest
 import torch
 from torch.distributions import kl_divergence
 
-import core_fixtures  # noqa: F401  (one torch thread per test worker)
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import CategoricalMLPPolicy, GaussianMLPPolicy, RunningMeanStd
-from ngsim_gail.core.trpo import (conjugate_gradient, fisher_vector_product, flat_grad, flat_params,
-                                  set_flat_params, trpo_step)
+from ngsim_gail.core.trpo import (
+    conjugate_gradient,
+    fisher_vector_product,
+    flat_grad,
+    flat_params,
+    set_flat_params,
+    trpo_step,
+)
 
 
 @pytest.fixture(autouse=True)

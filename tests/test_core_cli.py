@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-
 from core_fixtures import write_cartpole_expert
+
 from ngsim_gail.cli.core import main  # the core's commands alone (ngsim_gail.cli adds other parts')
 from ngsim_gail.core.expert_data import load_expert_data
 

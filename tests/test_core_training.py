@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-
 from core_fixtures import small_config, write_cartpole_expert
+
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.config import Config, ConfigError
 from ngsim_gail.core.expert_data import ExpertDataError, load_expert_data, write_expert_data
@@ -257,7 +257,8 @@ def test_run_starts_from_init_policy_and_can_keep_its_observation_statistics(tmp
     Trainer(cfg.replace(update_obs_stats=True), tmp_path / "third", log=quiet).train()
     assert load_policy(tmp_path / "third" / "checkpoint.pt").obs_rms.count > start.obs_rms.count
     row = pd.read_csv(tmp_path / "third" / "metrics.csv").iloc[-1]
-    assert row["sampling_s"] > 0 and row["learning_s"] > 0 and row["sampling_s"] + row["learning_s"] <= row["wall_time_s"] + 1e-3
+    assert row["sampling_s"] > 0 and row["learning_s"] > 0
+    assert row["sampling_s"] + row["learning_s"] <= row["wall_time_s"] + 1e-3
 
 
 def test_init_policy_of_another_shape_is_refused_before_anything_is_written(tmp_path):

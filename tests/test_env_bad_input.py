@@ -5,8 +5,8 @@ import libsumo
 import numpy as np
 import pandas as pd
 import pytest
-
 from env_fixtures import LANE, three_car_scene
+
 from ngsim_gail.envs import SceneError, SimulationError, SumoStartError
 from ngsim_gail.envs import sumo as sumo_session
 from ngsim_gail.envs.env import NgsimI80Env

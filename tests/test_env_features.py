@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import shapely
-
 from env_fixtures import LANE, three_car_scene
+
 from ngsim_gail.envs import FEATURE_INDEX, FEATURE_NAMES, geometry
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.scenes import straight_scene
@@ -67,14 +67,15 @@ def test_driving_into_a_stopped_car_is_a_collision():
                             {"id": 2, "x_m": 112.0, "y_m": LANE[4], "speed_mps": 0.0}], 40)
     with NgsimI80Env(scene, ego_id=1, horizon=30) as env:
         env.reset(seed=0)
-        for k in range(30):
+        k, term = -1, False
+        while not term and k < 29:
+            k += 1
             obs, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
-            if term:
-                break
         assert term and obs[F["collision"]] == 1.0 and not obs[F["offroad"]]
         # 7.4 m from the ego's front to the stopped car's rear: hit during the 8th step
         assert k == 7
-        ego = shapely.Polygon(geometry.box_corners(*geometry.box_centres(info["ego_x_m"], info["ego_y_m"], 0.0, 4.6), 0.0, 4.6, 1.8))
+        centre = geometry.box_centres(info["ego_x_m"], info["ego_y_m"], 0.0, 4.6)
+        ego = shapely.Polygon(geometry.box_corners(*centre, 0.0, 4.6, 1.8))
         other = shapely.Polygon(geometry.box_corners(112.0 - 2.3, LANE[4], 0.0, 4.6, 1.8))
         assert ego.intersects(other)
         assert info["leader_gap_m"] < 0.0

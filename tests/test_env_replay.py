@@ -3,7 +3,6 @@
 import gymnasium as gym
 import libsumo
 import numpy as np
-import pandas as pd
 import pytest
 from gymnasium.utils.env_checker import check_env
 

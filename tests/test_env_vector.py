@@ -11,7 +11,6 @@ from ngsim_gail.envs.env import NgsimI80Env
 
 def _make(path):
     def make():
-        import ngsim_gail.envs  # noqa: F401  (registers the id in the worker)
         return gym.make("NgsimI80-v0", trajectories=str(path), horizon=10, driver="expert")
     return make
 

@@ -1,7 +1,7 @@
 """The committed I-80 network matches the documented geometry and loads in SUMO."""
 
-import subprocess
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -42,14 +42,16 @@ def test_rebuild_reproduces_committed_network(tmp_path):
     src = Path(net.I80_DIR)
     for f in ("i80.nod.xml", "i80.edg.xml", "i80.con.xml", "build.sh"):
         shutil.copy(src / f, tmp_path / f)
-    import os, sumo
+    import os
+
+    import sumo
     env = dict(os.environ, NETCONVERT=str(Path(sumo.SUMO_HOME) / "bin" / "netconvert"))
     subprocess.run(["bash", str(tmp_path / "build.sh")], check=True, capture_output=True, env=env)
     rebuilt = sumolib.net.readNet(str(tmp_path / "i80.net.xml"))
     committed = sumolib.net.readNet(str(net.I80_NET))
     for edge in committed.getEdges():
         other = rebuilt.getEdge(edge.getID())
-        assert [l.getShape() for l in edge.getLanes()] == [l.getShape() for l in other.getLanes()]
+        assert [lane.getShape() for lane in edge.getLanes()] == [lane.getShape() for lane in other.getLanes()]
 
 
 def test_sumo_runs_the_config_without_warnings():

@@ -36,7 +36,8 @@ def test_extract_then_bc_then_evaluate(extracted, tmp_path, capsys):
 
 def test_outputs_are_kept_without_force(extracted, capsys):
     path, experts = extracted
-    rc = main(["ngsim", "extract", "--trajectories", str(path), "--egos", "1", "--horizon", "50", "--out", str(experts)])
+    rc = main(["ngsim", "extract", "--trajectories", str(path), "--egos", "1", "--horizon", "50",
+               "--out", str(experts)])
     assert rc == 2 and "--force" in capsys.readouterr().err
 
 

@@ -26,7 +26,8 @@ def test_run_study_writes_report_table_plots_and_fcd(tmp_path):
     assert sum(1 for _ in paths["fcd"].rglob("rollout-*.xml.gz")) == 2 + 2 + 2 + 2 + 2  # human + 4 models
     assert json.loads((tmp_path / "study.json").read_text())["config"]["train_steps"] == 200
     assert (tmp_path / "train" / "timing.csv").is_file() and paths["rwse_plot"].stat().st_size > 0
-    assert paths["routes"].read_text().count("<vehicle ") == pd.read_parquet(paths["trajectories"])["vehicle_id"].nunique()
+    vehicles = pd.read_parquet(paths["trajectories"])["vehicle_id"].nunique()
+    assert paths["routes"].read_text().count("<vehicle ") == vehicles
     with pytest.raises(FileExistsError, match="--force"):
         run_study(tmp_path, seed=1, config=cfg, progress=False, log=lines.append)
 

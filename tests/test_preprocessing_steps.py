@@ -8,10 +8,10 @@ import pytest
 from scipy import signal
 
 import sumo_networks as net
+from ngsim_gail.base.schema import CLEAN_COLUMNS
 from preprocessing import steps as st
 from preprocessing.grouped import Groups, forward_fill, gradient, interpolate_rows
 from preprocessing.pipeline import STEPS, clean
-from ngsim_gail.base.schema import CLEAN_COLUMNS
 from preprocessing.smoothing import SmootherConfig, butterworth, savgol, sema, smooth
 from preprocessing.steps import CleanConfig
 
@@ -25,7 +25,8 @@ def _traj(vid, n, x0=0.0, v=10.0, lane=3, frame0=0, accel=0.0, rng=None, noise=0
     if rng is not None:
         x = x + rng.normal(0, noise, n)
         y = y + rng.normal(0, noise / 2, n)
-    d = {"source_id": vid, "frame": frame0 + np.arange(n), "global_time_ms": 1_113_433_135_000 + (frame0 + np.arange(n)) * 100,
+    frames = frame0 + np.arange(n)
+    d = {"source_id": vid, "frame": frames, "global_time_ms": 1_113_433_135_000 + frames * 100,
          "x_m": x, "y_m": y, "raw_speed_mps": v + accel * t, "raw_accel_mps2": np.full(n, accel),
          "raw_lane": np.full(n, lane, dtype=np.int8), "length_m": 4.5, "width_m": 1.8,
          "v_class": np.int8(2), "raw_leader": 0, "raw_follower": 0, "period": "0400-0415"}
@@ -105,7 +106,8 @@ def test_group_helpers():
     t = np.array([0, 0.1, 0.2, 0, 0.1])
     assert np.allclose(gradient(np.array([0, 1, 2, 10, 30.0]), t, g), [10, 10, 10, 200, 200])
     assert forward_fill(np.arange(5), np.array([0, 1, 0, 0, 1], bool), g).tolist() == [1, 1, 1, 4, 4]
-    assert interpolate_rows(np.array([0, 9, 2, 50, 4.0]), np.array([0, 1, 0, 1, 0], bool), g).tolist() == [0, 1, 2, 4, 4]
+    gaps = np.array([0, 1, 0, 1, 0], bool)
+    assert interpolate_rows(np.array([0, 9, 2, 50, 4.0]), gaps, g).tolist() == [0, 1, 2, 4, 4]
 
 
 # ---------------------------------------------------------------------------------------------

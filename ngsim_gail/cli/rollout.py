@@ -79,7 +79,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="'expert' (the recording), 'sumo' (SUMO's own models) or a policy checkpoint path")
     p.add_argument("--fcd-output", required=True, help="FCD file to write (.xml, .csv or .parquet)")
     p.add_argument("--seed", type=seed, required=True, help="seed of the episode (ego draw, SUMO)")
-    p.add_argument("--t-start", type=float, default=None, help="window start, data time in s (default: ego's first frame)")
+    p.add_argument("--t-start", type=float, default=None,
+                   help="window start, data time in s (default: ego's first frame)")
     p.add_argument("--horizon", type=positive_int, default=100, help="steps of 0.1 s (default 100)")
     p.add_argument("--background", choices=("replay", "reactive"), default="replay")
     p.add_argument("--stochastic", action="store_true", help="sample the policy instead of its mean")

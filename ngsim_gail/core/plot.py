@@ -13,13 +13,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.base.errors import BadInputError
-from ngsim_gail.base.outputs import atomic_path  # noqa: E402
+from ngsim_gail.base.outputs import (
+    atomic_path,
+    refuse_existing,
+)
 
 COLORS = {"gail": "tab:blue", "wgail": "tab:purple", "wgail-gp": "tab:orange", "trpo": "tab:gray"}
 

@@ -21,11 +21,18 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from torch import nn
+from torch.distributions import (
+    AffineTransform,
+    Categorical,
+    Distribution,
+    Independent,
+    Normal,
+    TanhTransform,
+    TransformedDistribution,
+)
 
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
-from torch import nn
-from torch.distributions import (AffineTransform, Categorical, Distribution, Independent, Normal,
-                                 TanhTransform, TransformedDistribution)
 
 
 class RunningMeanStd(nn.Module):

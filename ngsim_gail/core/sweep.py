@@ -18,11 +18,11 @@ import multiprocessing
 import os
 import sys
 import traceback
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.guard import EXIT_FAILED, run_guarded

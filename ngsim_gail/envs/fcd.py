@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 import sumolib
 
-from ngsim_gail.base.errors import InputError
 import sumo_networks as net
+from ngsim_gail.base.errors import InputError
 
 FCD_COLUMNS = {
     "time": "time_s", "id": "vehicle_id", "x": "x_m", "y": "y_m", "angle": "angle_deg",

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+
 def box_centres(x_m, y_m, heading_rad, length_m):
     """Centres ``(cx, cy)`` of the rectangles whose front-bumper centre is ``(x_m, y_m)``."""
     half = 0.5 * np.asarray(length_m, dtype=float)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import libsumo
 
-from ngsim_gail.base.errors import RunFailedError
 import sumo_networks as net
+from ngsim_gail.base.errors import RunFailedError
 
 from .scene import Scene
 

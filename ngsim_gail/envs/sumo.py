@@ -16,8 +16,8 @@ from pathlib import Path
 
 import libsumo
 
-from ngsim_gail.base.errors import RunFailedError
 import sumo_networks as net
+from ngsim_gail.base.errors import RunFailedError
 from ngsim_gail.base.schema import FRAME_S
 
 _owner: object | None = None

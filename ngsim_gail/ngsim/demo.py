@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
 from ngsim_gail.base.errors import RunFailedError
 from ngsim_gail.base.outputs import ensure_dir, refuse_existing, write_json

@@ -66,7 +66,7 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
             for k in ("collision", "offroad")}
     rates = M.event_rates(ever["collision"], ever["offroad"],
                           [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])],
-                          [l[np.isfinite(l)] for l in lanes])
+                          [lane[np.isfinite(lane)] for lane in lanes])
     row.update({"collision_rate": rates.collision, "offroad_rate": rates.offroad,
                 "offroad_duration": float(np.nanmean(rs.series["offroad"])),
                 "hard_brake_rate": rates.hard_brake, "lane_changes_per_rollout": rates.lane_changes_per_rollout})
@@ -112,7 +112,7 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
     write_json(out / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {"driver": m.driver,
                "source": m.source, "deterministic": m.deterministic} for m in models}, **(extra_config or {})})
     write_text(out / "metrics.csv", table.to_csv(index=False))
-    from .plots import plot_distributions, plot_rwse  # noqa: PLC0415  (matplotlib only here)
+    from .plots import plot_distributions, plot_rwse
 
     plot_rwse(table, out / "rwse.png")
     plot_distributions({k: emergent(v) for k, v in sets.items()}, out / "distributions.png")

@@ -129,7 +129,7 @@ def event_rates(collided: np.ndarray, offroad: np.ndarray, accel_mps2: list[np.n
     one array per rollout (its steps). A lane change is a step where the lane id differs from the
     previous step's."""
     steps = np.concatenate([np.asarray(a, dtype=float) for a in accel_mps2]) if accel_mps2 else np.zeros(0)
-    changes = [int(np.count_nonzero(np.diff(np.asarray(l)) != 0)) for l in lanes]
+    changes = [int(np.count_nonzero(np.diff(np.asarray(lane)) != 0)) for lane in lanes]
     return EventRates(
         collision=float(np.mean(collided)) if len(collided) else float("nan"),
         offroad=float(np.mean(offroad)) if len(offroad) else float("nan"),

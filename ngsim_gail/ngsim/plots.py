@@ -7,17 +7,17 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from . import metrics as M  # noqa: E402
+from . import metrics as M
 
 _UNITS = {"position": "m", "speed": "m/s", "lane_offset": "m"}
 
 
 def _save(fig, path: Path) -> Path:
-    from ngsim_gail.base.outputs import atomic_path  # noqa: PLC0415
+    from ngsim_gail.base.outputs import atomic_path
 
     with atomic_path(Path(path)) as tmp:
         fig.savefig(tmp, format="png", dpi=110)

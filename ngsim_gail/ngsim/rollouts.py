@@ -13,17 +13,17 @@ leaves the network. SUMO writes each rollout's FCD file.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
 import torch
 from tqdm.auto import tqdm
 
-from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.base.outputs import write_text
+from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.features import feature_index
 
 from .metrics import inverse_ttc
