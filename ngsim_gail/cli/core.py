@@ -24,7 +24,9 @@ def _train(args: argparse.Namespace, algo: str) -> int:
     cfg = build_config(algo, args.env, args.seed, args.preset, args.steps, args.num_envs, args.vector_env,
                        args.set)
     out = Path(args.out or f"runs/{algo}-{args.env.rpartition(':')[2]}-s{args.seed}")
-    trainer = Trainer(cfg, out, expert=getattr(args, "expert", None), resume=args.resume, force=args.force)
+    expert = getattr(args, "expert", None)
+    trainer = (Trainer.resume(out, cfg, expert) if args.resume else
+               Trainer.new(cfg, out, expert, force=args.force))
     print(f"run {out}: {algo} on {cfg.env_id}, seed {cfg.seed}, {cfg.total_env_steps} env steps, "
           f"{cfg.num_envs} {cfg.vector_env} envs", flush=True)
     row = trainer.train()

@@ -192,6 +192,11 @@ class Config:
         return cls.from_dict(values)
 
     def replace(self, **changes: Any) -> "Config":
+        """A copy with ``changes`` (typed values), validated like a new config."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ConfigError(f"unknown config field(s): {', '.join(unknown)}")
         return dataclasses.replace(self, **changes)
 
 

@@ -48,6 +48,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ngsim_gail.core.divergence import TrainingDiverged
 from ngsim_gail.core.policies import mlp
 
 
@@ -157,7 +158,7 @@ class Discriminator(nn.Module):
             i_p = torch.randperm(len(x_policy), generator=generator)[:n]
             loss, stats = self.loss(x_expert[i_e], x_policy[i_p], generator)
             if not torch.isfinite(loss):
-                raise FloatingPointError(f"{self.algo} discriminator loss is {loss.item()}")
+                raise TrainingDiverged(f"{self.algo} discriminator loss is {loss.item()}")
             self.optimizer.zero_grad()
             loss.backward()
             self.optimizer.step()

@@ -32,6 +32,7 @@ import numpy as np
 from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.outputs import write_bytes
+from ngsim_gail.core.rollout import same_env
 
 FORMAT_VERSION = 1
 REQUIRED = ("observations", "actions", "rewards", "episode_lengths", "episode_terminated",
@@ -78,7 +79,7 @@ class ExpertData:
     def check_env(self, env_id: str, obs_shape: tuple[int, ...], action_shape: tuple[int, ...],
                   source: str | Path = "expert data") -> None:
         """Raise :class:`ExpertDataError` unless this data belongs to ``env_id`` with these shapes."""
-        if _base_id(self.env_id) != _base_id(env_id):
+        if not same_env(self.env_id, env_id):
             raise ExpertDataError(f"{source}: expert data is for env {self.env_id!r}, not {env_id!r}")
         if tuple(self.obs_shape) != tuple(obs_shape):
             raise ExpertDataError(f"{source}: observations have shape {tuple(self.obs_shape)}, "
@@ -86,10 +87,6 @@ class ExpertData:
         if tuple(self.action_shape) != tuple(action_shape):
             raise ExpertDataError(f"{source}: actions have shape {tuple(self.action_shape)}, "
                                   f"env {env_id!r} acts with {tuple(action_shape)}")
-
-
-def _base_id(env_id: str) -> str:
-    return env_id.split(":", 1)[-1]  # "module:Id" and "Id" name the same env
 
 
 def validate(data: ExpertData, source: str | Path = "expert data") -> None:

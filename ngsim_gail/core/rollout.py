@@ -3,12 +3,17 @@
 Environments are Gymnasium vector envs (``sync`` in-process, or ``async``: one process per env, needed
 where an env holds a process-wide simulator such as libsumo) in ``SAME_STEP`` autoreset mode: when an
 episode ends, ``step`` returns the reset observation and puts the episode's final observation in
-``info["final_obs"]``, which is what GAE needs to bootstrap a truncated episode.
+``info["final_obs"]``, which is what GAE needs to bootstrap a truncated episode, and the step's own info
+in ``info["final_info"]``.
+
+Every env of a vector env is wrapped in :class:`EnvTime`, which adds ``info["env_time_s"]``: the wall
+time spent inside that env (its steps and resets) since it was made.
 """
 
 from __future__ import annotations
 
 import importlib
+import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -18,28 +23,29 @@ import torch
 from gymnasium.vector import AutoresetMode
 
 from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.core.divergence import TrainingDiverged
 from ngsim_gail.core.policies import Policy
-
-# Modules of this project that register environments (imported on demand, only if an id is unknown).
-ENV_MODULES = ("ngsim_gail.envs",)
 
 
 class EnvIdError(BadInputError):
     """The env id is not registered in Gymnasium."""
 
 
+def base_env_id(env_id: str) -> str:
+    """The registered id of ``env_id``: ``module:Id`` and ``Id`` name the same env."""
+    return env_id.rpartition(":")[2]
+
+
+def same_env(a: str, b: str) -> bool:
+    """Whether two env ids name the same env (``module:Id`` equals ``Id``)."""
+    return base_env_id(a) == base_env_id(b)
+
+
 def _import_env_modules(env_id: str) -> str:
-    """Import what registers ``env_id`` (``module:Id``'s module, else this project's env modules);
-    return the bare id."""
+    """Import ``module`` of a ``module:Id`` env id (it registers the env); return the bare id."""
     module, _, name = env_id.rpartition(":")
     if module:
         importlib.import_module(module)
-    elif name not in gym.registry:
-        for candidate in ENV_MODULES:
-            try:
-                importlib.import_module(candidate)
-            except ModuleNotFoundError:
-                continue
     return name
 
 
@@ -62,10 +68,37 @@ def make_env_fn(env_id: str, kwargs: dict | None = None):
     return thunk
 
 
+class EnvTime(gym.Wrapper):
+    """Adds ``info["env_time_s"]`` to every step and reset: the wall time spent inside the wrapped
+    env (steps and resets) since this wrapper was made. A vector env's infos then hold each env's
+    running total, which is also right across autoresets (a reset's info carries its own time)."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.env_time_s = 0.0
+
+    def reset(self, **kwargs):
+        t0 = time.perf_counter()
+        obs, info = self.env.reset(**kwargs)
+        self.env_time_s += time.perf_counter() - t0
+        return obs, {**info, "env_time_s": self.env_time_s}
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.env_time_s += time.perf_counter() - t0
+        return obs, reward, terminated, truncated, {**info, "env_time_s": self.env_time_s}
+
+
+def _timed(fn):
+    return lambda: EnvTime(fn())
+
+
 def make_vector_env(env_id: str, num_envs: int, kind: str = "sync", env_kwargs: dict | None = None
                     ) -> gym.vector.VectorEnv:
+    """``num_envs`` copies of ``env_id``, each wrapped in :class:`EnvTime`, in SAME_STEP autoreset mode."""
     resolve_env_id(env_id)
-    fns = [make_env_fn(env_id, dict(env_kwargs or {})) for _ in range(num_envs)]
+    fns = [_timed(make_env_fn(env_id, dict(env_kwargs or {}))) for _ in range(num_envs)]
     if kind == "sync":
         return gym.vector.SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
     if kind == "async":
@@ -86,10 +119,38 @@ class Rollout:
     next_obs: np.ndarray
     episode_returns: list[float]
     episode_lengths: list[int]
+    infos: list[dict]
+    """The vector env's info of each step (``T`` dicts of arrays over the envs, with ``_key`` masks;
+    on a step that ended an episode, the env's own info is under ``final_info``); see :meth:`step_info`."""
+    fresh_start: bool = False
+    """The envs were reset (seeded) right before this batch: no episode continues from the last one."""
 
     @property
     def num_steps(self) -> int:
         return int(self.obs.shape[0] * self.obs.shape[1])
+
+    @property
+    def done(self) -> np.ndarray:
+        """(T, num_envs): the step ended its episode (terminated or truncated by the env)."""
+        return np.array([info.get("_final_obs", np.zeros(self.obs.shape[1], bool)) for info in self.infos])
+
+    def step_info(self, key: str, fill: float = np.nan) -> np.ndarray:
+        """(T, num_envs) float array of each step's own ``info[key]`` (``fill`` where absent): on a
+        step that ended an episode the value comes from ``final_info``, not from the next episode's
+        reset info that SAME_STEP autoreset puts in its place."""
+        out = np.full(self.env_rewards.shape, fill, np.float64)
+        for t, info in enumerate(self.infos):
+            if key in info:
+                mask = info[f"_{key}"]
+                out[t, mask] = np.asarray(info[key], np.float64)[mask]
+            final = info.get("final_info")
+            if final is not None:
+                ended = info["_final_info"]
+                out[t, ended] = fill
+                if key in final:
+                    mask = ended & final[f"_{key}"]
+                    out[t, mask] = np.asarray(final[key], np.float64)[mask]
+        return out
 
 
 class Sampler:
@@ -105,12 +166,14 @@ class Sampler:
         self.obs: np.ndarray | None = None
         self._ret = np.zeros(self.num_envs)
         self._len = np.zeros(self.num_envs, dtype=np.int64)
+        self._fresh = False
 
     def reset(self, seed: int) -> None:
         obs, _ = self.envs.reset(seed=int(seed))
-        self.obs = np.asarray(obs, dtype=np.float32).reshape(self.num_envs, -1)
+        self.obs = _finite_obs(obs, self.num_envs)
         self._ret[:] = 0.0
         self._len[:] = 0
+        self._fresh = True
 
     @torch.no_grad()
     def collect(self, policy: Policy, steps_per_env: int) -> Rollout:
@@ -124,14 +187,15 @@ class Sampler:
         term = np.empty((T, N), bool)
         trunc = np.empty((T, N), bool)
         actions = None
-        ep_returns, ep_lengths = [], []
+        ep_returns, ep_lengths, infos = [], [], []
         obs = self.obs
         for t in range(T):
             action = policy.distribution(torch.from_numpy(obs)).sample().numpy()  # batched inference
             if actions is None:
                 actions = np.empty((T, *action.shape), action.dtype)
             next_obs, reward, terminated, truncated, info = self.envs.step(policy.to_env(action))
-            next_obs = np.asarray(next_obs, dtype=np.float32).reshape(N, obs_dim)
+            next_obs = _finite_obs(next_obs, N)
+            infos.append(info)
             done = terminated | truncated
             final = next_obs.copy()
             if done.any():
@@ -149,10 +213,20 @@ class Sampler:
             obs = next_obs
         self.obs = obs
         trunc[-1] |= ~term[-1]  # the batch ends mid-episode: bootstrap there, as at a time limit
-        return Rollout(obs_buf, actions, rew, term, trunc, next_buf, ep_returns, ep_lengths)
+        fresh, self._fresh = self._fresh, False
+        return Rollout(obs_buf, actions, rew, term, trunc, next_buf, ep_returns, ep_lengths, infos, fresh)
 
     def close(self) -> None:
         self.envs.close()
+
+
+def _finite_obs(obs, num_envs: int) -> np.ndarray:
+    """A vector env's observations as (num_envs, obs_dim) float32; :class:`TrainingDiverged` on NaN/inf
+    (the policy must not see them: its distribution would be undefined)."""
+    obs = np.asarray(obs, dtype=np.float32).reshape(num_envs, -1)
+    if not np.isfinite(obs).all():
+        raise TrainingDiverged("the env returned NaN or inf observations")
+    return obs
 
 
 @dataclass

@@ -12,6 +12,11 @@ Per iteration i:
 
 A run directory holds ``config.json``, ``reference.json`` (random / expert / solved returns for the
 scaled return), ``metrics.csv`` and ``checkpoint.pt`` (the latest good state, replaced atomically).
+
+:meth:`Trainer.new` starts a run, :meth:`Trainer.resume` continues one from its checkpoint; neither runs
+an episode (the random policy's reference return is measured by :meth:`Trainer.start`, when training
+starts). :meth:`Trainer.train` takes callbacks (:mod:`ngsim_gail.core.callbacks`). A NaN or inf is
+reported where it is found, as :class:`TrainingDiverged`.
 """
 
 from __future__ import annotations
@@ -22,22 +27,24 @@ import math
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from ngsim_gail.base.errors import BadInputError, RunFailedError
+from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.outputs import write_text
+from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
+from ngsim_gail.core.divergence import TrainingDiverged, check_parameters
 from ngsim_gail.core.expert_data import ExpertData, ExpertDataError, load_expert_data
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, load_policy, make_policy
-from ngsim_gail.core.rollout import (EpisodeWindow, Sampler, make_vector_env, random_policy_return,
-                                     resolve_env_id)
+from ngsim_gail.core.rollout import (EpisodeWindow, Rollout, Sampler, base_env_id, make_vector_env,
+                                     random_policy_return, resolve_env_id)
 from ngsim_gail.core.trpo import TRPOStats, fit_value, trpo_step
 
 METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
@@ -54,12 +61,12 @@ class RunDirError(BadInputError):
 
 
 def solved_return(env_id: str, expert_return: float | None) -> float:
-    name = env_id.rpartition(":")[2].split("-v")[0]
+    name = base_env_id(env_id).split("-v")[0]
     if name in SOLVED_RETURNS:
         return SOLVED_RETURNS[name]
     if expert_return is not None and math.isfinite(expert_return):
         return float(expert_return)
-    spec = gym.spec(env_id.rpartition(":")[2])
+    spec = gym.spec(base_env_id(env_id))
     return float(spec.reward_threshold) if spec.reward_threshold is not None else float("nan")
 
 
@@ -98,6 +105,14 @@ class RewardScaler:
 
 
 class Trainer:
+    """One run in ``run_dir``: :meth:`new` or :meth:`resume` it, then :meth:`train` (or :meth:`iterate`).
+
+    The constructor is both (``resume=True`` continues, ``force=True`` lets a new run replace the one in
+    ``run_dir``) and runs named steps: validate (every check before anything is deleted or written, so
+    bad input loses nothing), build the envs, build the models, then restore the checkpoint or prepare
+    the run directory. It runs no episode.
+    """
+
     def __init__(self, config: Config, run_dir: str | Path, expert: str | Path | None = None,
                  resume: bool = False, force: bool = False, log: Callable[[str], None] = print):
         self.cfg = config
@@ -107,47 +122,97 @@ class Trainer:
         self.metrics_path = self.run_dir / "metrics.csv"
         torch.set_num_threads(config.torch_threads)
 
-        # Every check comes before anything is deleted or written (bad input loses nothing).
-        resolve_env_id(config.env_id)
-        resume_state = self._check_run_dir(resume, force)
-        if resume_state is not None:
-            saved = Config.from_dict(resume_state["config"])
-            if saved != config:
-                raise RunDirError(f"{self.ckpt_path}: --resume needs the run's own config; it differs in "
-                                  f"{_config_diff(saved, config)}")
-            if expert is None and resume_state.get("expert_path"):
-                expert = resume_state["expert_path"]
+        resume_state = self._validate(resume, force)
+        if resume_state is not None and expert is None and resume_state.get("expert_path"):
+            expert = resume_state["expert_path"]
         self.expert_path = None if expert is None else str(Path(expert).resolve())
-        self.expert: ExpertData | None = None
-        if config.algo in IMITATION_ALGOS:
-            if expert is None:
-                raise ConfigError(f"algo {config.algo!r} needs an expert file (--expert)")
-            data = load_expert_data(expert)
-        if resume_state is None:  # before the vector env: one-simulator-per-process envs cannot overlap
-            used = data.first(config.expert_trajectories).mean_return if config.algo in IMITATION_ALGOS else None
-            self.reference = self._reference(used)
-        self.envs = make_vector_env(config.env_id, config.num_envs, config.vector_env, config.env_kwargs)
-        obs_space, self.action_space = self.envs.single_observation_space, self.envs.single_action_space
-        if config.algo in IMITATION_ALGOS:
-            try:
-                data.check_env(config.env_id, tuple(obs_space.shape), tuple(self.action_space.shape or ()),
-                               expert)
-            except ExpertDataError:
-                self.envs.close()
-                raise
-            self.expert = data.first(config.expert_trajectories)
+        data = self._load_expert(expert)
+        self._build_envs()
+        try:
+            self._check_expert(data, expert)
+            self._build_models(start_policy=resume_state is None)
+        except BaseException:
+            self.envs.close()
+            raise
+        self.iteration = 0
+        self.last_row: dict[str, float] | None = None
+        """The metrics of the latest iteration (as written to ``metrics.csv``)."""
+        self.env_steps = 0
+        self.wall_time = 0.0
+        self.window = EpisodeWindow(max(10, config.num_envs))
+        self.reference: dict[str, Any] | None = None
+        """Returns of the scaled return (:meth:`start` measures them for a new run)."""
+        if resume_state is not None:
+            self._restore(resume_state)
+        else:
+            self._prepare_run_dir()
+
+    @classmethod
+    def new(cls, config: Config, run_dir: str | Path, expert: str | Path | None = None, force: bool = False,
+            log: Callable[[str], None] = print) -> "Trainer":
+        """A new run of ``config`` in ``run_dir``; an occupied ``run_dir`` is refused unless ``force``
+        (then its run is replaced)."""
+        return cls(config, run_dir, expert, force=force, log=log)
+
+    @classmethod
+    def resume(cls, run_dir: str | Path, config: Config | None = None, expert: str | Path | None = None,
+               log: Callable[[str], None] = print) -> "Trainer":
+        """The run in ``run_dir``, continued from its checkpoint. ``config`` (default: the checkpoint's)
+        must be the run's own; ``expert`` defaults to the run's expert file."""
+        run_dir = Path(run_dir)
+        if config is None:
+            config = Config.from_dict(_checkpoint_to_resume(run_dir)["config"])
+        return cls(config, run_dir, expert, resume=True, log=log)
+
+    # ------------------------------------------------------------------------------------------------
+    def _validate(self, resume: bool, force: bool) -> dict | None:
+        """Check the env id and the run directory; the checkpoint to resume from, or None for a new run."""
+        resolve_env_id(self.cfg.env_id)
+        if resume:
+            state = _checkpoint_to_resume(self.run_dir)
+            saved = Config.from_dict(state["config"])
+            if saved != self.cfg:
+                raise RunDirError(f"{self.ckpt_path}: --resume needs the run's own config; it differs in "
+                                  f"{_config_diff(saved, self.cfg)}")
+            return state
+        if self.run_dir.exists() and any(self.run_dir.iterdir()) and not force:
+            raise RunDirError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
+                              f"--force to start over")
+        return None
+
+    def _load_expert(self, expert: str | Path | None) -> ExpertData | None:
+        if self.cfg.algo not in IMITATION_ALGOS:
+            return None
+        if expert is None:
+            raise ConfigError(f"algo {self.cfg.algo!r} needs an expert file (--expert)")
+        return load_expert_data(expert)
+
+    def _build_envs(self) -> None:
+        cfg = self.cfg
+        self.envs = make_vector_env(cfg.env_id, cfg.num_envs, cfg.vector_env, cfg.env_kwargs)
+        self.action_space = self.envs.single_action_space
         self.sampler = Sampler(self.envs)
 
+    def _check_expert(self, data: ExpertData | None, source: str | Path | None) -> None:
+        """Keep the expert's first ``expert_trajectories`` once its env and shapes match the envs'."""
+        self.expert: ExpertData | None = None
+        self._expert_return: float | None = None
+        if data is None:
+            return
+        data.check_env(self.cfg.env_id, tuple(self.envs.single_observation_space.shape),
+                       tuple(self.action_space.shape or ()), source)
+        self.expert = data.first(self.cfg.expert_trajectories)
+        self._expert_return = self.expert.mean_return
+
+    def _build_models(self, start_policy: bool) -> None:
+        """Policy (from ``init_policy`` when ``start_policy``), V_φ, reward scaler and discriminator."""
+        config = self.cfg
         torch.manual_seed(config.seed)
         self.generator = torch.Generator().manual_seed(config.seed)
-        self.policy = make_policy(obs_space, self.action_space, config.policy_hidden, config.init_log_std,
-                                  config.obs_clip)
-        if config.init_policy is not None and resume_state is None:
-            try:
-                self._start_from(config.init_policy)
-            except (CheckpointError, ConfigError, ValueError):
-                self.sampler.close()
-                raise
+        self.policy = make_policy(self.envs.single_observation_space, self.action_space, config.policy_hidden,
+                                  config.init_log_std, config.obs_clip)
+        if config.init_policy is not None and start_policy:
+            self._start_from(config.init_policy)
         self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
         self.reward_scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_reward else None
@@ -163,19 +228,23 @@ class Trainer:
                 last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
                 self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(self.expert_x[last])])
 
-        self.iteration = 0
-        self.last_row: dict[str, float] | None = None
-        """The metrics of the latest iteration (as written to ``metrics.csv``)."""
-        self.env_steps = 0
-        self.wall_time = 0.0
-        self.window = EpisodeWindow(max(10, config.num_envs))
-        if resume_state is not None:
-            self._restore(resume_state)
-        else:
-            self._clear_run_dir()
-            write_text(self.run_dir / "config.json", config.to_json() + "\n")
-            write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
-            write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
+    def _prepare_run_dir(self) -> None:
+        """Replace what a previous run left in the directory with this run's config and metrics header."""
+        for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
+            (self.run_dir / name).unlink(missing_ok=True)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        write_text(self.run_dir / "config.json", self.cfg.to_json() + "\n")
+        write_text(self.metrics_path, ",".join(METRICS_COLUMNS) + "\n")
+
+    def start(self) -> None:
+        """Measure the reference returns of a new run (``reference.json``); nothing once they exist."""
+        if self.reference is not None:
+            return
+        cfg = self.cfg
+        random_ret = random_policy_return(cfg.env_id, 10, cfg.seed, cfg.env_kwargs)
+        self.reference = {"env_id": cfg.env_id, "random_return": random_ret, "expert_return": self._expert_return,
+                          "solved_return": solved_return(cfg.env_id, self._expert_return)}
+        write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")
 
     # ------------------------------------------------------------------------------------------------
     def _start_from(self, path: str) -> None:
@@ -194,29 +263,6 @@ class Trainer:
                 raise ConfigError(f"init_std_floor {list(floor)} has {len(floor)} value(s); the policy has {have}")
             with torch.no_grad():  # σ ← max(σ, floor), per action dimension
                 log_std.copy_(torch.maximum(log_std, torch.tensor(floor).clamp_min(1e-12).log()))
-
-    def _check_run_dir(self, resume: bool, force: bool) -> dict | None:
-        """The checkpoint to resume from, or None for a fresh run; refuses an occupied directory."""
-        if resume:
-            if not self.ckpt_path.is_file():
-                raise RunDirError(f"{self.run_dir}: nothing to resume (no checkpoint.pt)")
-            return load_checkpoint(self.ckpt_path)
-        if self.run_dir.exists() and any(self.run_dir.iterdir()) and not force:
-            raise RunDirError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
-                              f"--force to start over")
-        return None
-
-    def _clear_run_dir(self) -> None:
-        for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
-            (self.run_dir / name).unlink(missing_ok=True)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-
-    def _reference(self, expert_return: float | None) -> dict[str, Any]:
-        """Returns for the scaled return: a random policy's (0), and the expert's / solved (1)."""
-        cfg = self.cfg
-        random_ret = random_policy_return(cfg.env_id, 10, cfg.seed, cfg.env_kwargs)
-        return {"env_id": cfg.env_id, "random_return": random_ret, "expert_return": expert_return,
-                "solved_return": solved_return(cfg.env_id, expert_return)}
 
     def state(self) -> dict[str, Any]:
         return {
@@ -255,7 +301,12 @@ class Trainer:
 
     # ------------------------------------------------------------------------------------------------
     def iterate(self) -> dict[str, float]:
+        """One iteration (see the module doc); its metrics row."""
+        return self._iterate()[1]
+
+    def _iterate(self) -> tuple[Rollout, dict[str, float]]:
         cfg = self.cfg
+        self.start()
         if self.iteration % cfg.checkpoint_every == 0:  # the start, or right after a checkpoint
             self.sampler.reset(int(np.random.SeedSequence([cfg.seed, self.iteration]).generate_state(1)[0]))
         t0 = time.perf_counter()
@@ -264,8 +315,6 @@ class Trainer:
         T, N = ro.env_rewards.shape
         obs = torch.from_numpy(ro.obs.reshape(T * N, -1))
         actions = torch.from_numpy(ro.actions.reshape(T * N, *ro.actions.shape[2:]))
-        if not np.isfinite(ro.obs).all():
-            raise FloatingPointError("the env returned NaN or inf observations")
         if cfg.update_obs_stats:
             self.policy.obs_rms.update(obs)
 
@@ -288,7 +337,7 @@ class Trainer:
         else:
             rewards = ro.env_rewards
         if not np.isfinite(rewards).all():
-            raise FloatingPointError("rewards contain NaN or inf")
+            raise TrainingDiverged("rewards contain NaN or inf")
 
         with torch.no_grad():
             values = self.value(self.policy.normalize(obs)).numpy().reshape(T, N)
@@ -299,6 +348,8 @@ class Trainer:
         adv, returns = compute_gae(rewards, values, next_values, terminated, truncated,
                                    cfg.gamma, cfg.gae_lambda)
         adv = adv.reshape(-1)
+        if not np.isfinite(adv).all():
+            raise TrainingDiverged("advantages contain NaN or inf (from the values or rewards)")
         if cfg.normalize_advantages:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         adv_t = torch.as_tensor(adv, dtype=torch.float32)
@@ -310,11 +361,13 @@ class Trainer:
         else:
             stats = trpo_step(self.policy, obs, actions, adv_t, cfg.max_kl, cfg.cg_iters, cfg.cg_damping,
                               cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack)
+            check_parameters(self.policy, "policy")
         value_loss = fit_value(self.value, self.value_opt, self.policy.normalize(obs).detach(),
                                torch.as_tensor(returns.reshape(-1), dtype=torch.float32),
                                cfg.value_epochs, cfg.value_minibatch, self.generator)
         if not math.isfinite(value_loss):
-            raise FloatingPointError(f"value loss is {value_loss}")
+            raise TrainingDiverged(f"value loss is {value_loss}")
+        check_parameters(self.value, "value function")
 
         self.iteration += 1
         self.env_steps += ro.num_steps
@@ -339,27 +392,35 @@ class Trainer:
             "sampling_s": round(t_sampled - t0, 4), "learning_s": round(t_end - t_sampled, 4),
         }
         self.last_row = row
-        return row
+        return ro, row
 
-    def train(self) -> dict[str, float] | None:
-        """Run to ``total_env_steps``. On NaN/inf, stop with a message and keep the last good checkpoint."""
+    def train(self, callbacks: Iterable[Callback] = ()) -> dict[str, float] | None:
+        """Run to ``total_env_steps`` calling ``callbacks`` (:mod:`ngsim_gail.core.callbacks`); the last
+        metrics row (None if the run had already reached its budget). The envs are closed at the end.
+        On NaN/inf: :class:`TrainingDiverged` naming the iteration; the last good checkpoint is kept."""
         cfg = self.cfg
+        cbs = CallbackList(callbacks)
         row = None
         try:
-            while self.env_steps < cfg.total_env_steps:
-                try:
-                    row = self.iterate()
-                except (FloatingPointError, ValueError) as exc:
-                    if isinstance(exc, ValueError) and "nan" not in str(exc).lower():
-                        raise
-                    raise TrainingDiverged(
-                        f"iteration {self.iteration + 1} of {self.run_dir}: {exc}; stopped. The last good "
-                        f"checkpoint (iteration {self._last_ckpt_iteration()}) is kept at {self.ckpt_path}"
-                    ) from exc
-                self._append_metrics(row)
-                self.log(_format_row(row))
-                if self.iteration % cfg.checkpoint_every == 0 or self.env_steps >= cfg.total_env_steps:
-                    save_checkpoint(self.ckpt_path, self.state())
+            self.start()
+            cbs.on_training_start(self)
+            try:
+                while self.env_steps < cfg.total_env_steps:
+                    try:
+                        ro, row = self._iterate()
+                    except TrainingDiverged as exc:
+                        raise TrainingDiverged(
+                            f"iteration {self.iteration + 1} of {self.run_dir}: {exc}; stopped. The last good "
+                            f"checkpoint (iteration {self._last_ckpt_iteration()}) is kept at {self.ckpt_path}"
+                        ) from exc
+                    self._append_metrics(row)
+                    note = cbs.on_iteration(self, ro, row)
+                    self.log(_format_row(row) if note is None else f"{_format_row(row)}  | {note}")
+                    if self.iteration % cfg.checkpoint_every == 0 or self.env_steps >= cfg.total_env_steps:
+                        save_checkpoint(self.ckpt_path, self.state())
+                        cbs.on_checkpoint(self, self.ckpt_path)
+            finally:
+                cbs.on_training_end(self)
         finally:
             self.sampler.close()
         return row
@@ -375,10 +436,6 @@ class Trainer:
             csv.DictWriter(fh, METRICS_COLUMNS).writerow(row)
 
 
-class TrainingDiverged(RunFailedError):
-    """A loss, reward or observation became NaN/inf; the run stopped, its last checkpoint kept."""
-
-
 def _format_row(row: dict[str, float]) -> str:
     return (f"iter {row['iteration']:4d}  steps {row['env_steps']:8d}  t {row['wall_time_s']:7.1f}s  "
             f"return {row['true_return']:8.1f}  scaled {row['scaled_return']:6.3f}  "
@@ -389,6 +446,13 @@ def _format_row(row: dict[str, float]) -> str:
 def _config_diff(a: Config, b: Config) -> str:
     da, db = asdict(a), asdict(b)
     return ", ".join(f"{k} ({da[k]!r} vs {db[k]!r})" for k in da if da[k] != db[k])
+
+
+def _checkpoint_to_resume(run_dir: Path) -> dict:
+    path = run_dir / "checkpoint.pt"
+    if not path.is_file():
+        raise RunDirError(f"{run_dir}: nothing to resume (no checkpoint.pt)")
+    return load_checkpoint(path)
 
 
 def _truncate_metrics(path: Path, iteration: int) -> None:

@@ -24,6 +24,7 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Distribution, Independent, Normal, kl_divergence
 
+from ngsim_gail.core.divergence import TrainingDiverged
 from ngsim_gail.core.policies import Policy, ValueNet
 
 
@@ -110,7 +111,7 @@ def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantag
     g = flat_grad(loss_old, params)
     loss_old = loss_old.item()
     if not torch.isfinite(g).all():
-        raise FloatingPointError("TRPO: policy gradient is not finite (NaN/inf in advantages or log-probs)")
+        raise TrainingDiverged("TRPO: policy gradient is not finite (NaN/inf in advantages or log-probs)")
     if g.abs().max() == 0:  # nothing to improve (e.g. all advantages 0)
         return TRPOStats(0.0, old_dist.entropy().mean().item(), 0.0, 0.0, 0, False)
 
