@@ -11,8 +11,7 @@ from ngsim_gail.core.expert_data import load_expert_data
 from ngsim_gail.core.policies import load_policy, make_policy
 from ngsim_gail.envs.kinematics import action_space
 from ngsim_gail.ngsim.baselines import BCConfig, constant_velocity, load_env_policy, train_bc
-from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories
-from ngsim_gail.ngsim.egoenv import TRAIN_ENV_ID
+from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.extract import extract_experts
 from ngsim_gail.ngsim.rollouts import Model, run_model
 
@@ -51,7 +50,7 @@ def test_policy_checkpoint_of_another_env_is_refused(tmp_path):
     with pytest.raises(NgsimInputError, match="policy checkpoint of env 'Hopper-v5'"):
         load_env_policy(tmp_path / "hopper.pt")
     narrow = make_policy(spaces.Box(-np.inf, np.inf, (31,)), action_space())
-    save_checkpoint(tmp_path / "narrow.pt", {"config": {"env_id": TRAIN_ENV_ID}, "policy_spec": narrow.spec(),
+    save_checkpoint(tmp_path / "narrow.pt", {"config": {"env_id": ENV_ID}, "policy_spec": narrow.spec(),
                                             "policy": narrow.state_dict()})
     with pytest.raises(NgsimInputError, match="policy observes 31 values"):
         load_env_policy(tmp_path / "narrow.pt")

@@ -8,8 +8,7 @@ import pytest
 
 from ngsim_gail.core.expert_data import ExpertDataError, write_expert_data
 from ngsim_gail.envs.env import FEATURE_NAMES, NgsimI80Env
-from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories, split_vehicles
-from ngsim_gail.ngsim.egoenv import EGOS_ENV_ID
+from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories, split_vehicles
 from ngsim_gail.ngsim.extract import expert_ego_ids, extract_experts, load_experts_for_env, sidecar
 
 
@@ -25,7 +24,7 @@ def experts(study_parquet, tmp_path_factory):
 def test_extracted_actions_reproduce_each_trajectory_within_half_a_metre(experts):
     traj, ids, out, data = experts
     assert data.num_episodes == len(ids) and data.obs_shape == (len(FEATURE_NAMES),)
-    assert data.env_id == EGOS_ENV_ID and expert_ego_ids(out) == list(ids)
+    assert data.env_id == ENV_ID and expert_ego_ids(out) == list(ids)
     ends = np.cumsum(data.episode_lengths)
     env = NgsimI80Env(traj, horizon=100, driver="policy")
     try:

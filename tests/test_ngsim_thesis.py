@@ -15,7 +15,7 @@ def test_gail_and_wgail_gp_curves_and_figure(overtaking_parquet, tmp_path):
     ot = choose_overtake(overtaking_parquet)
     assert (ot.vehicle_id, ot.passed_vehicle_id) == (1, 2)
     cfg = ThesisConfig(seeds=(0, 1), iterations=2, steps_per_iteration=150, num_envs=1,
-                       overrides=("value_hidden=[32]", "discriminator_hidden=[32]", "disc_steps=2"))
+                       overrides={"value_hidden": [32], "discriminator_hidden": [32], "disc_steps": 2})
     curves = run_thesis(overtaking_parquet, tmp_path, cfg, log=lambda s: None)
     assert len(curves) == 2 * 2 * 2 and set(curves["algo"]) == {"gail", "wgail-gp"}
     assert curves["position_error_m"].notna().all() and (curves["position_error_m"] > 0).all()
@@ -23,8 +23,8 @@ def test_gail_and_wgail_gp_curves_and_figure(overtaking_parquet, tmp_path):
     expert = load_expert_data(tmp_path / "expert.npz")
     assert expert.num_episodes == 1 and int(expert.episode_lengths[0]) == 100
     record = json.loads((tmp_path / "config.json").read_text())
-    assert record["algos"]["gail"] == ["disc_optimizer=adam", "disc_lr=0.0095"]
-    assert record["algos"]["wgail-gp"] == ["disc_optimizer=rmsprop", "disc_lr=0.0095"]
+    assert record["algos"]["gail"] == {"disc_optimizer": "adam", "disc_lr": 0.0095}
+    assert record["algos"]["wgail-gp"] == {"disc_optimizer": "rmsprop", "disc_lr": 0.0095}
     run_cfg = json.loads((tmp_path / "wgail-gp-s1" / "config.json").read_text())
     assert run_cfg["policy_hidden"] == [256, 128, 32] and run_cfg["disc_optimizer"] == "rmsprop"
     assert run_cfg["env_kwargs"]["ego_ids"] == [1] and run_cfg["env_kwargs"]["t_start_s"] == pytest.approx(1.6)

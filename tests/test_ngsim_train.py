@@ -1,17 +1,19 @@
 """Training on I-80 with the core's trainer: parallel SUMO processes, ego drawn among the
-training vehicles only, throughput and time shares logged, start from BC, resumable."""
+training vehicles only, throughput, time shares and position errors from callbacks, start from BC,
+resumable."""
 
 import numpy as np
 import pandas as pd
 import pytest
 import torch
 
+from ngsim_gail.core.callbacks import Callback
 from ngsim_gail.core.config import ConfigError
+from ngsim_gail.core.rollout import make_env_fn
 from ngsim_gail.ngsim.baselines import BCConfig, load_env_policy, train_bc
-from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories
-from ngsim_gail.ngsim.egoenv import make_env
+from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.extract import extract_experts
-from ngsim_gail.ngsim.train import ngsim_config, train
+from ngsim_gail.ngsim.train import PositionErrors, Timing, ngsim_config, train
 
 
 @pytest.fixture(scope="module")
@@ -24,30 +26,73 @@ def setup(study_parquet, tmp_path_factory):
     return study_parquet, ids, tmp
 
 
-def test_ego_is_drawn_among_the_given_vehicles_only(setup):
-    path, ids, _ = setup
-    env = make_env(path, ego_ids=ids[:2], horizon=50)
+def test_ego_is_drawn_among_the_given_vehicles_only(setup, tmp_path):
+    path, ids, tmp = setup
+    cfg = ngsim_config("gail", path, ids[:2], horizon=50)
+    assert cfg.env_id == ENV_ID == "ngsim_gail.envs:NgsimI80-v0" and cfg.env_kwargs["ego_ids"] == ids[:2]
+    env = make_env_fn(cfg.env_id, cfg.env_kwargs)()  # as the trainer's workers make it
     try:
         seen = {env.reset(seed=s)[1]["ego_id"] for s in range(6)}
         assert seen <= set(ids[:2]) and len(seen) == 2
         assert env.reset(seed=0)[1]["ego_id"] == env.reset(seed=0)[1]["ego_id"]
     finally:
         env.close()
+    bad = ngsim_config("gail", path, [10**7], horizon=50)
     with pytest.raises(NgsimInputError, match="absent"):
-        make_env(path, ego_ids=[10**7], horizon=50)
+        train(bad, tmp_path / "run", tmp / "experts.npz", log=lambda s: None)
+    assert not (tmp_path / "run").exists()
+
+
+class CheckAgainstWorkers(Callback):
+    """Compares the callbacks' figures with what the workers hold and with the old formula."""
+
+    def __init__(self, timing: Timing, errors: PositionErrors):
+        self.timing, self.errors = timing, errors
+        self.env_times: list[tuple[float, float]] = []
+        self.episodes: list[tuple[list, list]] = []
+        self._running: list[list[float]] = []
+
+    def on_iteration(self, trainer, rollout, row):
+        # the env time the Timing callback read from the infos is each worker's own total
+        self.env_times.append((self.timing.env_time_s, float(np.mean(trainer.envs.get_attr("env_time_s")))))
+        if rollout.fresh_start:
+            self._running = [[] for _ in range(trainer.cfg.num_envs)]
+        expected = []
+        for info in rollout.infos:  # the old per-step formula on the raw infos
+            for i, running in enumerate(self._running):
+                ended = "final_info" in info and info["_final_info"][i]
+                own = {k: info["final_info"][k][i] for k in info["final_info"]} if ended else \
+                    {k: info[k][i] for k in info if not k.startswith("_") and k != "final_info"}
+                running.append(np.hypot(own["ego_x_m"] - own["recorded_x_m"], own["ego_y_m"] - own["recorded_y_m"]))
+                if ended:
+                    expected.append((float(np.mean(running)), len(running)))
+                    running.clear()
+        self.episodes.append((expected, list(self.errors.episodes)))
+        assert [n for _, n in self.errors.episodes] == rollout.episode_lengths  # the sampler's own count
 
 
 def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, capsys):
     path, ids, tmp = setup
     lines = []
-    cfg = ngsim_config("wgail-gp", path, ids, seed=0, steps=400, num_envs=2, horizon=50,
-                       overrides=["steps_per_iteration=200", "policy_hidden=[32,32]", "value_hidden=[32,32]",
-                                  "discriminator_hidden=[32,32]", "disc_steps=2", "checkpoint_every=1",
-                                  "policy_warmup_iterations=1"], init_policy=tmp / "bc.pt")
-    trainer = train(cfg, tmp / "run", tmp / "experts.npz", log=lines.append)
-    assert trainer.env_steps == 400 and trainer.cfg.vector_env == "async"
+    cfg = ngsim_config("wgail-gp", path, ids, seed=0, steps=600, num_envs=2, horizon=50,
+                       overrides={"steps_per_iteration": 200, "policy_hidden": [32, 32], "value_hidden": [32, 32],
+                                  "discriminator_hidden": [32, 32], "disc_steps": 2, "checkpoint_every": 2,
+                                  "policy_warmup_iterations": 1}, init_policy=tmp / "bc.pt")
+    timing, errors = Timing(), PositionErrors()
+    check = CheckAgainstWorkers(timing, errors)
+    trainer = train(cfg, tmp / "run", tmp / "experts.npz", log=lines.append, callbacks=[timing, errors, check])
+    assert trainer.env_steps == 600 and trainer.cfg.vector_env == "async"
+    assert len(check.env_times) == 3 and all(0 < a == b for a, b in check.env_times)
+    assert check.env_times[0][0] < check.env_times[-1][0]
+    finished = [e for expected, _ in check.episodes for e in expected]
+    assert len(finished) >= 6  # 50-step episodes, 100 steps per env and iteration
+    for expected, got in check.episodes:
+        assert [n for _, n in got] == [n for _, n in expected]
+        np.testing.assert_allclose([e for e, _ in got], [e for e, _ in expected], rtol=1e-12)
+    assert [r["episodes"] for r in errors.rows] == [len(e) for e, _ in check.episodes]
+    assert all(r["position_error_m"] >= 0 for r in errors.rows if r["episodes"])
     iteration_lines = [ln for ln in lines if ln.startswith("iter")]
-    assert len(iteration_lines) == 2 and all("env steps/s" in ln and "SUMO+features" in ln and "learning" in ln for ln in iteration_lines)
+    assert len(iteration_lines) == 3 and all("env steps/s" in ln and "SUMO+features" in ln and "learning" in ln for ln in iteration_lines)
     timing = pd.read_csv(tmp / "run" / "timing.csv")
     assert (timing["env_steps_per_s"] > 0).all() and timing["env_share"].between(0, 1).all()
     assert (timing["env_share"] <= timing["sampling_share"] + 0.05).all()  # the envs run inside sampling
@@ -71,7 +116,7 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
 def test_bc_start_of_another_shape_and_expert_of_other_features_are_refused(setup, tmp_path):
     path, ids, tmp = setup
     cfg = ngsim_config("gail", path, ids, steps=200, num_envs=1, horizon=50,
-                       overrides=["steps_per_iteration=100", "policy_hidden=[16]"], init_policy=tmp / "bc.pt")
+                       overrides={"steps_per_iteration": 100, "policy_hidden": [16]}, init_policy=tmp / "bc.pt")
     with pytest.raises(ConfigError, match="same kind, sizes and hidden layers"):
         train(cfg, tmp_path / "run", tmp / "experts.npz", log=lambda s: None)
     assert not (tmp_path / "run").exists()  # refused before anything was written

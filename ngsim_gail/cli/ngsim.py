@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 
 from ngsim_gail.base.guard import fraction, positive_int, seed
+from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
 
@@ -73,7 +74,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
-                       args.background, preset=args.preset, overrides=args.set, init_policy=args.init_policy)
+                       args.background, preset=args.preset, overrides=parse_overrides(args.set),
+                       init_policy=args.init_policy)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
     trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force)
     print(f"train: done, {trainer.env_steps} env steps in {trainer.iteration} iterations; checkpoint "
@@ -123,7 +125,7 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
 
     cfg = ThesisConfig(seeds=tuple(args.seeds), iterations=args.iterations, steps_per_iteration=args.steps_per_iteration,
                        num_envs=args.num_envs, horizon=args.horizon, background=args.background,
-                       overrides=tuple(args.set or ()))
+                       overrides=parse_overrides(args.set))
     curves = run_thesis(args.trajectories, args.out, cfg, force=args.force)
     print(curves.groupby("algo")["position_error_m"].describe()[["mean", "min", "max"]].to_string())
     print(f"thesis: {args.out}/figure_4_6.png, curves.csv, summary.md")

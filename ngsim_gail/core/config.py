@@ -191,6 +191,14 @@ class Config:
         values = {**PRESETS[name], **{k: v for k, v in overrides.items() if v is not None}}
         return cls.from_dict(values)
 
+    @classmethod
+    def for_algo(cls, algo: str, preset: str | None = None, **values: Any) -> "Config":
+        """``algo``'s config: ``preset`` (default :data:`DEFAULT_PRESET`'s for the algo) with ``values``
+        (None values keep the preset's)."""
+        if algo not in ALGOS:
+            raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
+        return cls.from_preset(preset or DEFAULT_PRESET[algo], **{"algo": algo, **values})
+
     def replace(self, **changes: Any) -> "Config":
         """A copy with ``changes`` (typed values), validated like a new config."""
         known = {f.name for f in dataclasses.fields(self)}
@@ -251,9 +259,7 @@ def build_config(algo: str, env: str, seed: int, preset: str | None = None, step
                  overrides: list[str] | None = None) -> Config:
     """The config of a command-line run: ``preset`` (default :data:`DEFAULT_PRESET` of ``algo``),
     then the flags that were given, then the ``--set KEY=VALUE`` overrides."""
-    if algo not in ALGOS:
-        raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
-    values = {"algo": algo, "env_id": env, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
+    values = {"env_id": env, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
               "vector_env": vector_env}
     values.update(parse_overrides(overrides))  # --set KEY=VALUE wins over the flags above
-    return Config.from_preset(preset or DEFAULT_PRESET[algo], **values)
+    return Config.for_algo(algo, preset, **values)

@@ -23,8 +23,7 @@ from ngsim_gail.envs.env import feature_names
 from ngsim_gail.envs.kinematics import action_space
 from gymnasium import spaces
 
-from .data import NgsimInputError
-from .egoenv import ENV_FAMILY, TRAIN_ENV_ID
+from .data import ENV_ID, NgsimInputError, is_ngsim_env
 from .extract import load_experts_for_env
 from ngsim_gail.base.outputs import refuse_existing
 
@@ -102,7 +101,7 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     summary = {"train_log_likelihood": train_ll, "validation_log_likelihood": val_ll,
                "pairs": int(len(obs)), "episodes": data.num_episodes, "best_epoch": best_epoch,
                "action_std": policy.log_std.exp().tolist()}
-    config = {"algo": "bc", "env_id": TRAIN_ENV_ID, "env_kwargs": {"n_beams": n_beams},
+    config = {"algo": "bc", "env_id": ENV_ID, "env_kwargs": {"n_beams": n_beams},
               "expert": str(expert), **{k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()}}
     save_checkpoint(out, {"config": config, "policy_spec": policy.spec(), "policy": policy.state_dict(),
                           "iteration": cfg.epochs, "bc": summary})
@@ -114,8 +113,8 @@ def load_env_policy(path: str | Path, n_beams: int = 20) -> Policy:
     features and its actions; :class:`NgsimInputError` names what differs."""
     ckpt = load_checkpoint(path)
     env_id = str(ckpt.get("config", {}).get("env_id", "?"))
-    if env_id.rpartition(":")[2] not in ENV_FAMILY:
-        raise NgsimInputError(f"{path}: policy checkpoint of env {env_id!r}, not of {ENV_FAMILY}")
+    if not is_ngsim_env(env_id):
+        raise NgsimInputError(f"{path}: policy checkpoint of env {env_id!r}, not of {ENV_ID!r}")
     policy = load_policy(path)
     n_obs = len(feature_names(n_beams))
     act_dim = getattr(policy, "act_dim", None)

@@ -16,11 +16,22 @@ import pandas as pd
 
 from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
+from ngsim_gail import envs
+from ngsim_gail.core.rollout import same_env
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.scene import SceneError, Trajectories, eligible_egos
 from ngsim_gail.envs.scene import check_egos as scene_check_egos
 
 SETS = ("train", "test", "all")
+
+ENV_ID = f"ngsim_gail.envs:{envs.ENV_ID}"
+"""The env id the NGSIM layer gives the core (``module:Id``: each worker process imports
+``ngsim_gail.envs``, which registers ``NgsimI80-v0``); expert files and checkpoints carry it."""
+
+
+def is_ngsim_env(env_id: str) -> bool:
+    """Whether ``env_id`` names ``NgsimI80-v0`` (with or without its module)."""
+    return same_env(env_id, ENV_ID)
 
 
 class NgsimInputError(BadInputError):

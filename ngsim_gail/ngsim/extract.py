@@ -5,7 +5,7 @@ The action of step ``k`` is the recording's own ``(accel_mps2, turn_rate_radps)`
 differences of the cleaned speed and heading that the env's kinematic model integrates back to
 the recording (``info["expert_action"]``). Actions outside the env's action bounds are clipped
 (and counted): a policy could not take them either. The file is the core's expert format
-(:func:`ngsim_gail.core.expert_data.write_expert_data`) for ``NgsimI80Egos-v0``; a JSON sidecar
+(:func:`ngsim_gail.core.expert_data.write_expert_data`) for ``NgsimI80-v0`` (:data:`~ngsim_gail.ngsim.data.ENV_ID`); a JSON sidecar
 ``<file>.json`` records the configuration and the ego ids in episode order.
 """
 
@@ -22,8 +22,7 @@ from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expe
 from ngsim_gail.envs.env import NgsimI80Env, feature_names
 from ngsim_gail.base.outputs import refuse_existing, write_json
 
-from .data import NgsimInputError, check_egos, load_trajectories
-from .egoenv import EGOS_ENV_ID, ENV_FAMILY
+from .data import ENV_ID, NgsimInputError, check_egos, is_ngsim_env, load_trajectories
 
 
 @dataclass(frozen=True)
@@ -71,7 +70,7 @@ def extract_experts(trajectories, ego_ids, out: str | Path, horizon: int = 100, 
             terminated.append(bool(term))
     finally:
         env.close()
-    write_expert_data(out, np.stack(obs_all), np.stack(act_all), np.asarray(lengths), EGOS_ENV_ID,
+    write_expert_data(out, np.stack(obs_all), np.stack(act_all), np.asarray(lengths), ENV_ID,
                       episode_terminated=np.asarray(terminated), force=force)
     cfg = ExtractConfig(str(traj.name), tuple(ids), horizon, background, seed, t_start_s)
     record = {"config": asdict(cfg), "episodes": len(ids), "steps": int(sum(lengths)),
@@ -92,9 +91,8 @@ def load_experts_for_env(path: str | Path, n_beams: int = 20) -> ExpertData:
     """An expert file checked against the env's features (``n_beams`` lidar beams) and actions:
     :class:`NgsimInputError` names the file and what differs."""
     data = load_expert_data(path)
-    base = data.env_id.rpartition(":")[2]
-    if base not in ENV_FAMILY:
-        raise NgsimInputError(f"{path}: expert data is for env {data.env_id!r}, not one of {ENV_FAMILY}")
+    if not is_ngsim_env(data.env_id):
+        raise NgsimInputError(f"{path}: expert data is for env {data.env_id!r}, not {ENV_ID!r}")
     n_obs = len(feature_names(n_beams))
     if tuple(data.obs_shape) != (n_obs,) or tuple(data.action_shape) != (2,):
         raise NgsimInputError(f"{path}: expert data does not match the env's features: observations "

@@ -160,9 +160,9 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
     _stage(log, 5, n, f"train WGAIL-GP for {cfg.train_steps} env steps, started from BC", t0)
     core = ngsim_config("wgail-gp", clean_path, train_ids, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
-                        cfg.background, overrides=[f"policy_hidden={list(cfg.policy_hidden)}",
-                                                   f"steps_per_iteration={cfg.steps_per_iteration}",
-                                                   "checkpoint_every=5"], init_policy=bc_path)
+                        cfg.background, overrides={"policy_hidden": cfg.policy_hidden,
+                                                   "steps_per_iteration": cfg.steps_per_iteration,
+                                                   "checkpoint_every": 5}, init_policy=bc_path)
     trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
     _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)

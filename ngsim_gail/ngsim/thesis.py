@@ -6,7 +6,7 @@ window that the env can replay), is the only expert episode and the only trainin
 GAIL (Adam, lr 0.0095) and WGAIL-GP (RMSProp, lr 0.0095) train a 256-128-32 tanh policy for
 several seeds; after every iteration the mean distance between the expert's and the generated
 ego position (over the episodes finished in that iteration, each averaged over its steps) is
-recorded, with the episodes' mean length (an episode cut short by a collision or by leaving
+recorded (:class:`~ngsim_gail.ngsim.train.PositionErrors`), with the episodes' mean length (an episode cut short by a collision or by leaving
 the road has less time to drift, so the error alone flatters it). Outputs: ``curves.csv``, ``figure_4_6.png``, ``config.json``, ``summary.md``, the
 expert file and one run directory per (algorithm, seed).
 """
@@ -15,9 +15,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
-import numpy as np
 import pandas as pd
 
 from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
@@ -25,11 +24,12 @@ from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
 from .data import NgsimInputError, load_trajectories
 from .extract import extract_experts
 from .manoeuvres import Overtake, find_overtakes
-from .train import ngsim_config, train
+from .plots import plot_thesis_errors
+from .train import PositionErrors, ngsim_config, train
 
 THESIS_ALGOS = {
-    "gail": ["disc_optimizer=adam", "disc_lr=0.0095"],
-    "wgail-gp": ["disc_optimizer=rmsprop", "disc_lr=0.0095"],
+    "gail": {"disc_optimizer": "adam", "disc_lr": 0.0095},
+    "wgail-gp": {"disc_optimizer": "rmsprop", "disc_lr": 0.0095},
 }
 """Discriminator / critic optimiser of each algorithm in the thesis' experiment."""
 
@@ -43,8 +43,8 @@ class ThesisConfig:
     horizon: int = 100
     policy_hidden: tuple[int, ...] = (256, 128, 32)
     background: str = "replay"
-    overrides: tuple[str, ...] = field(default_factory=tuple)
-    """Extra ``KEY=VALUE`` core-config overrides applied to both algorithms."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Extra core-config fields (typed values) applied to both algorithms."""
 
 
 def choose_overtake(trajectories_path: str | Path, horizon: int = 100) -> Overtake:
@@ -79,23 +79,16 @@ def run_thesis(trajectories: str | Path, out_dir: str | Path, cfg: ThesisConfig 
     rows = []
     for algo, opt in THESIS_ALGOS.items():
         for seed in cfg.seeds:
-            def record(trainer, _row, algo=algo, seed=seed):
-                episodes = [e for per_env in trainer.envs.call("pop_position_errors") for e in per_env]
-                errors, lengths = [e for e, _ in episodes], [n for _, n in episodes]
-                rows.append({"algo": algo, "seed": seed, "iteration": trainer.iteration,
-                             "env_steps": trainer.env_steps, "episodes": len(episodes),
-                             "position_error_m": float(np.mean(errors)) if errors else float("nan"),
-                             "mean_episode_steps": float(np.mean(lengths)) if lengths else float("nan")})
-            overrides = [f"policy_hidden={list(cfg.policy_hidden)}", f"steps_per_iteration={cfg.steps_per_iteration}",
-                         "expert_trajectories=1", *opt, *cfg.overrides]
+            overrides = {"policy_hidden": cfg.policy_hidden, "steps_per_iteration": cfg.steps_per_iteration,
+                         "expert_trajectories": 1, **opt, **cfg.overrides}
             core = ngsim_config(algo, trajectories, [ot.vehicle_id], seed, cfg.iterations * cfg.steps_per_iteration,
                                 cfg.num_envs, cfg.horizon, cfg.background, overrides=overrides)
             core = core.replace(env_kwargs={**core.env_kwargs, "t_start_s": t0})
-            train(core, out / f"{algo}-s{seed}", expert, force=force, log=log, on_iteration=record)
+            errors = PositionErrors()
+            train(core, out / f"{algo}-s{seed}", expert, force=force, log=log, callbacks=[errors])
+            rows += [{"algo": algo, "seed": seed, **r} for r in errors.rows]
     curves = pd.DataFrame(rows)
     write_text(out / "curves.csv", curves.to_csv(index=False))
-    from .plots import plot_thesis_errors  # noqa: PLC0415
-
     plot_thesis_errors(curves, out / "figure_4_6.png")
     write_json(out / "config.json", {"thesis": asdict(cfg), "overtake": asdict(ot), "t_start_s": t0,
                                      "trajectories": str(trajectories), "algos": THESIS_ALGOS})
