@@ -213,18 +213,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Ho & Ermon 2016 / thesis §4.1: GAIL, Adam lr 0.01, 100-100 tanh nets, TRPO δ 0.01, γ 0.995, λ 0.97.
     # 5,000 pairs per iteration (instead of 50,000) so that 2M steps give 400 iterations.
     "thesis-gail": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 0.01},
-    # GAIL's default here: the thesis' settings with a slower discriminator (Adam lr 1e-3) and OpenAI
-    # baselines' entropy bonus of 1e-3 on D. The thesis' lr 0.01 was set for batches of 50,000 pairs; on
-    # our 5,000-pair batches it takes ten times as many steps per sample, D separates ~99 % of the pairs,
-    # its reward saturates and Hopper learns slowly (seed 2: 0.95 M steps to a return of 1,000, where
-    # this preset took 0.2 M). Baselines' own lr 3e-4 let one Hopper seed of three collapse (docs/core.md).
+    # GAIL's default: the thesis' settings with a slower discriminator (Adam lr 1e-3, for 5,000-pair
+    # batches) and OpenAI baselines' entropy bonus of 1e-3 on D (docs/core.md, "Presets", says why).
     "gail-small-batch": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_entropy_coef": 1e-3},
     # Thesis §3.5.3 / §4.1.3: clipped critic (c = 0.01), RMSProp lr 0.01 (its HalfCheetah value; Hopper
     # used 0.095); 25 critic steps of 512 + 512 pairs per iteration.
     "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 25,
                      "disc_minibatch": 512, "weight_clip": 0.01},
-    # Thesis §3.5.4: gradient penalty λ = 10, Adam. lr 1e-3 (not 0.01: an unclipped critic overshoots) and
-    # 25 critic steps of 512 + 512 pairs per iteration (5 steps left the critic unable to separate).
+    # Thesis §3.5.4: gradient penalty λ = 10, Adam lr 1e-3, 25 critic steps of 512 + 512 pairs per iteration.
     "thesis-wgail-gp": {"algo": "wgail-gp", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_steps": 25,
                         "disc_minibatch": 512, "gp_lambda": 10.0},
     # A TRPO expert on the true reward, close to rl-zoo's TRPO for MuJoCo (batch 2048, γ 0.99, λ 0.95,

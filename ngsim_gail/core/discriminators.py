@@ -23,14 +23,13 @@ Critic-to-reward transforms (``Config.reward``):
 
 Termination (absorbing states, Kostrikov et al. 2019, "DAC"). Centring alone does not make termination
 neutral: a policy's last steps before a fall look least expert-like, so their rewards are negative and
-ending the episode early *avoids* them (on CartPole a centred WGAIL-GP learns to drop the pole). So the
+ending the episode early *avoids* them (docs/core.md shows it on CartPole). So the
 end of a terminated episode is an explicit input: every x carries an indicator column, 0 for real pairs
 and B for the *absorbing state* that follows a termination, x_abs = (s_final, a_t, B): the state the
 episode ended in (a fall, a crash), the action that led there, and the flag. B is the input clip (10 in
 standardised units), so x_abs lies as far from every real pair as the inputs allow: a Lipschitz critic
 (clipped or penalised) can only score x_abs very differently from real pairs if it is far from them
-(with B = 1 a WGAIL-GP critic on Hopper could not push r_abs below the policy's average and falling
-became a bonus). The discriminator is trained on one x_abs per terminated episode on each side (the
+(docs/core.md has what B = 1 did on Hopper). The discriminator is trained on one x_abs per terminated episode on each side (the
 expert's terminated episodes, with their last recorded pair; the policy's terminations in the batch),
 and its reward r_abs goes through the same transform. The trainer then bootstraps each terminated step with the value of
 staying absorbed there forever, V_abs = r_abs / (1 − γ), instead of 0. Termination is thus worth exactly what the
