@@ -72,9 +72,9 @@ def stand_in_expert(path: Path) -> Path:
 def full_rate(preset: str, expert: Path | None, num_envs: int, iterations: int, work: Path) -> dict:
     cfg = Config.from_preset(preset, env_id=ENV, num_envs=num_envs, seed=0,
                              total_env_steps=10**9, checkpoint_every=10**6)
-    trainer = Trainer(cfg, work / preset, expert=expert if cfg.algo != "trpo" else None, force=True,
-                      log=lambda _m: None)
-    trainer.iterate()  # warm-up (first-call allocations)
+    trainer = Trainer.new(cfg, work / preset, expert=expert if cfg.algo != "trpo" else None, force=True,
+                          log=lambda _m: None)
+    trainer.iterate()  # warm-up (the reference return, first-call allocations)
     t0 = time.perf_counter()
     steps0 = trainer.env_steps
     for _ in range(iterations):

@@ -75,7 +75,7 @@ def main() -> None:
         results = {}
         for n_envs in (1, 2):
             cfg = ngsim_config("wgail-gp", tmp / "traj.parquet", ids, steps=args.train_steps, num_envs=n_envs,
-                               overrides=["steps_per_iteration=1000", "checkpoint_every=100"])
+                               overrides={"steps_per_iteration": 1000, "checkpoint_every": 100})
             t0 = time.perf_counter()
             lines = []
             trainer = train(cfg, tmp / f"run{n_envs}", tmp / "e.npz", log=lines.append)
