@@ -119,7 +119,7 @@ def test_a_nan_raises_training_diverged_where_it_appears_and_keeps_the_last_chec
 
 def test_a_diverging_run_exits_1_in_the_cli(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests")])}
-    proc = subprocess.run([sys.executable, "-m", "ngsim_gail.core.cli", "expert", "train", "--env",
+    proc = subprocess.run([sys.executable, "-m", "ngsim_gail.cli.core", "expert", "train", "--env",
                            "core_fixtures:CartPoleNaNReward-v0", "--steps", "1200", "--num-envs", "2",
                            "--set", "steps_per_iteration=200", "--set", "checkpoint_every=1",
                            "--set", "policy_hidden=[16]", "--set", "value_hidden=[16]",
