@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-
 from core_fixtures import small_config
+
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.rollout import EnvTime, same_env

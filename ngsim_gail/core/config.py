@@ -192,7 +192,7 @@ class Config:
         return cls.from_dict(values)
 
     @classmethod
-    def for_algo(cls, algo: str, preset: str | None = None, **values: Any) -> "Config":
+    def for_algo(cls, algo: str, preset: str | None = None, **values: Any) -> Config:
         """``algo``'s config: ``preset`` (default :data:`DEFAULT_PRESET`'s for the algo) with ``values``
         (None values keep the preset's)."""
         if algo not in ALGOS:

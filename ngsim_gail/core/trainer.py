@@ -25,9 +25,10 @@ import csv
 import json
 import math
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -40,11 +41,18 @@ from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_ch
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.divergence import TrainingDiverged, check_parameters
-from ngsim_gail.core.expert_data import ExpertData, ExpertDataError, load_expert_data
+from ngsim_gail.core.expert_data import ExpertData, load_expert_data
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, load_policy, make_policy
-from ngsim_gail.core.rollout import (EpisodeWindow, Rollout, Sampler, base_env_id, make_vector_env,
-                                     random_policy_return, resolve_env_id)
+from ngsim_gail.core.rollout import (
+    EpisodeWindow,
+    Rollout,
+    Sampler,
+    base_env_id,
+    make_vector_env,
+    random_policy_return,
+    resolve_env_id,
+)
 from ngsim_gail.core.trpo import TRPOStats, fit_value, trpo_step
 
 METRICS_COLUMNS = ("iteration", "env_steps", "wall_time_s", "true_return", "scaled_return", "disc_loss",
@@ -149,14 +157,14 @@ class Trainer:
 
     @classmethod
     def new(cls, config: Config, run_dir: str | Path, expert: str | Path | None = None, force: bool = False,
-            log: Callable[[str], None] = print) -> "Trainer":
+            log: Callable[[str], None] = print) -> Trainer:
         """A new run of ``config`` in ``run_dir``; an occupied ``run_dir`` is refused unless ``force``
         (then its run is replaced)."""
         return cls(config, run_dir, expert, force=force, log=log)
 
     @classmethod
     def resume(cls, run_dir: str | Path, config: Config | None = None, expert: str | Path | None = None,
-               log: Callable[[str], None] = print) -> "Trainer":
+               log: Callable[[str], None] = print) -> Trainer:
         """The run in ``run_dir``, continued from its checkpoint. ``config`` (default: the checkpoint's)
         must be the run's own; ``expert`` defaults to the run's expert file."""
         run_dir = Path(run_dir)

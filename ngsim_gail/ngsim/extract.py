@@ -5,8 +5,8 @@ The action of step ``k`` is the recording's own ``(accel_mps2, turn_rate_radps)`
 differences of the cleaned speed and heading that the env's kinematic model integrates back to
 the recording (``info["expert_action"]``). Actions outside the env's action bounds are clipped
 (and counted): a policy could not take them either. The file is the core's expert format
-(:func:`ngsim_gail.core.expert_data.write_expert_data`) for ``NgsimI80-v0`` (:data:`~ngsim_gail.ngsim.data.ENV_ID`); a JSON sidecar
-``<file>.json`` records the configuration and the ego ids in episode order.
+(:func:`ngsim_gail.core.expert_data.write_expert_data`) for ``NgsimI80-v0``
+(:data:`~ngsim_gail.ngsim.data.ENV_ID`); a JSON sidecar ``<file>.json`` records the configuration and the ego ids in episode order.
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ window that the env can replay), is the only expert episode and the only trainin
 GAIL (Adam, lr 0.0095) and WGAIL-GP (RMSProp, lr 0.0095) train a 256-128-32 tanh policy for
 several seeds; after every iteration the mean distance between the expert's and the generated
 ego position (over the episodes finished in that iteration, each averaged over its steps) is
-recorded (:class:`~ngsim_gail.ngsim.train.PositionErrors`), with the episodes' mean length (an episode cut short by a collision or by leaving
-the road has less time to drift, so the error alone flatters it). Outputs: ``curves.csv``, ``figure_4_6.png``, ``config.json``, ``summary.md``, the
+recorded (:class:`~ngsim_gail.ngsim.train.PositionErrors`), with the episodes' mean length (an
+episode cut short by a collision or by leaving the road has less time to drift, so the error alone
+flatters it). Outputs: ``curves.csv``, ``figure_4_6.png``, ``config.json``, ``summary.md``, the
 expert file and one run directory per (algorithm, seed).
 """
 

@@ -19,8 +19,9 @@ own checkpoint instead. Started from BC, the run uses :data:`BC_START_DEFAULTS`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 import pandas as pd
