@@ -6,7 +6,8 @@ differences of the cleaned speed and heading that the env's kinematic model inte
 the recording (``info["expert_action"]``). Actions outside the env's action bounds are clipped
 (and counted): a policy could not take them either. The file is the core's expert format
 (:func:`ngsim_gail.core.expert_data.write_expert_data`) for ``NgsimI80-v0``
-(:data:`~ngsim_gail.ngsim.data.ENV_ID`); a JSON sidecar ``<file>.json`` records the configuration and the ego ids in episode order.
+(:data:`~ngsim_gail.ngsim.data.ENV_ID`); a JSON sidecar ``<file>.json`` records the configuration
+and the ego ids in episode order.
 """
 
 from __future__ import annotations
