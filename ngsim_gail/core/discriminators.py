@@ -32,9 +32,10 @@ standardised units), so x_abs lies as far from every real pair as the inputs all
 (docs/core.md has what B = 1 did on Hopper). The discriminator is trained on one x_abs per terminated
 episode on each side (the expert's terminated episodes, with their last recorded pair; the policy's
 terminations in the batch), and its reward r_abs goes through the same transform. The trainer then
-bootstraps each terminated step with the value of staying absorbed there forever, V_abs = r_abs / (1 − γ), instead of 0. Termination is thus worth exactly what the
-discriminator thinks of ending there: if the expert never ends that way (a fall, a collision), r_abs
-is low and termination is penalised; if the expert's episodes end so too, it is not. No constant
+bootstraps each terminated step with the value of staying absorbed there forever,
+V_abs = r_abs / (1 − γ), instead of 0. Termination is thus worth exactly what the discriminator
+thinks of ending there: if the expert never ends that way (a fall, a collision), r_abs is low and
+termination is penalised; if the expert's episodes end so too, it is not. No constant
 bonus or penalty is added anywhere.
 """
 
