@@ -12,7 +12,7 @@ from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.core.policies import load_policy
-from ngsim_gail.core.rollout import make_env_fn, resolve_env_id, run_episode
+from ngsim_gail.core.rollout import env_name, make_env_fn, resolve_env_id, run_episode
 
 
 def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, seed: int = 12345,
@@ -28,7 +28,7 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
     ckpt = load_checkpoint(checkpoint)
     env_id = env_id or ckpt["config"]["env_id"]
     resolve_env_id(env_id)
-    if _env_name(env_id) != _env_name(ckpt["config"]["env_id"]):  # another version of the same env is fine
+    if env_name(env_id) != env_name(ckpt["config"]["env_id"]):  # another version of the same env is fine
         raise CheckpointError(f"{checkpoint}: the policy is an expert for {ckpt['config']['env_id']!r}, "
                               f"not {env_id!r}")
     env_kwargs = ckpt["config"].get("env_kwargs", {}) if env_id == ckpt["config"]["env_id"] else {}
@@ -57,8 +57,3 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
                       env_id, rewards=np.concatenate([e.rewards for e in episodes]),
                       episode_terminated=[e.terminated for e in episodes], force=force)
     return load_expert_data(out)
-
-
-def _env_name(env_id: str) -> str:
-    """``module:Name-v5`` -> ``Name``: the env without its module and version."""
-    return env_id.rpartition(":")[2].split("-v")[0]

@@ -36,6 +36,11 @@ def base_env_id(env_id: str) -> str:
     return env_id.rpartition(":")[2]
 
 
+def env_name(env_id: str) -> str:
+    """``module:Name-v5`` -> ``Name``: the env without its module and version."""
+    return base_env_id(env_id).split("-v")[0]
+
+
 def same_env(a: str, b: str) -> bool:
     """Whether two env ids name the same env (``module:Id`` equals ``Id``)."""
     return base_env_id(a) == base_env_id(b)

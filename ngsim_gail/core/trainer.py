@@ -49,6 +49,7 @@ from ngsim_gail.core.rollout import (
     Rollout,
     Sampler,
     base_env_id,
+    env_name,
     make_vector_env,
     random_policy_return,
     resolve_env_id,
@@ -69,7 +70,7 @@ class RunDirError(BadInputError):
 
 
 def solved_return(env_id: str, expert_return: float | None) -> float:
-    name = base_env_id(env_id).split("-v")[0]
+    name = env_name(env_id)
     if name in SOLVED_RETURNS:
         return SOLVED_RETURNS[name]
     if expert_return is not None and math.isfinite(expert_return):
