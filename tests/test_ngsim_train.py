@@ -92,7 +92,8 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     assert [r["episodes"] for r in errors.rows] == [len(e) for e, _ in check.episodes]
     assert all(r["position_error_m"] >= 0 for r in errors.rows if r["episodes"])
     iteration_lines = [ln for ln in lines if ln.startswith("iter")]
-    assert len(iteration_lines) == 3 and all("env steps/s" in ln and "SUMO+features" in ln and "learning" in ln for ln in iteration_lines)
+    assert len(iteration_lines) == 3
+    assert all("env steps/s" in ln and "SUMO+features" in ln and "learning" in ln for ln in iteration_lines)
     timing = pd.read_csv(tmp / "run" / "timing.csv")
     assert (timing["env_steps_per_s"] > 0).all() and timing["env_share"].between(0, 1).all()
     assert (timing["env_share"] <= timing["sampling_share"] + 0.05).all()  # the envs run inside sampling
@@ -102,7 +103,8 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     bc = load_env_policy(tmp / "bc.pt")  # started from BC: its observation statistics stay fixed
     assert trainer.cfg.init_policy == str((tmp / "bc.pt").resolve()) and not trainer.cfg.update_obs_stats
     assert trainer.cfg.init_std_floor == (0.0, 0.03) and trainer.cfg.policy_warmup_iterations == 1
-    assert float(policy.log_std.detach().exp()[1]) > 0.025 > float(bc.log_std.detach().exp()[1])  # the widened turn-rate σ
+    # the widened turn-rate σ
+    assert float(policy.log_std.detach().exp()[1]) > 0.025 > float(bc.log_std.detach().exp()[1])
     assert torch.equal(policy.obs_rms.mean, bc.obs_rms.mean) and torch.equal(policy.obs_rms.var, bc.obs_rms.var)
     assert not torch.equal(policy.mean_net[0].weight, bc.mean_net[0].weight)  # ...while the weights moved
     # resume: two more iterations continue the same run

@@ -177,7 +177,7 @@ class Config:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "Config":
+    def from_dict(cls, data: dict[str, Any]) -> Config:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -185,7 +185,7 @@ class Config:
         return cls(**data)
 
     @classmethod
-    def from_preset(cls, name: str, **overrides: Any) -> "Config":
+    def from_preset(cls, name: str, **overrides: Any) -> Config:
         if name not in PRESETS:
             raise ConfigError(f"unknown preset {name!r}: expected one of {', '.join(sorted(PRESETS))}")
         values = {**PRESETS[name], **{k: v for k, v in overrides.items() if v is not None}}
@@ -199,7 +199,7 @@ class Config:
             raise ConfigError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
         return cls.from_preset(preset or DEFAULT_PRESET[algo], **{"algo": algo, **values})
 
-    def replace(self, **changes: Any) -> "Config":
+    def replace(self, **changes: Any) -> Config:
         """A copy with ``changes`` (typed values), validated like a new config."""
         known = {f.name for f in dataclasses.fields(self)}
         unknown = sorted(set(changes) - known)

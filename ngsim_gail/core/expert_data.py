@@ -29,9 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.base.errors import BadInputError
-from ngsim_gail.base.outputs import write_bytes
+from ngsim_gail.base.outputs import refuse_existing, write_bytes
 from ngsim_gail.core.rollout import same_env
 
 FORMAT_VERSION = 1
@@ -68,7 +67,7 @@ class ExpertData:
     def num_episodes(self) -> int:
         return int(len(self.episode_lengths))
 
-    def first(self, n_episodes: int) -> "ExpertData":
+    def first(self, n_episodes: int) -> ExpertData:
         """The first ``n_episodes`` trajectories (all of them if the file holds fewer)."""
         n = min(int(n_episodes), self.num_episodes)
         steps = int(self.episode_lengths[:n].sum())

@@ -16,8 +16,8 @@ The value function V_φ is fitted separately by Adam regression on the GAE retur
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import torch

@@ -15,17 +15,17 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from gymnasium import spaces
 from tqdm.auto import tqdm
 
+from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.core.checkpoint import load_checkpoint, save_checkpoint
 from ngsim_gail.core.policies import Policy, load_policy, make_policy
 from ngsim_gail.envs.env import feature_names
 from ngsim_gail.envs.kinematics import action_space
-from gymnasium import spaces
 
 from .data import ENV_ID, NgsimInputError, is_ngsim_env
 from .extract import load_experts_for_env
-from ngsim_gail.base.outputs import refuse_existing
 
 
 def constant_velocity(obs: np.ndarray) -> np.ndarray:

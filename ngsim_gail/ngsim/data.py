@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ngsim_gail.base.errors import BadInputError
 import sumo_networks as net
 from ngsim_gail import envs
+from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.core.rollout import same_env
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.scene import SceneError, Trajectories, eligible_egos

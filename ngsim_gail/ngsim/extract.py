@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from ngsim_gail.base.outputs import refuse_existing, write_json
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.envs.env import NgsimI80Env, feature_names
-from ngsim_gail.base.outputs import refuse_existing, write_json
 
 from .data import ENV_ID, NgsimInputError, check_egos, is_ngsim_env, load_trajectories
 

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Callable
 
 import pandas as pd
 
@@ -57,7 +57,7 @@ class StudyConfig:
     write_fcd: bool = True
 
     @classmethod
-    def quick(cls) -> "StudyConfig":
+    def quick(cls) -> StudyConfig:
         return cls(synth_duration_s=150.0, max_train_vehicles=80, max_test_vehicles=50, rollouts=5,
                    bc_epochs=100, train_steps=300_000, steps_per_iteration=2000)
 
@@ -73,10 +73,10 @@ def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, forc
     :func:`preprocessing.jobs.clean_files` into ``data_dir/clean`` (Parquet with its cleaning config,
     routes and the data-quality report of every period). With several periods the largest is used:
     the env replays one period's time axis."""
-    import pyarrow.parquet as pq  # noqa: PLC0415
+    import pyarrow.parquet as pq
 
-    from preprocessing.jobs import clean_files  # noqa: PLC0415
-    from preprocessing.steps import CleanConfig  # noqa: PLC0415
+    from preprocessing.jobs import clean_files
+    from preprocessing.steps import CleanConfig
 
     if ngsim_files:
         files = [Path(f) for f in ngsim_files]
@@ -84,7 +84,7 @@ def prepare_data(data_dir: Path, seed: int, ngsim_files, duration_s: float, forc
         if missing:
             raise NgsimInputError(f"NGSIM file(s) {missing} do not exist")
     else:
-        from preprocessing.synth import SynthConfig, synthesise  # noqa: PLC0415
+        from preprocessing.synth import SynthConfig, synthesise
 
         files = [synthesise(data_dir, SynthConfig(duration_s=duration_s, seed=seed), force=force,
                             progress=progress)["raw"]]
@@ -199,7 +199,8 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     if table_mean is not None:
         paths["metrics_mean"] = out / "eval-mean" / "metrics.csv"
     write_text(paths["report"], report)
-    write_json(out / "study.json", {"config": asdict(cfg), "seed": seed, "ngsim_files": list(map(str, ngsim_files or [])),
+    write_json(out / "study.json", {"config": asdict(cfg), "seed": seed,
+                                    "ngsim_files": list(map(str, ngsim_files or [])),
                                     "outputs": {k: str(v) for k, v in paths.items()},
                                     "wall_time_s": round(time.perf_counter() - t0, 1)})
     for label, found in (("sampled actions", targets), ("mean actions", targets_mean)):
