@@ -11,7 +11,8 @@ from ngsim_gail.envs.env import NgsimI80Env
 
 def _make(path):
     def make():
-        return gym.make("NgsimI80-v0", trajectories=str(path), horizon=10, driver="expert")
+        # module:Id: the spawned worker imports the module that registers the id
+        return gym.make("ngsim_gail.envs:NgsimI80-v0", trajectories=str(path), horizon=10, driver="expert")
     return make
 
 
