@@ -98,7 +98,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", required=True, help="Gymnasium env id, e.g. Hopper-v5 (module:Id also works)")
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--out", help="run directory (default runs/ALGO-ENV-sSEED)")
-    p.add_argument("--steps", type=positive_int, help="total env steps (default: the preset's, 2,000,000; SAC: 1,000,000)")
+    p.add_argument("--steps", type=positive_int,
+                   help="total env steps (default: the preset's, 2,000,000; SAC: 1,000,000)")
     p.add_argument("--preset", choices=sorted(PRESETS), help="hyperparameter preset (default per algo)")
     p.add_argument("--num-envs", type=positive_int, help="parallel envs (default 8)")
     p.add_argument("--vector-env", choices=("sync", "async"), help="sync (in-process) or async (processes)")

@@ -123,8 +123,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_thesis(args: argparse.Namespace) -> int:
     from ngsim_gail.ngsim.thesis import ThesisConfig, run_thesis
 
-    cfg = ThesisConfig(seeds=tuple(args.seeds), iterations=args.iterations, steps_per_iteration=args.steps_per_iteration,
-                       num_envs=args.num_envs, horizon=args.horizon, background=args.background,
+    cfg = ThesisConfig(seeds=tuple(args.seeds), iterations=args.iterations,
+                       steps_per_iteration=args.steps_per_iteration, num_envs=args.num_envs,
+                       horizon=args.horizon, background=args.background,
                        overrides=parse_overrides(args.set))
     curves = run_thesis(args.trajectories, args.out, cfg, force=args.force)
     print(curves.groupby("algo")["position_error_m"].describe()[["mean", "min", "max"]].to_string())
@@ -209,7 +210,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rollouts", type=positive_int, help="rollouts per held-out vehicle (quick 5, full 20)")
     p.add_argument("--test-vehicles", type=positive_int, help="held-out vehicles evaluated (quick and full 50)")
     p.add_argument("--train-vehicles", type=positive_int, help="training vehicles used (quick 80, full all)")
-    p.add_argument("--train-steps", type=positive_int, help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
+    p.add_argument("--train-steps", type=positive_int,
+                   help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
     p.add_argument("--num-envs", type=positive_int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_study)

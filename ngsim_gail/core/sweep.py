@@ -112,7 +112,10 @@ def run_job(job: Job) -> int:
     with _output_to(job.log_path):
         print(f"run {job.run_dir}: {job.config.algo} on {job.config.env_id}, seed {job.config.seed}", flush=True)
         def train() -> int:
-            Trainer(job.config, job.run_dir, expert=job.expert, resume=job.resume, force=job.force).train()
+            if job.resume:
+                Trainer.resume(job.run_dir, job.config, expert=job.expert).train()
+            else:
+                Trainer.new(job.config, job.run_dir, expert=job.expert, force=job.force).train()
             return 0
 
         try:

@@ -43,6 +43,7 @@ from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.divergence import TrainingDiverged, check_parameters
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data
 from ngsim_gail.core.gae import compute_gae
+from ngsim_gail.core.metrics_file import truncate_rows
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, load_policy, make_policy
 from ngsim_gail.core.rollout import (
     EpisodeWindow,
@@ -305,7 +306,7 @@ class Trainer:
         self.iteration, self.env_steps, self.wall_time = s["iteration"], s["env_steps"], s["wall_time_s"]
         self.reference = s["reference"]
         self.window = EpisodeWindow(self.window.values.maxlen, s["episode_window"])
-        _truncate_metrics(self.metrics_path, self.iteration)
+        truncate_rows(self.metrics_path, METRICS_COLUMNS, "iteration", self.iteration)
         self.log(f"resumed {self.run_dir} at iteration {self.iteration} ({self.env_steps} env steps)")
 
     # ------------------------------------------------------------------------------------------------
@@ -463,12 +464,3 @@ def _checkpoint_to_resume(run_dir: Path) -> dict:
         raise RunDirError(f"{run_dir}: nothing to resume (no checkpoint.pt)")
     return load_checkpoint(path)
 
-
-def _truncate_metrics(path: Path, iteration: int) -> None:
-    """Drop metric rows after the checkpoint's iteration (they will be recomputed identically)."""
-    if not path.is_file():
-        write_text(path, ",".join(METRICS_COLUMNS) + "\n")
-        return
-    lines = path.read_text().splitlines()
-    keep = [lines[0]] + [ln for ln in lines[1:] if ln and int(ln.split(",", 1)[0]) <= iteration]
-    write_text(path, "\n".join(keep) + "\n")
