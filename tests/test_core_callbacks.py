@@ -13,6 +13,7 @@ import pytest
 import torch
 from core_fixtures import small_config
 
+from ngsim_gail.base.errors import OutputExistsError
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.rollout import EnvTime, same_env
@@ -141,7 +142,7 @@ def test_constructors_run_no_episode_and_refuse_wrong_use(tmp_path):
     assert not (run / "reference.json").exists() and (run / "config.json").is_file()
     trainer.train()
     assert (run / "reference.json").is_file() and trainer.reference["random_return"] > 0
-    with pytest.raises(RunDirError, match="already holds a run"):
+    with pytest.raises(OutputExistsError, match="already holds a run"):
         Trainer.new(cfg, run, log=quiet)
     resumed = Trainer.resume(run, log=quiet)  # the config comes from the checkpoint
     assert resumed.cfg == cfg and resumed.iteration == 2 and resumed.reference == trainer.reference

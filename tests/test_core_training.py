@@ -15,6 +15,7 @@ import pytest
 import torch
 from core_fixtures import small_config, write_cartpole_expert
 
+from ngsim_gail.base.errors import OutputExistsError
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.config import Config, ConfigError
 from ngsim_gail.core.expert_data import ExpertDataError, load_expert_data, write_expert_data
@@ -171,7 +172,7 @@ def test_existing_run_is_not_overwritten_and_resume_needs_the_same_config(tmp_pa
     run = tmp_path / "run"
     Trainer(small_config(total_env_steps=512), run, log=quiet).train()
     before = (run / "metrics.csv").read_text()
-    with pytest.raises(RunDirError, match="already holds a run"):
+    with pytest.raises(OutputExistsError, match="already holds a run"):
         Trainer(small_config(total_env_steps=512), run, log=quiet)
     with pytest.raises(RunDirError, match="differs in seed"):
         Trainer(small_config(total_env_steps=512, seed=99), run, resume=True, log=quiet)

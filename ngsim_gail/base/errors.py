@@ -63,6 +63,6 @@ class InputError(BadInputError):
 class OutputExistsError(BadInputError, FileExistsError):
     """An output would overwrite an existing file and ``--force`` was not given."""
 
-    def __init__(self, path: Path, hint: str = "pass --force to overwrite it"):
+    def __init__(self, path: Path, hint: str = "pass --force to overwrite it", what: str = "output exists"):
         self.path = Path(path)
-        super().__init__(f"{self.path}: output exists; {hint}")
+        super().__init__(f"{self.path}: {what}; {hint}")

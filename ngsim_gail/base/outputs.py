@@ -35,6 +35,15 @@ def refuse_existing(paths: Iterable[Path], force: bool, hint: str = "pass --forc
             raise OutputExistsError(Path(p), hint)
 
 
+def refuse_occupied_dir(path: Path, force: bool) -> None:
+    """Raise :class:`OutputExistsError` when the run directory ``path`` already holds files, unless
+    ``force`` (a run there is continued with ``--resume`` or replaced with ``--force``)."""
+    path = Path(path)
+    if not force and path.is_dir() and any(path.iterdir()):
+        raise OutputExistsError(path, "pass --resume to continue it or --force to start over",
+                                what="already holds a run")
+
+
 def ensure_dir(path: Path) -> Path:
     """Create the output folder ``path`` (and its parents) if needed; a path that cannot be a
     folder (a file is in the way, no permission) is a :class:`BadInputError` naming it."""

@@ -259,3 +259,9 @@ def build_config(algo: str, env: str, seed: int, preset: str | None = None, step
               "vector_env": vector_env}
     values.update(parse_overrides(overrides))  # --set KEY=VALUE wins over the flags above
     return Config.for_algo(algo, preset, **values)
+
+
+def config_diff(saved: Any, given: Any) -> str:
+    """The fields in which two configs (dataclasses) differ, as ``name (saved vs given)`` pairs."""
+    a, b = dataclasses.asdict(saved), dataclasses.asdict(given)
+    return ", ".join(f"{k} ({a[k]!r} vs {b.get(k)!r})" for k in a if a[k] != b.get(k))

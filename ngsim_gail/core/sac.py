@@ -50,9 +50,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from ngsim_gail.base.outputs import atomic_path, write_text
+from ngsim_gail.base.outputs import atomic_path, refuse_occupied_dir, write_text
 from ngsim_gail.core.checkpoint import save_checkpoint
-from ngsim_gail.core.config import ConfigError
+from ngsim_gail.core.config import ConfigError, config_diff
 from ngsim_gail.core.metrics_file import truncate_rows
 from ngsim_gail.core.policies import TanhGaussianMLPPolicy, flat_size
 from ngsim_gail.core.rollout import make_env_fn, random_policy_return, resolve_env_id, run_episode
@@ -360,9 +360,8 @@ class SACRun:
                 raise ConfigError(f"{self.run_dir}: nothing to resume (no sb3/state.json)")
             saved = SACConfig.from_dict(json.loads((self.run_dir / "config.json").read_text()))
             if saved != self.cfg:
-                a, b = saved.to_dict(), self.cfg.to_dict()
-                diff = ", ".join(f"{k} ({a[k]!r} vs {b[k]!r})" for k in a if a[k] != b[k])
-                raise ConfigError(f"{self.run_dir}: --resume needs the run's own config; it differs in {diff}")
+                raise ConfigError(f"{self.run_dir}: --resume needs the run's own config; it differs in "
+                                  f"{config_diff(saved, self.cfg)}")
             state = json.loads(state_path.read_text())
             if state.get("format") != RESUME_FORMAT:
                 raise ConfigError(f"{self.run_dir}: the resume state ({state.get('model')}, "
@@ -373,9 +372,7 @@ class SACRun:
                 raise ConfigError(f"{self.run_dir}: resume state version {state.get('version')}, this "
                                   f"code reads {RESUME_VERSION}")
             return state
-        if self.run_dir.exists() and any(self.run_dir.iterdir()) and not force:
-            raise ConfigError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
-                              f"--force to start over")
+        refuse_occupied_dir(self.run_dir, force)
         return None
 
     @property

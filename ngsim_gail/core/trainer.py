@@ -26,7 +26,6 @@ import json
 import math
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +34,10 @@ import numpy as np
 import torch
 
 from ngsim_gail.base.errors import BadInputError
-from ngsim_gail.base.outputs import write_text
+from ngsim_gail.base.outputs import refuse_occupied_dir, write_text
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError
+from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError, config_diff
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.divergence import TrainingDiverged, check_parameters
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data
@@ -183,11 +182,9 @@ class Trainer:
             saved = Config.from_dict(state["config"])
             if saved != self.cfg:
                 raise RunDirError(f"{self.ckpt_path}: --resume needs the run's own config; it differs in "
-                                  f"{_config_diff(saved, self.cfg)}")
+                                  f"{config_diff(saved, self.cfg)}")
             return state
-        if self.run_dir.exists() and any(self.run_dir.iterdir()) and not force:
-            raise RunDirError(f"{self.run_dir} already holds a run: pass --resume to continue it or "
-                              f"--force to start over")
+        refuse_occupied_dir(self.run_dir, force)
         return None
 
     def _load_expert(self, expert: str | Path | None) -> ExpertData | None:
@@ -451,11 +448,6 @@ def _format_row(row: dict[str, float]) -> str:
             f"return {row['true_return']:8.1f}  scaled {row['scaled_return']:6.3f}  "
             f"disc {row['disc_loss']:8.4f}  W {row['wasserstein']:8.4f}  kl {row['kl']:.4f}  "
             f"ent {row['entropy']:6.3f}  vloss {row['value_loss']:9.3f}")
-
-
-def _config_diff(a: Config, b: Config) -> str:
-    da, db = asdict(a), asdict(b)
-    return ", ".join(f"{k} ({da[k]!r} vs {db[k]!r})" for k in da if da[k] != db[k])
 
 
 def _checkpoint_to_resume(run_dir: Path) -> dict:
