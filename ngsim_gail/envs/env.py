@@ -27,6 +27,7 @@ steps truncates it. The env gives no reward (always 0.0): the learner supplies i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -121,7 +122,8 @@ class NgsimI80Env(gym.Env):
         self.sumo_options = list(sumo_options or [])
         self.terminate_on_flags = bool(terminate_on_flags)
         self.lanes = lane_map(self.net_file)
-        self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road raster now, not in a reset
+        self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
+        self.lanes.onto_road(0.0, 0.0)
         start = None if t_start_s is None else self.traj.frame_at(float(t_start_s))
         self.ego_ids = None if ego_ids is None else np.asarray(
             check_egos(self.traj, self.lanes, ego_ids, self.horizon, start), dtype=np.int64)
@@ -200,7 +202,10 @@ class NgsimI80Env(gym.Env):
         self.ego = self.driver.next_pose(self.ego, scene, k, act)
         self._k = k
         try:
-            self.driver.command(self.ego)
+            # SUMO gets a pose it can hold (a policy may steer the ego off the road; the ego's
+            # own state, features and events keep the true pose)
+            sumo_x, sumo_y = self.lanes.onto_road(self.ego.x, self.ego.y)
+            self.driver.command(dataclasses.replace(self.ego, x=sumo_x, y=sumo_y))
             self._advance(k)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc

@@ -17,6 +17,14 @@ import sumolib
 import sumo_networks as net
 
 
+SUMO_OFFROAD_TOLERANCE_M = 0.3
+"""How far beside the road a position given to SUMO may lie (m). SUMO maps a ``moveToXY`` point onto a
+lane up to about 0.85 m beyond its edge (measured on I-80 with libsumo 1.28); the check that
+enforces this is a 0.5 m raster, exact to 0.35 m, so this tolerance keeps every point within 0.65 m."""
+EDGE_MARGIN_M = 0.1
+"""How far inside a lane's edge :meth:`LaneMap.onto_road` puts a point it moves (m)."""
+
+
 @dataclass(frozen=True)
 class LanePoint:
     """Where points lie relative to their nearest lane (arrays, one entry per point).
@@ -121,6 +129,36 @@ class LaneMap:
         result = np.zeros(x.shape, dtype=bool)
         result[inside] = raster[i[inside], j[inside]]
         return result
+
+    def onto_road(self, x_m, y_m):
+        """Positions SUMO can hold: each point beside the road by more than
+        :data:`SUMO_OFFROAD_TOLERANCE_M` moved sideways onto its nearest lane (to
+        :data:`EDGE_MARGIN_M` inside that lane's edge); every other point unchanged.
+
+        ``moveToXY`` with ``keepRoute=2`` takes a point beside the road as "off every lane", and
+        libsumo 1.28 then crashes (segmentation fault) in the next simulation step whenever FCD
+        output is on. The features, events and recorded positions never use these positions; only
+        SUMO's copy of the vehicle (and so its FCD output) does. Points beyond the ends of the
+        road along it are left as they are (SUMO handles those). Scalars in, floats out; arrays
+        in, arrays out.
+        """
+        x = np.asarray(x_m, dtype=float)
+        y = np.asarray(y_m, dtype=float)
+        off = ~self.near_road(x, y, SUMO_OFFROAD_TOLERANCE_M)
+        if not off.any():
+            return (float(x), float(y)) if x.ndim == 0 else (x, y)
+        x, y = np.atleast_1d(x).copy(), np.atleast_1d(y).copy()
+        idx = np.flatnonzero(np.atleast_1d(off))
+        p = self.locate(x[idx], y[idx])
+        seg = p.segment
+        along = (x[idx] - self.ax[seg]) * self.ux[seg] + (y[idx] - self.ay[seg]) * self.uy[seg]
+        beside = (along >= 0.0) & (along <= self.seg_len[seg])
+        limit = self.half_width[seg] - EDGE_MARGIN_M
+        shift = np.where(beside, p.offset_m - np.clip(p.offset_m, -limit, limit), 0.0)
+        # the lateral offset is positive to the left of the segment, whose left normal is (-uy, ux)
+        x[idx] += shift * self.uy[seg]
+        y[idx] -= shift * self.ux[seg]
+        return (float(x[0]), float(y[0])) if np.ndim(x_m) == 0 else (x, y)
 
     def locate(self, x_m, y_m) -> LanePoint:
         """Nearest lane of each point ``(x_m, y_m)`` (arrays or scalars, network frame, m)."""

@@ -69,7 +69,7 @@ def replay_step(scene: Scene, k: int) -> int:
             v.setActionStepLength(vid, REPLAY_ACTION_STEP_S)
         rows = bg.step_rows[k]
         move = v.moveToXY
-        for vid, x, y, a in zip(ids[rows], bg.xs[rows], bg.ys[rows], bg.angle_deg[rows]):
+        for vid, x, y, a in zip(ids[rows], bg.sumo_xs[rows], bg.sumo_ys[rows], bg.angle_deg[rows]):
             move(vid, "", -1, x, y, a, 2)
     except libsumo.TraCIException as exc:
         raise _failed(scene, k, vid, exc) from exc

@@ -197,7 +197,9 @@ class Tracks:
 
     ``step_rows[k]`` is the slice of step ``k``'s rows. ``enter[k]`` lists the rows of the
     vehicles appearing at step ``k``, ``leave[k]`` the SUMO ids of those gone since step
-    ``k - 1``. Positions ``x, y`` are front bumpers (m), as recorded.
+    ``k - 1``. Positions ``x, y`` are front bumpers (m), as recorded; ``sumo_x, sumo_y`` are the
+    same positions as SUMO is given them (:meth:`~ngsim_gail.envs.lanes.LaneMap.onto_road`: a
+    vehicle recorded beside the road, on the shoulder say, is moved onto the nearest lane).
     """
 
     ids: list
@@ -209,6 +211,8 @@ class Tracks:
     length: np.ndarray
     width: np.ndarray
     lane: np.ndarray
+    sumo_x: np.ndarray
+    sumo_y: np.ndarray
     step_rows: list
     enter: list
     leave: list
@@ -219,14 +223,14 @@ class Tracks:
         return net.heading_to_sumo_angle(self.heading).tolist()
 
     @cached_property
-    def xs(self) -> list:
-        """``x`` as a list for the per-vehicle libsumo calls."""
-        return self.x.tolist()
+    def sumo_xs(self) -> list:
+        """``sumo_x`` as a list for the per-vehicle libsumo calls."""
+        return self.sumo_x.tolist()
 
     @cached_property
-    def ys(self) -> list:
-        """``y`` as a list for the per-vehicle libsumo calls."""
-        return self.y.tolist()
+    def sumo_ys(self) -> list:
+        """``sumo_y`` as a list for the per-vehicle libsumo calls."""
+        return self.sumo_y.tolist()
 
     @cached_property
     def centres(self) -> tuple[np.ndarray, np.ndarray]:
@@ -365,10 +369,11 @@ def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.
             leave[k].append(str(b_vid[r]))
     heading = col(traj.heading)
     rows = np.arange(window.start, window.stop)[bg]
+    sumo_x, sumo_y = lanes.onto_road(bx, by)
     background = Tracks(
         ids=traj.sumo_ids(rows), x=bx, y=by, heading=heading[bg], speed=col(traj.speed)[bg],
         length=col(traj.length)[bg], width=col(traj.width)[bg], lane=col(traj.lane)[bg],
-        step_rows=step_rows, enter=enter, leave=leave)
+        sumo_x=sumo_x, sumo_y=sumo_y, step_rows=step_rows, enter=enter, leave=leave)
     return Scene(
         name=name, ego_id=ego_id, start_frame=start, horizon=horizon, t0_s=traj.time_of(start),
         ego_x=ex, ego_y=ey, ego_heading=heading[is_ego], ego_speed=col(traj.speed)[is_ego],
