@@ -16,7 +16,6 @@ import sumolib
 
 import sumo_networks as net
 
-
 SUMO_OFFROAD_TOLERANCE_M = 0.3
 """How far beside the road a position given to SUMO may lie (m). SUMO maps a ``moveToXY`` point onto a
 lane up to about 0.85 m beyond its edge (measured on I-80 with libsumo 1.28); the check that
