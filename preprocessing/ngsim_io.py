@@ -19,11 +19,13 @@ import csv
 import gzip
 import io
 import re
+import warnings
 import zipfile
-from dataclasses import dataclass
-from datetime import datetime, timedelta, timezone
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
-from typing import Callable, IO, Iterable
+from typing import IO
 from zoneinfo import ZoneInfo
 
 import numpy as np
@@ -31,7 +33,6 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 import sumo_networks as net
-
 from ngsim_gail.base.errors import InputError
 from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 
@@ -79,6 +80,8 @@ RAW_SI_COLUMNS: dict[str, str] = {
 class Source:
     name: str
     open: Callable[[], IO[bytes]]
+    size: int | None = None
+    """Bytes to read, where known (a plain file): the progress bar's total."""
 
 
 def sources(path: Path) -> list[Source]:
@@ -91,9 +94,12 @@ def sources(path: Path) -> list[Source]:
     if magic[:2] == b"\x1f\x8b":
         return [Source(str(path), lambda: gzip.open(path, "rb"))]
     if magic == b"PK\x03\x04":
-        with zipfile.ZipFile(path) as zf:
-            members = [m.filename for m in zf.infolist()
-                       if not m.is_dir() and not m.filename.startswith("__MACOSX/")]
+        try:
+            with zipfile.ZipFile(path) as zf:
+                members = [m.filename for m in zf.infolist()
+                           if not m.is_dir() and not m.filename.startswith("__MACOSX/")]
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise InputError(path, "a complete zip archive", got=f"a damaged one ({exc})") from None
         if not members:
             raise InputError(path, "a zip holding NGSIM trajectory files", line=1, got="an empty zip")
         # the official zips also hold documentation: keep the data files when there are any
@@ -106,7 +112,7 @@ def sources(path: Path) -> list[Source]:
                 return _ClosingMember(zf, zf.open(member))
             return _open
         return [Source(f"{path}!{m}", opener(m)) for m in members]
-    return [Source(str(path), lambda: open(path, "rb"))]
+    return [Source(str(path), lambda: open(path, "rb"), path.stat().st_size)]
 
 
 class _ClosingMember(io.BufferedReader):
@@ -135,6 +141,7 @@ class Layout:
 
 _CANONICAL = {c.lower(): c for c in RAW_COLUMNS + COMBINED_COLUMNS}
 _CANONICAL["v_length"] = "v_Length"
+_COMBINED_CANONICAL = tuple(_CANONICAL[c.lower()] for c in COMBINED_COLUMNS)
 
 
 def _first_line(source: Source) -> str | None:
@@ -153,22 +160,29 @@ def detect_layout(source: Source) -> Layout:
         raise InputError(source.name, "a readable plain, gzip or zip file", got=str(exc)) from None
     if first is None:
         raise InputError(source.name, "NGSIM trajectory rows", line=1, got="an empty file")
-    tokens = [t.strip().strip('"') for t in first.split(",")]
-    if tokens[0].lower() == "vehicle_id":
-        names = tuple(_CANONICAL.get(t.lower(), t) for t in tokens)
-        if "Location" in names:
-            _check_header(source, names, tuple(_CANONICAL.get(c.lower()) for c in COMBINED_COLUMNS))
-            return Layout(LAYOUT_COMBINED, names, 1)
-        _check_header(source, names, RAW_COLUMNS)
-        return Layout(LAYOUT_CSV, names, 1)
+    if "," in first:
+        tokens = [t.strip() for t in next(csv.reader([first]))]
+        if tokens[0].lower() == "vehicle_id":
+            names = tuple(_CANONICAL.get(t.lower(), t) for t in tokens)
+            if "Location" in names:
+                _check_header(source, names, _COMBINED_CANONICAL)
+                return Layout(LAYOUT_COMBINED, names, 1)
+            _check_header(source, names, RAW_COLUMNS)
+            return Layout(LAYOUT_CSV, names, 1)
+        # rows without a header: the official 18 columns, or the portal's 25 (ending in Location)
+        numeric = sum(_is_number(t, thousands=True) for t in tokens)
+        if len(tokens) == len(RAW_COLUMNS) and numeric >= len(tokens) - 3:
+            return Layout(LAYOUT_CSV, RAW_COLUMNS, 0)
+        if len(tokens) == len(COMBINED_COLUMNS) and not _is_number(tokens[-1]):
+            return Layout(LAYOUT_COMBINED, _COMBINED_CANONICAL, 0)
     fields = first.split()
     numeric = sum(_is_number(f) for f in fields)
     # a raw TXT row, even one with a bad field (reported with its field by the reader)
     if fields and (numeric == len(fields) or (len(fields) == len(RAW_COLUMNS) and numeric >= len(fields) - 3)):
         return Layout(LAYOUT_RAW_TXT, RAW_COLUMNS, 0)
     raise InputError(source.name, "an NGSIM trajectory file: 18 numeric whitespace-separated fields "
-                     "(raw TXT) or a CSV header starting with Vehicle_ID", line=1,
-                     got=repr(first[:40]))
+                     "(raw TXT), 18 or 25 comma-separated fields, or a CSV header starting with "
+                     "Vehicle_ID", line=1, got=repr(first[:40]))
 
 
 def _check_header(source: Source, names: tuple[str, ...], expected: tuple[str, ...]) -> None:
@@ -185,40 +199,111 @@ def _check_header(source: Source, names: tuple[str, ...], expected: tuple[str, .
         raise InputError(source.name, "each column once", line=1, field=dup, got="a repeated column")
 
 
-def _is_number(text: str) -> bool:
+def _is_number(text: str, thousands: bool = False) -> bool:
+    """Whether ``text`` is a number; with ``thousands``, ``"1,156"`` counts (CSV layouts)."""
     try:
-        float(text)
+        float(text.replace(",", "") if thousands else text)
     except ValueError:
         return False
     return True
+
+
+def _is_i80(locations: pd.Series) -> np.ndarray:
+    """Per row, whether a categorical ``Location`` names I-80 (any case, spaces ignored)."""
+    cats = locations.cat.categories.astype(str).str.strip().str.lower().isin(I80_LOCATIONS)
+    codes = locations.cat.codes.to_numpy()
+    return np.append(cats, False)[codes]  # code -1 (no Location) indexes the appended False
 
 
 # ----------------------------------------------------------------------------------------------
 # Reading and validation
 
 
-def _frames(source: Source, layout: Layout, usecols: tuple[str, ...] | None):
-    """Yield ``(row_offset, DataFrame)`` blocks of float columns (and ``Location``)."""
+@dataclass
+class ReadReport:
+    """What :func:`read_ngsim` read, skipped and repaired (also in the result's ``attrs``)."""
+
+    rows: int = 0
+    """Data rows in the files, every location."""
+    other_locations: dict[str, int] = field(default_factory=dict)
+    """Portal CSV: rows of other NGSIM sites, by ``Location``, left out."""
+    malformed_other_rows: int = 0
+    """Portal CSV: rows with too many fields that name no I-80 location, left out."""
+    global_time_disagreements: int = 0
+    """Rows whose ``Global_Time`` disagrees with their ``Frame_ID`` (their trajectory's epoch):
+    period and ``Global_Time`` taken from the trajectory."""
+    global_time_vehicles: list[int] = field(default_factory=list)
+    """NGSIM ids of the vehicles holding such rows (at most :data:`MAX_LISTED` of them)."""
+    phantom_rows_dropped: int = 0
+    """Rows whose own ``Global_Time`` would make a period of a few vehicles only, dropped."""
+    phantom_periods: dict[str, int] = field(default_factory=dict)
+    """Those would-be periods, with their rows."""
+    periods: dict[str, int] = field(default_factory=dict)
+    """Rows returned per period."""
+
+    def warnings(self) -> list[str]:
+        """One line per repair or loss worth telling the user about."""
+        lines = []
+        if self.global_time_disagreements:
+            ids = ", ".join(map(str, self.global_time_vehicles))
+            lines.append(f"{self.global_time_disagreements:,} rows whose Global_Time disagrees with their "
+                         f"Frame_ID (vehicles {ids}): period and Global_Time taken from their trajectory")
+        if self.phantom_rows_dropped:
+            lines.append(f"{self.phantom_rows_dropped:,} rows dropped whose Global_Time names a period "
+                         f"of too few vehicles ({', '.join(self.phantom_periods)}), not a recording")
+        if self.malformed_other_rows:
+            lines.append(f"{self.malformed_other_rows:,} malformed rows of other locations skipped")
+        return lines
+
+
+MAX_LISTED = 20
+MIN_RECORDING_ROWS = 10
+"""Rows sharing one epoch (``Global_Time − 100 ms × Frame_ID``) within a chunk that prove it to be
+a recording's, so that with ``period`` its rows of other periods can be left out early."""
+PHANTOM_SHARE = 0.05
+"""A would-be period with fewer vehicles than this share of the largest period's is no recording."""
+FRAME_MS = int(round(FRAME_S * 1000))
+_SKIPPED_LINE = re.compile(r"Skipping line (\d+): expected (\d+) fields, saw (\d+)")
+
+
+def _read_options(layout: Layout) -> dict:
+    """pandas' own parsing of each layout: BOM, CRLF, quoted thousands separators, chunks."""
+    options = dict(header=0 if layout.header_lines else None, names=list(layout.columns), engine="c",
+                   encoding="utf-8-sig", chunksize=CHUNK_ROWS)
+    if layout.kind == LAYOUT_RAW_TXT:
+        return {**options, "sep": r"\s+", "dtype": np.float64}
+    if layout.kind == LAYOUT_CSV:
+        return {**options, "thousands": ",", "dtype": np.float64}
+    # the portal CSV: only the needed columns; numbers inferred per chunk, so that a bad field in
+    # a row of another site leaves its column as text instead of failing the file (the I-80 rows
+    # are then converted strictly); rows with too many fields skipped and checked afterwards
+    return {**options, "usecols": [c for c in layout.columns if c in NEEDED_COLUMNS or c == "Location"],
+            "thousands": ",", "dtype": {"Location": "category"}, "keep_default_na": False,
+            "na_values": [""], "on_bad_lines": "warn"}
+
+
+def _frames(source: Source, layout: Layout, skipped: set[int]):
+    """Yield ``(first data row, DataFrame, bytes read)`` per chunk; physical line numbers of the rows
+    pandas skipped (too many fields, portal CSV only) are added to ``skipped``."""
     _extra_fields = re.compile(r"Expected (\d+) fields in line (\d+), saw (\d+)")
     try:
         with source.open() as fh:
-            if layout.kind == LAYOUT_RAW_TXT:
-                yield 0, pd.read_csv(fh, sep=r"\s+", header=None, names=list(RAW_COLUMNS),
-                                     dtype=np.float64, engine="c")
-            elif layout.kind == LAYOUT_CSV:
-                yield 0, pd.read_csv(fh, header=0, names=list(layout.columns), dtype=np.float64,
-                                     engine="c")
-            else:
-                wanted = [i for i, c in enumerate(layout.columns) if c in usecols or c == "Location"]
-                names = [layout.columns[i] for i in wanted]
-                dtypes = {c: (str if c == "Location" else np.float64) for c in names}
-                reader = pd.read_csv(fh, header=0, names=list(layout.columns), usecols=names,
-                                     dtype=dtypes, chunksize=CHUNK_ROWS, engine="c",
-                                     keep_default_na=False, na_values=[""])
-                offset = 0
-                for chunk in reader:
-                    yield offset, chunk
-                    offset += len(chunk)
+            reader = pd.read_csv(fh, **_read_options(layout))
+            offset = 0
+            while True:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", pd.errors.ParserWarning)
+                    chunk = next(reader, None)
+                for w in caught:
+                    lines = [int(m.group(1)) for m in _SKIPPED_LINE.finditer(str(w.message))]
+                    if lines:
+                        skipped.update(lines)
+                    else:
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                if chunk is None:
+                    return
+                yield offset, chunk, fh.tell()
+                offset += len(chunk)
     except pd.errors.ParserError as exc:
         m = _extra_fields.search(str(exc))
         if m:
@@ -227,9 +312,9 @@ def _frames(source: Source, layout: Layout, usecols: tuple[str, ...] | None):
         raise InputError(source.name, "well-formed NGSIM rows", got=str(exc).strip()) from None
     except ValueError:
         # a field that is not a number: find it with a slow scan (only on this error path)
-        raise _scan_for_problem(source, layout) from None
-    except EOFError as exc:
-        raise InputError(source.name, "a complete compressed file", got=str(exc)) from None
+        raise _scan_for_problem(source, layout, skipped) from None
+    except (EOFError, zipfile.BadZipFile, OSError) as exc:
+        raise InputError(source.name, "a complete compressed file", got=str(exc) or type(exc).__name__) from None
 
 
 def _split(line: str, layout: Layout) -> list[str]:
@@ -238,14 +323,14 @@ def _split(line: str, layout: Layout) -> list[str]:
     return next(csv.reader([line]))
 
 
-def _data_lines(source: Source, layout: Layout):
-    """``(line number, text)`` of each data row as the parser counts them: blank lines skipped,
-    the header (the first non-blank line) left out."""
+def _data_lines(source: Source, layout: Layout, skipped: set[int]):
+    """``(line number, text)`` of each data row as the parser counts them: blank lines and the
+    lines in ``skipped`` left out, the header (the first non-blank line) too."""
     headers_left = layout.header_lines
     with source.open() as fh:
-        for line_no, raw in enumerate(io.TextIOWrapper(fh, encoding="utf-8", errors="replace"), 1):
+        for line_no, raw in enumerate(io.TextIOWrapper(fh, encoding="utf-8-sig", errors="replace"), 1):
             text = raw.strip()
-            if not text:
+            if not text or line_no in skipped:
                 continue
             if headers_left:
                 headers_left -= 1
@@ -253,47 +338,53 @@ def _data_lines(source: Source, layout: Layout):
             yield line_no, text
 
 
-def _scan_for_problem(source: Source, layout: Layout, target_row: int | None = None) -> InputError:
+def _scan_for_problem(source: Source, layout: Layout, skipped: set[int],
+                      target_row: int | None = None) -> InputError:
     """Find the exact line and field of the first malformed row (or of data row ``target_row``)."""
     n_cols = len(layout.columns)
-    for row, (line_no, text) in enumerate(_data_lines(source, layout)):
+    combined = layout.kind == LAYOUT_COMBINED
+    for row, (line_no, text) in enumerate(_data_lines(source, layout, skipped)):
         if target_row is not None and row < target_row:
             continue
         fields = _split(text, layout)
         if len(fields) != n_cols:
             return InputError(source.name, f"{n_cols} fields", line=line_no, got=f"{len(fields)} fields")
-        for name, value in zip(layout.columns, fields):
-            if name == "Location" or (layout.kind == LAYOUT_COMBINED and name not in NEEDED_COLUMNS):
+        values = dict(zip(layout.columns, fields))
+        if combined and values["Location"].strip() == "":
+            return InputError(source.name, "a Location (i-80, us-101, lankershim or peachtree)",
+                              line=line_no, field="Location", got="an empty field")
+        if combined and values["Location"].strip().lower() not in I80_LOCATIONS:
+            continue  # only the I-80 rows are read strictly
+        for name, value in values.items():
+            if name == "Location" or (combined and name not in NEEDED_COLUMNS):
                 continue
             if value.strip() == "":
                 return InputError(source.name, "a number", line=line_no, field=name, got="an empty field")
-            if not _is_number(value):
+            if not _is_number(value, thousands=layout.kind != LAYOUT_RAW_TXT):
                 return InputError(source.name, "a number", line=line_no, field=name, got=repr(value))
-            if np.isnan(float(value)):
+            if np.isnan(float(value.replace(",", ""))):
                 return InputError(source.name, "a number", line=line_no, field=name, got="NaN")
         if target_row is not None:
             return InputError(source.name, "a valid NGSIM row", line=line_no)
     return InputError(source.name, "well-formed NGSIM rows", got="an unreadable row")
 
 
-def _line_of_row(source: Source, layout: Layout, row: int) -> int:
+def _line_of_row(source: Source, layout: Layout, skipped: set[int], row: int) -> int:
     """1-based file line of data row ``row``."""
-    line_no = 1
-    for seen, (line_no, _) in enumerate(_data_lines(source, layout)):
+    for seen, (line_no, _) in enumerate(_data_lines(source, layout, skipped)):
         if seen == row:
-            break
-    return line_no
+            return line_no
+    return 1
 
 
-def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np.ndarray) -> None:
+def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np.ndarray,
+              skipped: set[int]) -> None:
     """Raise an :class:`InputError` for the earliest row breaking any rule.
 
     ``file_rows[i]`` is the data-row number in the file of the block's row ``i``.
     """
     checks: list[tuple[np.ndarray, str, str]] = []
     for col in block.columns:
-        if col == "Location":
-            continue
         v = block[col].to_numpy()
         checks.append((~np.isfinite(v), col, "a finite number"))
         if col in INTEGER_COLUMNS:
@@ -320,38 +411,88 @@ def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np
     col, expected = first
     value = block[col].iloc[first_row]
     if not np.isfinite(value):
-        # NaN can mean a short line or an empty field: let the line itself say which
-        raise _scan_for_problem(source, layout, target_row=int(file_rows[first_row]))
-    line = _line_of_row(source, layout, int(file_rows[first_row]))
-    got = f"{value:g}"
-    raise InputError(source.name, expected, line=line, field=col, got=got)
+        # NaN can mean a short line, an empty field or text: let the line itself say which
+        raise _scan_for_problem(source, layout, skipped, target_row=int(file_rows[first_row]))
+    line = _line_of_row(source, layout, skipped, int(file_rows[first_row]))
+    raise InputError(source.name, expected, line=line, field=col, got=f"{value:g}")
 
 
-def read_source(source: Source, period: str | None = None, progress: bool = False) -> pd.DataFrame:
-    """Read one validated source into the SI network-frame layout of :data:`RAW_SI_COLUMNS`."""
+def _i80_rows(block: pd.DataFrame, file_rows: np.ndarray, source: Source, layout: Layout,
+              skipped: set[int], report: ReadReport) -> tuple[pd.DataFrame, np.ndarray]:
+    """The I-80 rows of a portal-CSV chunk, their needed columns as float64 (strictly: text left
+    by a bad field is found by the validation); the other sites' rows are counted by location."""
+    location = block["Location"]
+    keep = _is_i80(location)
+    missing = np.flatnonzero(location.cat.codes.to_numpy() < 0)
+    if missing.size:  # a row whose site cannot be told: no Location at all (or a short row)
+        raise _scan_for_problem(source, layout, skipped, target_row=int(file_rows[missing[0]]))
+    for name, n in location[~keep].value_counts().items():
+        if n:
+            report.other_locations[str(name)] = report.other_locations.get(str(name), 0) + int(n)
+    block = block[keep]
+    cols = {}
+    for name in (c for c in block.columns if c != "Location"):
+        col = block[name]
+        if pd.api.types.is_numeric_dtype(col.dtype):
+            cols[name] = col.to_numpy(dtype=np.float64)
+        else:  # a column that held text somewhere in the chunk (the I-80 rows' text becomes NaN)
+            text = col.str.replace(",", "", regex=False)
+            cols[name] = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+    return pd.DataFrame(cols, index=block.index), file_rows[keep]
+
+
+def _check_skipped(source: Source, layout: Layout, skipped: set[int], report: ReadReport) -> None:
+    """Rows pandas skipped for too many fields: an error if one is an I-80 row, else counted."""
+    if not skipped:
+        return
+    last = max(skipped)
+    with source.open() as fh:
+        for line_no, raw in enumerate(io.TextIOWrapper(fh, encoding="utf-8-sig", errors="replace"), 1):
+            if line_no in skipped:
+                fields = _split(raw.strip(), layout)
+                if any(f.strip().lower() in I80_LOCATIONS for f in fields):
+                    raise InputError(source.name, f"{len(layout.columns)} fields", line=line_no,
+                                     got=f"{len(fields)} fields")
+            if line_no >= last:
+                break
+    report.malformed_other_rows += len(skipped)
+
+
+def read_source(source: Source, report: ReadReport, period: str | None = None,
+                progress: bool = False) -> pd.DataFrame:
+    """Read one validated source into the SI network-frame layout of :data:`RAW_SI_COLUMNS`
+    (``period`` still unassigned: see :func:`assign_periods`). With ``period``, rows proven to be
+    of another recording are left out as the chunks come (this keeps memory low)."""
     layout = detect_layout(source)
     parts = []
-    n_rows = 0
-    bar = tqdm(desc=f"read {Path(source.name).name}", unit=" rows", unit_scale=True, leave=False,
-               disable=not progress or layout.kind != LAYOUT_COMBINED)  # the only slow layout
-    for offset, block in _frames(source, layout, NEEDED_COLUMNS):
+    n_rows = n_i80 = 0
+    skipped: set[int] = set()
+    bar = tqdm(desc=f"read {Path(source.name).name}", total=source.size, unit="B", unit_scale=True,
+               unit_divisor=1024, leave=False, delay=2.0, disable=not progress)
+    for offset, block, pos in _frames(source, layout, skipped):
         n_rows += len(block)
-        bar.update(len(block))
+        bar.update(pos - bar.n)
+        bar.set_postfix_str(f"{n_rows:,} rows")
         file_rows = offset + np.arange(len(block))
         if layout.kind == LAYOUT_COMBINED:
-            keep = block["Location"].astype(str).str.strip().str.lower().isin(I80_LOCATIONS).to_numpy()
-            block, file_rows = block[keep].drop(columns="Location"), file_rows[keep]
-        _validate(block, source, layout, file_rows)
-        si = to_network_frame(block)
+            block, file_rows = _i80_rows(block, file_rows, source, layout, skipped, report)
+        _validate(block, source, layout, file_rows, skipped)
+        n_i80 += len(block)
+        si = _si_rows(block)
         if period is not None:
-            si = si[si["period"] == period]
+            si = si[_keep_for_period(si, period)]
         parts.append(si)
     bar.close()
+    if layout.kind == LAYOUT_COMBINED:
+        _check_skipped(source, layout, skipped, report)
     if n_rows == 0:
         raise InputError(source.name, "NGSIM trajectory rows", line=layout.header_lines + 1,
                          got="no data rows")
-    out = pd.concat(parts, ignore_index=True) if parts else _empty_si()
-    return out
+    if n_i80 == 0:
+        sites = ", ".join(f"{n:,} {loc}" for loc, n in report.other_locations.items())
+        raise InputError(source.name, "rows of I-80 (Location i-80)", got=f"none: its rows are {sites}")
+    report.rows += n_rows
+    return pd.concat(parts, ignore_index=True)
 
 
 def _empty_si() -> pd.DataFrame:
@@ -361,26 +502,38 @@ def _empty_si() -> pd.DataFrame:
 def read_ngsim(paths: Iterable[Path], period: str | None = None, progress: bool = False) -> pd.DataFrame:
     """Read and validate NGSIM files (any layout, plain/gzip/zip) into SI network-frame rows.
 
-    ``period`` (e.g. ``"0400-0415"``) keeps only that period. Raises :class:`InputError`.
+    ``period`` (e.g. ``"0400-0415"``) keeps only that period. Raises :class:`InputError`. What was
+    left out or repaired is in ``result.attrs["ngsim_read"]`` (a :class:`ReadReport` as a dict;
+    :func:`read_report` gives it back).
     """
-    parts = [read_source(src, period, progress) for p in paths for src in sources(Path(p))]
-    out = pd.concat(parts, ignore_index=True) if parts else _empty_si()
-    return out.astype(RAW_SI_COLUMNS)
+    report = ReadReport()
+    parts = [read_source(src, report, period, progress) for p in paths for src in sources(Path(p))]
+    out = pd.concat(parts, ignore_index=True) if parts else _empty_si().drop(columns="period")
+    out = assign_periods(out, report)
+    if period is not None:
+        out = out[(out["period"] == period).to_numpy()].reset_index(drop=True)
+    out = out.astype(RAW_SI_COLUMNS)
+    report.periods = {str(k): int(v) for k, v in out["period"].value_counts().sort_index().items()}
+    out.attrs["ngsim_read"] = asdict(report)
+    return out
+
+
+def read_report(df: pd.DataFrame) -> ReadReport:
+    """The :class:`ReadReport` of a frame returned by :func:`read_ngsim` (empty if none)."""
+    return ReadReport(**df.attrs.get("ngsim_read", {}))
 
 
 # ----------------------------------------------------------------------------------------------
 # Units and frame: feet -> metres, NGSIM Local_X/Local_Y -> network x/y
 
 
-def to_network_frame(raw: pd.DataFrame) -> pd.DataFrame:
-    """Validated raw columns (feet) -> :data:`RAW_SI_COLUMNS` (metres, network frame)."""
+def _si_rows(raw: pd.DataFrame) -> pd.DataFrame:
+    """Validated raw columns (feet) -> :data:`RAW_SI_COLUMNS` but ``period`` (metres, network frame)."""
     x_m, y_m = net.ngsim_to_network(raw["Local_X"].to_numpy(), raw["Local_Y"].to_numpy())
-    gt = raw["Global_Time"].to_numpy().astype(np.int64)
-    frame = raw["Frame_ID"].to_numpy().astype(np.int64)
-    out = pd.DataFrame({
+    return pd.DataFrame({
         "source_id": raw["Vehicle_ID"].to_numpy().astype(np.int64),
-        "frame": frame,
-        "global_time_ms": gt,
+        "frame": raw["Frame_ID"].to_numpy().astype(np.int64),
+        "global_time_ms": raw["Global_Time"].to_numpy().astype(np.int64),
         "x_m": x_m,
         "y_m": y_m,
         "raw_speed_mps": raw["v_Vel"].to_numpy() * net.FT_TO_M,
@@ -392,25 +545,114 @@ def to_network_frame(raw: pd.DataFrame) -> pd.DataFrame:
         "raw_leader": raw["Preceding"].to_numpy().astype(np.int64),
         "raw_follower": raw["Following"].to_numpy().astype(np.int64),
     })
-    out["period"] = pd.array(period_labels(gt, frame), dtype="string")
-    return out
 
 
-def period_labels(global_time_ms: np.ndarray, frame: np.ndarray) -> np.ndarray:
-    """NGSIM period label (``"0400-0415"``) of each row, from its file's start time.
+def to_network_frame(raw: pd.DataFrame) -> pd.DataFrame:
+    """Validated raw columns (feet) -> :data:`RAW_SI_COLUMNS` (metres, network frame, periods)."""
+    return assign_periods(_si_rows(raw), ReadReport()).astype(RAW_SI_COLUMNS)
 
-    Within one recording ``Global_Time - 100 ms * Frame_ID`` is the recording's epoch, whatever
-    the vehicle; the epoch's local (Pacific) time rounded to the quarter hour names the period.
-    """
-    epoch = np.asarray(global_time_ms, dtype=np.int64) - np.asarray(frame, dtype=np.int64) * int(FRAME_S * 1000)
-    key = np.round(epoch / 60_000.0).astype(np.int64)
-    uniq, inverse = np.unique(key, return_inverse=True)
-    labels = np.array([_quarter_label(int(k) * 60_000) for k in uniq], dtype=object)
+
+# ----------------------------------------------------------------------------------------------
+# Periods from Global_Time, per vehicle trajectory
+
+
+def row_epochs(global_time_ms: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Each row's recording epoch, in frames since the Unix epoch: ``Global_Time / 100 ms −
+    Frame_ID``, rounded (so a Global_Time less than half a frame off still agrees)."""
+    ticks = np.rint(np.asarray(global_time_ms, dtype=np.float64) / FRAME_MS).astype(np.int64)
+    return ticks - np.asarray(frame, dtype=np.int64)
+
+
+def _labels_of(epochs: np.ndarray) -> np.ndarray:
+    """Period label of each epoch (frames since the Unix epoch), computed once per distinct value."""
+    uniq, inverse = np.unique(epochs, return_inverse=True)
+    labels = np.array([_quarter_label(int(e) * FRAME_MS) for e in uniq], dtype=object)
     return labels[inverse]
 
 
+def _keep_for_period(si: pd.DataFrame, period: str) -> np.ndarray:
+    """Rows that may belong to ``period``: all but those sharing a common epoch (a recording's,
+    :data:`MIN_RECORDING_ROWS` rows or more in this chunk) of another period."""
+    epochs = row_epochs(si["global_time_ms"].to_numpy(), si["frame"].to_numpy())
+    uniq, inverse, counts = np.unique(epochs, return_inverse=True, return_counts=True)
+    other = np.array([_quarter_label(int(e) * FRAME_MS) != period for e in uniq], dtype=bool)
+    return ~(other & (counts >= MIN_RECORDING_ROWS))[inverse]
+
+
+def trajectory_epochs(source_id: np.ndarray, frame: np.ndarray, epochs: np.ndarray) -> np.ndarray:
+    """Each row's epoch taken from its vehicle trajectory.
+
+    The rows of one vehicle id and one epoch form a trajectory. A smaller group of the same id that
+    fills frames missing in a larger one, within its span (or one frame past an end), and touches
+    it, is rows of that trajectory whose ``Global_Time`` disagrees with their ``Frame_ID``: they
+    take its epoch. The same id in another period keeps its own epoch: its frames are not missing
+    from the first trajectory (NGSIM trajectories have no holes), or it does not touch it.
+    """
+    epochs = np.asarray(epochs, dtype=np.int64)
+    df = pd.DataFrame({"sid": source_id, "f": frame, "e": epochs})
+    groups = df.groupby(["sid", "e"], sort=False)["f"].agg(["size", "min", "max"]).reset_index()
+    multi = groups[groups.duplicated("sid", keep=False)]
+    pairs = multi.merge(multi, on="sid", suffixes=("", "_h"))
+    pairs = pairs[(pairs["size"] < pairs["size_h"]) & (pairs["min"] >= pairs["min_h"] - 1)
+                  & (pairs["max"] <= pairs["max_h"] + 1)]
+    if pairs.empty:
+        return epochs
+    rows_of = df[df["sid"].isin(pairs["sid"])]
+    keys = pd.MultiIndex.from_frame(rows_of[["sid", "f", "e"]])
+
+    def present(sid, f, e) -> np.ndarray:
+        return pd.MultiIndex.from_arrays([np.asarray(sid), np.asarray(f), np.asarray(e)]).isin(keys)
+
+    pairs = pairs[present(pairs["sid"], pairs["min"] - 1, pairs["e_h"])
+                  | present(pairs["sid"], pairs["max"] + 1, pairs["e_h"])]
+    members = rows_of.merge(pairs[["sid", "e", "e_h"]], on=["sid", "e"])
+    members["clash"] = present(members["sid"], members["f"], members["e_h"])
+    clash = members.groupby(["sid", "e", "e_h"], sort=False)["clash"].any().reset_index()
+    pairs = pairs.merge(clash, on=["sid", "e", "e_h"])
+    best = pairs[~pairs["clash"]].sort_values("size_h", ascending=False, kind="stable")
+    best = best.drop_duplicates(["sid", "e"])
+    if best.empty:
+        return epochs
+    mapped = df[["sid", "e"]].merge(best[["sid", "e", "e_h"]], on=["sid", "e"], how="left")["e_h"]
+    return np.where(mapped.isna().to_numpy(), epochs, mapped.fillna(0).to_numpy(dtype=np.int64))
+
+
+def assign_periods(si: pd.DataFrame, report: ReadReport) -> pd.DataFrame:
+    """Add ``period`` to SI rows, derived per vehicle trajectory (:func:`trajectory_epochs`).
+
+    Rows whose ``Global_Time`` disagrees with their ``Frame_ID`` take their trajectory's period
+    and get ``Global_Time = epoch + 100 ms × Frame_ID``; they are counted in ``report``. A
+    would-be period holding fewer than :data:`PHANTOM_SHARE` of the vehicles of the largest one
+    is no recording (a vehicle whose every Global_Time is off): its rows are dropped and counted.
+    """
+    sid, frame = si["source_id"].to_numpy(), si["frame"].to_numpy()
+    own = row_epochs(si["global_time_ms"].to_numpy(), frame)
+    epochs = trajectory_epochs(sid, frame, own)
+    off = np.flatnonzero(epochs != own)
+    out = si.copy()
+    if off.size:
+        report.global_time_disagreements += int(off.size)
+        report.global_time_vehicles = sorted(set(report.global_time_vehicles) | set(
+            np.unique(sid[off]).tolist()))[:MAX_LISTED]
+        gt = out["global_time_ms"].to_numpy().copy()
+        gt[off] = (epochs[off] + frame[off]) * FRAME_MS
+        out["global_time_ms"] = gt
+    labels = _labels_of(epochs)
+    out["period"] = pd.array(labels, dtype="string")
+    vehicles = pd.Series(sid).groupby(labels).nunique()
+    phantom = vehicles.index[vehicles < PHANTOM_SHARE * vehicles.max()] if len(vehicles) else []
+    if len(phantom):
+        drop = np.isin(labels, list(phantom))
+        counts = pd.Series(labels[drop]).value_counts()
+        for label, n in counts.items():
+            report.phantom_periods[str(label)] = report.phantom_periods.get(str(label), 0) + int(n)
+        report.phantom_rows_dropped += int(drop.sum())
+        out = out[~drop].reset_index(drop=True)
+    return out
+
+
 def _quarter_label(epoch_ms: int) -> str:
-    local = datetime.fromtimestamp(epoch_ms / 1000.0, tz=timezone.utc).astimezone(NGSIM_TZ)
+    local = datetime.fromtimestamp(epoch_ms / 1000.0, tz=UTC).astimezone(NGSIM_TZ)
     start = local.replace(second=0, microsecond=0, minute=0) + timedelta(
         minutes=15 * round((local.minute + local.second / 60.0) / 15))
     end = start + timedelta(minutes=15)
