@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 from ngsim_gail.base.errors import InputError
 from ngsim_gail.base.outputs import atomic_path, json_default, refuse_existing, staged_dir, write_json
 
-from .ngsim_io import read_ngsim
+from .ngsim_io import read_ngsim, read_report
 from .pipeline import clean_periods, config_dict
 from .quality import REPORT_FILES, build_report, load_steps, write_report
 from .routes import write_routes
@@ -55,6 +55,8 @@ def clean_files(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     raw = read_ngsim(inputs, period, progress=progress)
+    for line in read_report(raw).warnings():
+        log(f"warning: {line}")
     if raw.empty:
         raise InputError(inputs[0], f"rows of period {period}" if period else "I-80 rows", got="none")
     periods = sorted(raw["period"].unique())

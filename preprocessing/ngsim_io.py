@@ -19,7 +19,6 @@ import csv
 import gzip
 import io
 import re
-import warnings
 import zipfile
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
@@ -60,6 +59,8 @@ VALID_LANES: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7, 9)
 """I-80 lane ids: 1 (HOV, leftmost) .. 6, 7 = Powell St. on-ramp, 9 = right shoulder."""
 VALID_CLASSES: tuple[int, ...] = (1, 2, 3)
 I80_LOCATIONS = frozenset({"i-80", "i80"})
+NGSIM_LOCATIONS = I80_LOCATIONS | {"us-101", "us101", "lankershim", "peachtree"}
+"""``Location`` values of the portal CSV (compared lower-case, spaces stripped)."""
 CHUNK_ROWS = 500_000
 NGSIM_TZ = ZoneInfo("America/Los_Angeles")
 
@@ -208,9 +209,9 @@ def _is_number(text: str, thousands: bool = False) -> bool:
     return True
 
 
-def _is_i80(locations: pd.Series) -> np.ndarray:
-    """Per row, whether a categorical ``Location`` names I-80 (any case, spaces ignored)."""
-    cats = locations.cat.categories.astype(str).str.strip().str.lower().isin(I80_LOCATIONS)
+def _site_of(locations: pd.Series, sites: frozenset[str]) -> np.ndarray:
+    """Per row, whether a categorical ``Location`` is one of ``sites`` (any case, spaces ignored)."""
+    cats = locations.cat.categories.astype(str).str.strip().str.lower().isin(sites)
     codes = locations.cat.codes.to_numpy()
     return np.append(cats, False)[codes]  # code -1 (no Location) indexes the appended False
 
@@ -228,7 +229,8 @@ class ReadReport:
     other_locations: dict[str, int] = field(default_factory=dict)
     """Portal CSV: rows of other NGSIM sites, by ``Location``, left out."""
     malformed_other_rows: int = 0
-    """Portal CSV: rows with too many fields that name no I-80 location, left out."""
+    """Portal CSV: rows whose fields are out of place (a field too many or too few) and that
+    name another site, not I-80: left out."""
     global_time_disagreements: int = 0
     """Rows whose ``Global_Time`` disagrees with their ``Frame_ID`` (their trajectory's epoch):
     period and ``Global_Time`` taken from the trajectory."""
@@ -263,7 +265,6 @@ a recording's, so that with ``period`` its rows of other periods can be left out
 PHANTOM_SHARE = 0.05
 """A would-be period with fewer vehicles than this share of the largest period's is no recording."""
 FRAME_MS = int(round(FRAME_S * 1000))
-_SKIPPED_LINE = re.compile(r"Skipping line (\d+): expected (\d+) fields, saw (\d+)")
 
 
 def _read_options(layout: Layout) -> dict:
@@ -276,32 +277,20 @@ def _read_options(layout: Layout) -> dict:
         return {**options, "thousands": ",", "dtype": np.float64}
     # the portal CSV: only the needed columns; numbers inferred per chunk, so that a bad field in
     # a row of another site leaves its column as text instead of failing the file (the I-80 rows
-    # are then converted strictly); rows with too many fields skipped and checked afterwards
+    # are then converted strictly). With usecols pandas does not count fields: a row with fields
+    # out of place shows as an unknown Location, checked afterwards (_check_odd_rows)
     return {**options, "usecols": [c for c in layout.columns if c in NEEDED_COLUMNS or c == "Location"],
             "thousands": ",", "dtype": {"Location": "category"}, "keep_default_na": False,
-            "na_values": [""], "on_bad_lines": "warn"}
+            "na_values": [""]}
 
 
-def _frames(source: Source, layout: Layout, skipped: set[int]):
-    """Yield ``(first data row, DataFrame, bytes read)`` per chunk; physical line numbers of the rows
-    pandas skipped (too many fields, portal CSV only) are added to ``skipped``."""
+def _frames(source: Source, layout: Layout):
+    """Yield ``(first data row, DataFrame, bytes read)`` per chunk."""
     _extra_fields = re.compile(r"Expected (\d+) fields in line (\d+), saw (\d+)")
     try:
         with source.open() as fh:
-            reader = pd.read_csv(fh, **_read_options(layout))
             offset = 0
-            while True:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always", pd.errors.ParserWarning)
-                    chunk = next(reader, None)
-                for w in caught:
-                    lines = [int(m.group(1)) for m in _SKIPPED_LINE.finditer(str(w.message))]
-                    if lines:
-                        skipped.update(lines)
-                    else:
-                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-                if chunk is None:
-                    return
+            for chunk in pd.read_csv(fh, **_read_options(layout)):
                 yield offset, chunk, fh.tell()
                 offset += len(chunk)
     except pd.errors.ParserError as exc:
@@ -312,7 +301,7 @@ def _frames(source: Source, layout: Layout, skipped: set[int]):
         raise InputError(source.name, "well-formed NGSIM rows", got=str(exc).strip()) from None
     except ValueError:
         # a field that is not a number: find it with a slow scan (only on this error path)
-        raise _scan_for_problem(source, layout, skipped) from None
+        raise _scan_for_problem(source, layout) from None
     except (EOFError, zipfile.BadZipFile, OSError) as exc:
         raise InputError(source.name, "a complete compressed file", got=str(exc) or type(exc).__name__) from None
 
@@ -323,14 +312,14 @@ def _split(line: str, layout: Layout) -> list[str]:
     return next(csv.reader([line]))
 
 
-def _data_lines(source: Source, layout: Layout, skipped: set[int]):
-    """``(line number, text)`` of each data row as the parser counts them: blank lines and the
-    lines in ``skipped`` left out, the header (the first non-blank line) too."""
+def _data_lines(source: Source, layout: Layout):
+    """``(line number, text)`` of each data row as the parser counts them: blank lines skipped,
+    the header (the first non-blank line) left out."""
     headers_left = layout.header_lines
     with source.open() as fh:
         for line_no, raw in enumerate(io.TextIOWrapper(fh, encoding="utf-8-sig", errors="replace"), 1):
             text = raw.strip()
-            if not text or line_no in skipped:
+            if not text:
                 continue
             if headers_left:
                 headers_left -= 1
@@ -338,21 +327,17 @@ def _data_lines(source: Source, layout: Layout, skipped: set[int]):
             yield line_no, text
 
 
-def _scan_for_problem(source: Source, layout: Layout, skipped: set[int],
-                      target_row: int | None = None) -> InputError:
+def _scan_for_problem(source: Source, layout: Layout, target_row: int | None = None) -> InputError:
     """Find the exact line and field of the first malformed row (or of data row ``target_row``)."""
     n_cols = len(layout.columns)
     combined = layout.kind == LAYOUT_COMBINED
-    for row, (line_no, text) in enumerate(_data_lines(source, layout, skipped)):
+    for row, (line_no, text) in enumerate(_data_lines(source, layout)):
         if target_row is not None and row < target_row:
             continue
         fields = _split(text, layout)
         if len(fields) != n_cols:
             return InputError(source.name, f"{n_cols} fields", line=line_no, got=f"{len(fields)} fields")
         values = dict(zip(layout.columns, fields))
-        if combined and values["Location"].strip() == "":
-            return InputError(source.name, "a Location (i-80, us-101, lankershim or peachtree)",
-                              line=line_no, field="Location", got="an empty field")
         if combined and values["Location"].strip().lower() not in I80_LOCATIONS:
             continue  # only the I-80 rows are read strictly
         for name, value in values.items():
@@ -369,16 +354,15 @@ def _scan_for_problem(source: Source, layout: Layout, skipped: set[int],
     return InputError(source.name, "well-formed NGSIM rows", got="an unreadable row")
 
 
-def _line_of_row(source: Source, layout: Layout, skipped: set[int], row: int) -> int:
+def _line_of_row(source: Source, layout: Layout, row: int) -> int:
     """1-based file line of data row ``row``."""
-    for seen, (line_no, _) in enumerate(_data_lines(source, layout, skipped)):
+    for seen, (line_no, _) in enumerate(_data_lines(source, layout)):
         if seen == row:
             return line_no
     return 1
 
 
-def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np.ndarray,
-              skipped: set[int]) -> None:
+def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np.ndarray) -> None:
     """Raise an :class:`InputError` for the earliest row breaking any rule.
 
     ``file_rows[i]`` is the data-row number in the file of the block's row ``i``.
@@ -412,23 +396,24 @@ def _validate(block: pd.DataFrame, source: Source, layout: Layout, file_rows: np
     value = block[col].iloc[first_row]
     if not np.isfinite(value):
         # NaN can mean a short line, an empty field or text: let the line itself say which
-        raise _scan_for_problem(source, layout, skipped, target_row=int(file_rows[first_row]))
-    line = _line_of_row(source, layout, skipped, int(file_rows[first_row]))
+        raise _scan_for_problem(source, layout, target_row=int(file_rows[first_row]))
+    line = _line_of_row(source, layout, int(file_rows[first_row]))
     raise InputError(source.name, expected, line=line, field=col, got=f"{value:g}")
 
 
-def _i80_rows(block: pd.DataFrame, file_rows: np.ndarray, source: Source, layout: Layout,
-              skipped: set[int], report: ReadReport) -> tuple[pd.DataFrame, np.ndarray]:
+def _i80_rows(block: pd.DataFrame, file_rows: np.ndarray,
+              report: ReadReport) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
     """The I-80 rows of a portal-CSV chunk, their needed columns as float64 (strictly: text left
-    by a bad field is found by the validation); the other sites' rows are counted by location."""
+    by a bad field is found by the validation), and the file rows of the chunk whose Location is
+    no NGSIM site (for :func:`_check_odd_rows`); the other sites' rows are counted."""
     location = block["Location"]
-    keep = _is_i80(location)
-    missing = np.flatnonzero(location.cat.codes.to_numpy() < 0)
-    if missing.size:  # a row whose site cannot be told: no Location at all (or a short row)
-        raise _scan_for_problem(source, layout, skipped, target_row=int(file_rows[missing[0]]))
-    for name, n in location[~keep].value_counts().items():
+    keep = _site_of(location, I80_LOCATIONS)
+    other = _site_of(location, NGSIM_LOCATIONS) & ~keep
+    for name, n in location[other].value_counts().items():
         if n:
-            report.other_locations[str(name)] = report.other_locations.get(str(name), 0) + int(n)
+            site = str(name).strip().lower()
+            report.other_locations[site] = report.other_locations.get(site, 0) + int(n)
+    odd = file_rows[~(keep | other)]
     block = block[keep]
     cols = {}
     for name in (c for c in block.columns if c != "Location"):
@@ -438,24 +423,31 @@ def _i80_rows(block: pd.DataFrame, file_rows: np.ndarray, source: Source, layout
         else:  # a column that held text somewhere in the chunk (the I-80 rows' text becomes NaN)
             text = col.str.replace(",", "", regex=False)
             cols[name] = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
-    return pd.DataFrame(cols, index=block.index), file_rows[keep]
+    return pd.DataFrame(cols, index=block.index), file_rows[keep], odd
 
 
-def _check_skipped(source: Source, layout: Layout, skipped: set[int], report: ReadReport) -> None:
-    """Rows pandas skipped for too many fields: an error if one is an I-80 row, else counted."""
-    if not skipped:
+def _check_odd_rows(source: Source, layout: Layout, rows: list[np.ndarray], report: ReadReport) -> None:
+    """Rows whose Location is no NGSIM site: fields out of place, or none. One naming I-80 among
+    its fields is an error; one naming another site is counted and left out; else an error."""
+    wanted = set(np.concatenate(rows).tolist()) if rows else set()
+    if not wanted:
         return
-    last = max(skipped)
-    with source.open() as fh:
-        for line_no, raw in enumerate(io.TextIOWrapper(fh, encoding="utf-8-sig", errors="replace"), 1):
-            if line_no in skipped:
-                fields = _split(raw.strip(), layout)
-                if any(f.strip().lower() in I80_LOCATIONS for f in fields):
-                    raise InputError(source.name, f"{len(layout.columns)} fields", line=line_no,
-                                     got=f"{len(fields)} fields")
-            if line_no >= last:
-                break
-    report.malformed_other_rows += len(skipped)
+    n_cols = len(layout.columns)
+    for row, (line_no, text) in enumerate(_data_lines(source, layout)):
+        if row not in wanted:
+            continue
+        fields = _split(text, layout)
+        named = {f.strip().lower() for f in fields} & NGSIM_LOCATIONS
+        if named & I80_LOCATIONS and len(fields) != n_cols:
+            raise InputError(source.name, f"{n_cols} fields", line=line_no, got=f"{len(fields)} fields")
+        if not named or named & I80_LOCATIONS:
+            value = fields[layout.columns.index("Location")].strip() if len(fields) == n_cols else ""
+            raise InputError(source.name, "a Location (i-80, us-101, lankershim or peachtree)",
+                             line=line_no, field="Location", got=repr(value) if value else "an empty field")
+        report.malformed_other_rows += 1
+        wanted.discard(row)
+        if not wanted:
+            return
 
 
 def read_source(source: Source, report: ReadReport, period: str | None = None,
@@ -466,25 +458,25 @@ def read_source(source: Source, report: ReadReport, period: str | None = None,
     layout = detect_layout(source)
     parts = []
     n_rows = n_i80 = 0
-    skipped: set[int] = set()
+    odd_rows = []
     bar = tqdm(desc=f"read {Path(source.name).name}", total=source.size, unit="B", unit_scale=True,
                unit_divisor=1024, leave=False, delay=2.0, disable=not progress)
-    for offset, block, pos in _frames(source, layout, skipped):
+    for offset, block, pos in _frames(source, layout):
         n_rows += len(block)
         bar.update(pos - bar.n)
         bar.set_postfix_str(f"{n_rows:,} rows")
         file_rows = offset + np.arange(len(block))
         if layout.kind == LAYOUT_COMBINED:
-            block, file_rows = _i80_rows(block, file_rows, source, layout, skipped, report)
-        _validate(block, source, layout, file_rows, skipped)
+            block, file_rows, odd = _i80_rows(block, file_rows, report)
+            odd_rows.append(odd)
+        _validate(block, source, layout, file_rows)
         n_i80 += len(block)
         si = _si_rows(block)
         if period is not None:
             si = si[_keep_for_period(si, period)]
         parts.append(si)
     bar.close()
-    if layout.kind == LAYOUT_COMBINED:
-        _check_skipped(source, layout, skipped, report)
+    _check_odd_rows(source, layout, odd_rows, report)
     if n_rows == 0:
         raise InputError(source.name, "NGSIM trajectory rows", line=layout.header_lines + 1,
                          got="no data rows")
