@@ -281,7 +281,7 @@ def _read_options(layout: Layout) -> dict:
     # out of place shows as an unknown Location, checked afterwards (_check_odd_rows)
     return {**options, "usecols": [c for c in layout.columns if c in NEEDED_COLUMNS or c == "Location"],
             "thousands": ",", "dtype": {"Location": "category"}, "keep_default_na": False,
-            "na_values": [""]}
+            "na_values": [""], "low_memory": False}  # one type per column and chunk
 
 
 def _frames(source: Source, layout: Layout):
@@ -421,7 +421,7 @@ def _i80_rows(block: pd.DataFrame, file_rows: np.ndarray,
         if pd.api.types.is_numeric_dtype(col.dtype):
             cols[name] = col.to_numpy(dtype=np.float64)
         else:  # a column that held text somewhere in the chunk (the I-80 rows' text becomes NaN)
-            text = col.str.replace(",", "", regex=False)
+            text = col.astype("string").str.replace(",", "", regex=False)
             cols[name] = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
     return pd.DataFrame(cols, index=block.index), file_rows[keep], odd
 
@@ -555,10 +555,15 @@ def row_epochs(global_time_ms: np.ndarray, frame: np.ndarray) -> np.ndarray:
     return ticks - np.asarray(frame, dtype=np.int64)
 
 
+QUARTER_MS = 15 * 60 * 1000
+
+
 def _labels_of(epochs: np.ndarray) -> np.ndarray:
-    """Period label of each epoch (frames since the Unix epoch), computed once per distinct value."""
-    uniq, inverse = np.unique(epochs, return_inverse=True)
-    labels = np.array([_quarter_label(int(e) * FRAME_MS) for e in uniq], dtype=object)
+    """Period label of each epoch (frames since the Unix epoch): its time rounded to the quarter
+    hour (the same in UTC as in Pacific time), each distinct quarter named once."""
+    quarters = np.rint(np.asarray(epochs, dtype=np.float64) * (FRAME_MS / QUARTER_MS)).astype(np.int64)
+    uniq, inverse = np.unique(quarters, return_inverse=True)
+    labels = np.array([_quarter_label(int(q) * QUARTER_MS) for q in uniq], dtype=object)
     return labels[inverse]
 
 
@@ -567,7 +572,7 @@ def _keep_for_period(si: pd.DataFrame, period: str) -> np.ndarray:
     :data:`MIN_RECORDING_ROWS` rows or more in this chunk) of another period."""
     epochs = row_epochs(si["global_time_ms"].to_numpy(), si["frame"].to_numpy())
     uniq, inverse, counts = np.unique(epochs, return_inverse=True, return_counts=True)
-    other = np.array([_quarter_label(int(e) * FRAME_MS) != period for e in uniq], dtype=bool)
+    other = _labels_of(uniq) != period
     return ~(other & (counts >= MIN_RECORDING_ROWS))[inverse]
 
 
@@ -678,3 +683,39 @@ def format_raw_txt(raw: pd.DataFrame) -> str:
         cols[name] = v.astype(np.int64) if isinstance(fmt, str) else np.round(v.astype(float), fmt)
     frame = pd.DataFrame(cols)
     return frame.to_csv(sep=" ", header=False, index=False, lineterminator="\n")
+
+
+PORTAL_THOUSANDS: tuple[str, ...] = ("Total_Frames", "Preceding", "Following", "Space_Headway",
+                                     "Time_Headway")
+"""The columns in which the real portal file writes quoted thousands separators."""
+
+
+def portal_frame(raw: pd.DataFrame, thousands: Iterable[str] | None = None) -> pd.DataFrame:
+    """The 18 raw columns and ``Location`` as the portal's 25 text-ready columns (for benchmarks):
+    the lower-case ``v_length``, the zone columns empty, the raw TXT's decimals, and in the
+    ``thousands`` columns (default: every numeric one, more than the portal's
+    :data:`PORTAL_THOUSANDS`) values of 1,000 or more with thousands separators (``1,156``,
+    ``9,999.99``), which ``to_csv`` then quotes."""
+    thousands = set(RAW_COLUMNS if thousands is None else thousands)
+    cols = {}
+    for name in COMBINED_COLUMNS:
+        canonical = _CANONICAL[name.lower()]
+        if canonical == "Location":
+            cols[name] = raw["Location"].to_numpy()
+        elif canonical not in RAW_COLUMNS:
+            cols[name] = np.full(len(raw), "", dtype=object)
+        else:
+            fmt = _TXT_FORMATS[canonical]
+            v = raw[canonical].to_numpy()
+            v = v.astype(np.int64) if isinstance(fmt, str) else np.round(v.astype(float), fmt)
+            if canonical in thousands:
+                spec = "{:,d}" if isinstance(fmt, str) else f"{{:,.{fmt}f}}"
+                v = np.array([spec.format(x) for x in v.tolist()], dtype=object)
+            cols[name] = v
+    return pd.DataFrame(cols)
+
+
+def write_portal_csv(frame: pd.DataFrame, fh: IO[str], header: bool = True) -> None:
+    """Append a :func:`portal_frame` to a text file opened with ``encoding="utf-8-sig"`` (the
+    BOM) and ``newline=""``: CRLF line endings, thousands separators quoted."""
+    frame.to_csv(fh, header=header, index=False, lineterminator="\r\n")

@@ -412,3 +412,11 @@ def test_damaged_archive_exits_2_with_one_line(tmp_path, capsys, kind):
     assert not out.exists() or not any(out.rglob("*"))
     with pytest.raises(InputError):
         read_ngsim([path])
+
+
+def test_a_column_of_mixed_numbers_and_text_converts_its_i80_rows_exactly():
+    """pandas may hand a column holding text somewhere in a chunk as objects of both kinds."""
+    block = pd.DataFrame({"v_Vel": pd.Series([90.98, "n/a", "1,234.5", 3], dtype=object),
+                          "Location": pd.Categorical(["i-80", "peachtree", "I-80", "i-80"])})
+    got, rows, odd = ngsim_io._i80_rows(block, np.arange(4), ngsim_io.ReadReport())
+    assert got["v_Vel"].tolist() == [90.98, 1234.5, 3.0] and rows.tolist() == [0, 2, 3] and odd.size == 0
