@@ -459,6 +459,7 @@ def read_source(source: Source, report: ReadReport, period: str | None = None,
     parts = []
     n_rows = n_i80 = 0
     odd_rows = []
+    sites_before = dict(report.other_locations)
     bar = tqdm(desc=f"read {Path(source.name).name}", total=source.size, unit="B", unit_scale=True,
                unit_divisor=1024, leave=False, delay=2.0, disable=not progress)
     for offset, block, pos in _frames(source, layout):
@@ -481,7 +482,8 @@ def read_source(source: Source, report: ReadReport, period: str | None = None,
         raise InputError(source.name, "NGSIM trajectory rows", line=layout.header_lines + 1,
                          got="no data rows")
     if n_i80 == 0:
-        sites = ", ".join(f"{n:,} {loc}" for loc, n in report.other_locations.items())
+        sites = ", ".join(f"{n - sites_before.get(loc, 0):,} {loc}" for loc, n in report.other_locations.items()
+                          if n > sites_before.get(loc, 0))
         raise InputError(source.name, "rows of I-80 (Location i-80)", got=f"none: its rows are {sites}")
     report.rows += n_rows
     return pd.concat(parts, ignore_index=True)
@@ -615,7 +617,7 @@ def trajectory_epochs(source_id: np.ndarray, frame: np.ndarray, epochs: np.ndarr
 
 
 def assign_periods(si: pd.DataFrame, report: ReadReport) -> pd.DataFrame:
-    """Add ``period`` to SI rows, derived per vehicle trajectory (:func:`trajectory_epochs`).
+    """Add ``period`` to SI rows (in place), derived per vehicle trajectory (:func:`trajectory_epochs`).
 
     Rows whose ``Global_Time`` disagrees with their ``Frame_ID`` take their trajectory's period
     and get ``Global_Time = epoch + 100 ms × Frame_ID``; they are counted in ``report``. A
@@ -626,7 +628,7 @@ def assign_periods(si: pd.DataFrame, report: ReadReport) -> pd.DataFrame:
     own = row_epochs(si["global_time_ms"].to_numpy(), frame)
     epochs = trajectory_epochs(sid, frame, own)
     off = np.flatnonzero(epochs != own)
-    out = si.copy()
+    out = si
     if off.size:
         report.global_time_disagreements += int(off.size)
         report.global_time_vehicles = sorted(set(report.global_time_vehicles) | set(
