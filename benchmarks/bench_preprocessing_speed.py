@@ -99,8 +99,8 @@ def main() -> None:
             from preprocessing.synth import SynthConfig, synthesise
             t0 = time.perf_counter()
             path = synthesise(Path(tmp), SynthConfig(duration_s=args.duration_s, seed=args.seed), progress=False)["raw"]
-            print(f"input: full SUMO synthetic period, {args.duration_s:.0f} s, written in {time.perf_counter() - t0:.1f} s "
-                  f"({path.stat().st_size / 1e6:.0f} MB)")
+            print(f"input: full SUMO synthetic period, {args.duration_s:.0f} s, written in "
+                  f"{time.perf_counter() - t0:.1f} s ({path.stat().st_size / 1e6:.0f} MB)")
         measured = [str(path)]
         if not args.no_portal:
             import pandas as pd
@@ -121,9 +121,11 @@ def main() -> None:
         r = json.loads(out.stdout.strip().splitlines()[-1])
     total = r["read_validate_s"] + r["clean_s"]
     print(f"rows: {r['rows']:,} raw -> {r['cleaned_rows']:,} cleaned")
-    print(f"baseline pandas.read_csv       {r['baseline_read_csv_s']:7.2f} s")
-    print(f"read + validate + SI frame     {r['read_validate_s']:7.2f} s  ({r['read_validate_s'] / r['baseline_read_csv_s']:.2f}x baseline)")
-    print(f"cleaning pipeline              {r['clean_s']:7.2f} s  ({r['clean_s'] / r['baseline_read_csv_s']:.2f}x baseline)")
+    base = r["baseline_read_csv_s"]
+    print(f"baseline pandas.read_csv       {base:7.2f} s")
+    print(f"read + validate + SI frame     {r['read_validate_s']:7.2f} s  "
+          f"({r['read_validate_s'] / base:.2f}x baseline)")
+    print(f"cleaning pipeline              {r['clean_s']:7.2f} s  ({r['clean_s'] / base:.2f}x baseline)")
     print("   " + ", ".join(f"{k} {v:.2f}" for k, v in r["step_seconds"].items()))
     print(f"write Parquet                  {r['write_parquet_s']:7.2f} s")
     print(f"read + clean                   {total:7.2f} s  -> {r['rows'] / total:,.0f} rows/s   "
@@ -135,7 +137,8 @@ def main() -> None:
         print(f"portal-CSV reader (CSV file)   {r['portal_csv_read_s']:7.2f} s  -> {portal_rate:,.0f} rows/s "
               "(best of 2)")
         print(f"portal-CSV / raw-TXT rows/s    {ratio:7.2f}     {'PASS' if ratio >= 0.5 else 'FAIL'} (>= 0.5)")
-    print(f"peak memory (subprocess RSS)   {r['peak_rss_gb']:7.2f} GB  {'PASS' if r['peak_rss_gb'] <= 4 else 'FAIL'} (<= 4 GB)")
+    peak = r["peak_rss_gb"]
+    print(f"peak memory (subprocess RSS)   {peak:7.2f} GB  {'PASS' if peak <= 4 else 'FAIL'} (<= 4 GB)")
     print(f"load average after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
 
 

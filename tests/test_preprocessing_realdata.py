@@ -189,6 +189,42 @@ def test_portal_rows_parse_with_bom_crlf_and_thousands(tmp_path, txt_si):
     assert report.rows == 1100 and report.other_locations == {"peachtree": 1000}
 
 
+def test_portal_rows_without_a_header(tmp_path, txt_si):
+    lines = [portal_line(t) for t in txt_tokens()] + peachtree_lines()[:50]
+    path = tmp_path / "noheader.csv"
+    path.write_bytes(BOM + "\r\n".join(lines).encode())
+    assert ngsim_io.detect_layout(ngsim_io.sources(path)[0]).kind == ngsim_io.LAYOUT_COMBINED
+    got = read_ngsim([path])
+    pd.testing.assert_frame_equal(_sorted(got), _sorted(txt_si))
+    assert read_report(got).other_locations == {"peachtree": 50}
+
+
+def test_progress_counts_the_bytes_of_the_file(tmp_path, monkeypatch):
+    seen = {}
+
+    class Bar:
+        def __init__(self, **kwargs):
+            seen.update(kwargs, updates=0)
+            self.n = 0
+
+        def update(self, n):
+            self.n += n
+            seen["updates"] += 1
+
+        def set_postfix_str(self, text):
+            seen["postfix"] = text
+
+        def close(self):
+            seen["done"] = self.n
+
+    monkeypatch.setattr(ngsim_io, "tqdm", Bar)
+    monkeypatch.setattr(ngsim_io, "CHUNK_ROWS", 300)
+    path = write_portal(tmp_path / "portal.csv", txt_tokens())
+    read_ngsim([path], progress=True)
+    assert seen["total"] == seen["done"] == path.stat().st_size and seen["unit"] == "B"
+    assert seen["updates"] == 4 and seen["postfix"] == "1,100 rows" and not seen["disable"]
+
+
 def test_portal_location_is_matched_in_any_case(tmp_path, txt_si):
     rows = txt_tokens()
     lines = [portal_line(t, "I-80" if i % 2 else " i-80") for i, t in enumerate(rows)]
