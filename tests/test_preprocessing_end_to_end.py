@@ -10,17 +10,16 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from preprocessing_fixtures import SMALL_SYNTH
 
 import sumo_networks as net
+from ngsim_gail.base.schema import CLEAN_COLUMNS, RAW_COLUMNS
 from ngsim_gail.cli.preprocess import main as preprocess_main
 from preprocessing.ngsim_io import read_ngsim
 from preprocessing.pipeline import clean
 from preprocessing.quality import REPORT_FILES
-from preprocessing.routes import check_routes, departures, routes_xml
-from ngsim_gail.base.schema import CLEAN_COLUMNS, RAW_COLUMNS
+from preprocessing.routes import check_routes, departures
 from preprocessing.synth import SynthConfig, synthesise
-
-from preprocessing_fixtures import SMALL_SYNTH
 
 
 def test_synth_writes_the_raw_txt_layout_with_ngsim_errors(small_synth, raw_table):
@@ -156,6 +155,7 @@ def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypat
 
 def test_synth_leaves_a_running_libsumo_simulation_alone():
     import libsumo
+
     from preprocessing.synth import simulate
     libsumo.start(["sumo", "-n", str(net.I80_NET), "--step-length", "0.1", "--no-step-log", "true"])
     try:

@@ -9,15 +9,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from preprocessing_fixtures import gzip_file, write_combined, write_csv18, zip_file
 
 import sumo_networks as net
-from preprocessing import ngsim_io
-from ngsim_gail.cli.preprocess import main
 from ngsim_gail.base.errors import InputError
-from preprocessing.ngsim_io import detect_layout, period_epoch_ms, read_ngsim, sources
 from ngsim_gail.base.schema import RAW_COLUMNS
-
-from preprocessing_fixtures import gzip_file, write_combined, write_csv18, zip_file
+from ngsim_gail.cli.preprocess import main
+from preprocessing import ngsim_io
+from preprocessing.ngsim_io import detect_layout, period_epoch_ms, read_ngsim, sources
 
 
 def _sorted(df: pd.DataFrame) -> pd.DataFrame:
@@ -115,14 +114,14 @@ def _bad_txt(small_synth, tmp_path, line_no: int, edit) -> Path:
 
 
 CASES = {
-    "short line": (lambda l: " ".join(l.split()[:17]), 7, None, "18 fields"),
-    "extra field": (lambda l: l + " 42", 9, None, "18 fields"),
-    "non-numeric": (lambda l: _set_field(l, "v_Vel", "fast"), 11, "v_Vel", "a number"),
-    "NaN": (lambda l: _set_field(l, "Local_Y", "NaN"), 13, "Local_Y", "a number"),
-    "negative length": (lambda l: _set_field(l, "v_Length", "-14.5"), 15, "v_Length", "positive"),
-    "zero width": (lambda l: _set_field(l, "v_Width", "0"), 17, "v_Width", "positive"),
-    "unknown lane": (lambda l: _set_field(l, "Lane_ID", "8"), 19, "Lane_ID", "lane id"),
-    "fractional frame": (lambda l: _set_field(l, "Frame_ID", "12.5"), 21, "Frame_ID", "integer"),
+    "short line": (lambda line: " ".join(line.split()[:17]), 7, None, "18 fields"),
+    "extra field": (lambda line: line + " 42", 9, None, "18 fields"),
+    "non-numeric": (lambda line: _set_field(line, "v_Vel", "fast"), 11, "v_Vel", "a number"),
+    "NaN": (lambda line: _set_field(line, "Local_Y", "NaN"), 13, "Local_Y", "a number"),
+    "negative length": (lambda line: _set_field(line, "v_Length", "-14.5"), 15, "v_Length", "positive"),
+    "zero width": (lambda line: _set_field(line, "v_Width", "0"), 17, "v_Width", "positive"),
+    "unknown lane": (lambda line: _set_field(line, "Lane_ID", "8"), 19, "Lane_ID", "lane id"),
+    "fractional frame": (lambda line: _set_field(line, "Frame_ID", "12.5"), 21, "Frame_ID", "integer"),
 }
 
 
