@@ -84,7 +84,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _policy_models(specs: list[str], deterministic: bool):
-    from ngsim_gail.ngsim.baselines import load_env_policy
+    from ngsim_gail.ngsim.baselines import PolicyActor, load_env_policy
     from ngsim_gail.ngsim.rollouts import Model
 
     models = []
@@ -92,9 +92,8 @@ def _policy_models(specs: list[str], deterministic: bool):
         name, sep, path = spec.partition("=")
         if not sep:
             name, path = "policy", spec
-        policy = load_env_policy(path)
-        models.append(Model(name, "policy", lambda o, p=policy: p.act(o, deterministic=deterministic),
-                            deterministic=deterministic, source=path))
+        actor = PolicyActor(path, deterministic, load_env_policy(path))  # checked here: bad input is exit 2
+        models.append(Model(name, "policy", actor, deterministic=deterministic, source=path))
     return models
 
 

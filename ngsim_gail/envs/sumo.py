@@ -12,6 +12,7 @@ create a second env; parallel envs belong in separate processes).
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import libsumo
@@ -22,6 +23,22 @@ from ngsim_gail.base.schema import FRAME_S
 
 _owner: object | None = None
 """The object currently holding this process's libsumo simulation."""
+
+
+def partial_fcd_path(final: str | Path, pid: int | None = None) -> Path:
+    """Where SUMO writes the FCD file ``final`` while process ``pid`` (default this one) runs it."""
+    final = Path(final)
+    return final.with_name(f".{final.stem}.part-{os.getpid() if pid is None else int(pid)}{final.suffix}")
+
+
+def remove_partial_fcd(directory: str | Path, pid: int) -> list[Path]:
+    """Remove the unfinished FCD files that process ``pid`` left in ``directory`` (a process that
+    died before it moved them into place); returns them."""
+    mark = re.compile(rf"\.part-{int(pid)}(\.|$)")
+    gone = [p for p in Path(directory).glob(f".*.part-{int(pid)}*") if mark.search(p.name)]
+    for p in gone:
+        p.unlink(missing_ok=True)
+    return gone
 
 
 class SumoStartError(RunFailedError):
@@ -66,7 +83,7 @@ class SumoSession:
         if fcd_path is not None:
             final = Path(fcd_path)
             final.parent.mkdir(parents=True, exist_ok=True)
-            tmp = final.with_name(f".{final.stem}.part-{os.getpid()}{final.suffix}")
+            tmp = partial_fcd_path(final)
             options += ["--fcd-output", str(tmp), "--fcd-output.acceleration", "true"]
         options += list(extra or [])
         try:

@@ -33,6 +33,30 @@ def constant_velocity(obs: np.ndarray) -> np.ndarray:
     return np.zeros(2, dtype=np.float32)
 
 
+class PolicyActor:
+    """``obs -> action`` of the policy checkpoint ``path`` (sampled, or its mean action when
+    ``deterministic``), as a driver model's ``act``. It pickles as its path and flag, and a copy
+    unpickled in a worker process loads the checkpoint (:func:`load_env_policy`) then, before the
+    worker seeds torch (building the network draws from torch's generator); ``policy`` is the one
+    already loaded here."""
+
+    def __init__(self, path: str | Path, deterministic: bool = False, policy: Policy | None = None):
+        self.path, self.deterministic = str(path), bool(deterministic)
+        self.policy = load_env_policy(self.path) if policy is None else policy
+
+    def __getstate__(self) -> dict:
+        return {"path": self.path, "deterministic": self.deterministic}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["path"], state["deterministic"])
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.policy.act(obs, deterministic=self.deterministic)
+
+    def __repr__(self) -> str:
+        return f"PolicyActor({self.path!r}, deterministic={self.deterministic})"
+
+
 @dataclass(frozen=True)
 class BCConfig:
     """Maximum-likelihood fit of the policy to expert pairs."""

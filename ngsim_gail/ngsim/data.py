@@ -62,6 +62,14 @@ def check_egos(traj: Trajectories, ego_ids, horizon: int) -> list[int]:
         raise NgsimInputError(str(exc)) from exc
 
 
+def window_start_s(traj: Trajectories, ego_id: int, t_start_s: float | None = None) -> float:
+    """Data time (s) at which the episode of ``ego_id`` starts: ``t_start_s`` when given, else the
+    ego's first recorded frame (how every episode of this package is cut)."""
+    if t_start_s is not None:
+        return float(t_start_s)
+    return traj.time_of(int(traj.first_frame.loc[int(ego_id)]))
+
+
 @dataclass(frozen=True)
 class Split:
     """A seeded split of the eligible vehicles by id (``test_fraction`` of them held out)."""

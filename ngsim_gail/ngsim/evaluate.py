@@ -14,27 +14,33 @@ so all models (SUMO's included) are measured the same way. Rollouts run their wh
 through collisions and off-road excursions (``EvalConfig.terminate_on_events`` False, as Kuefler
 et al.): had they stopped there, the RWSE at later horizons would average only the rollouts that
 survived, and a model that crashes in the hard cases would look more accurate than one that
-drives them through. Outputs in ``out_dir``:
-``metrics.csv``, ``report.md``, ``rwse.png``, ``distributions.png``, ``config.json`` and
-``fcd/<model>/rollout-<n>.xml.gz`` (SUMO FCD of every rollout, indexed by
+drives them through.
+
+SUMO runs in one worker process (:class:`~ngsim_gail.ngsim.rollouts.Rollouts`): a rollout in which
+SUMO crashes is run again in a fresh worker, and given up when it crashes again. The metrics are
+those of the rollouts that ran; ``metrics.csv`` counts the failed ones (``failed_rollouts``), and
+``failed_rollouts.csv`` and ``report.md`` name them by scene. Outputs in ``out_dir``, which appear
+together once every model is evaluated (:func:`~ngsim_gail.base.outputs.staged_dir`):
+``metrics.csv``, ``failed_rollouts.csv``, ``report.md``, ``rwse.png``, ``distributions.png``,
+``config.json`` and ``fcd/<model>/rollout-<n>.xml.gz`` (SUMO FCD of every rollout, indexed by
 ``fcd/<model>/rollouts.csv``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
+from ngsim_gail.base.outputs import refuse_existing, staged_dir, write_json, write_text
 from ngsim_gail.base.schema import FRAME_S
 
 from . import metrics as M
 from .data import NgsimInputError
-from .rollouts import Model, RolloutSet, run_model
+from .rollouts import FailedRollout, Model, Rollouts, RolloutSet
 
 EVAL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps", "inv_ttc_per_s")
 
@@ -50,8 +56,10 @@ def emergent(rs: RolloutSet) -> dict[str, np.ndarray]:
 
 
 def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
-    """One row of the results table (see module doc)."""
-    row: dict[str, float] = {"model": rs.model, "vehicles": len(rs.ego_ids), "rollouts": rs.steps.size}
+    """One row of the results table (see module doc), over the rollouts that ran."""
+    ran = rs.ran.reshape(-1)
+    row: dict[str, float] = {"model": rs.model, "vehicles": len(rs.ego_ids), "rollouts": int(ran.sum()),
+                             "failed_rollouts": int((~ran).sum())}
     ref = {k: human.series[k][:, 0] for k in ("x_m", "y_m", "speed_mps", "lane_offset_m")}
     pos = M.rwse_by_horizon(np.stack([ref["x_m"], ref["y_m"]], -1),
                             np.stack([rs.series["x_m"], rs.series["y_m"]], -1), FRAME_S)
@@ -62,11 +70,11 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
             row[f"rwse_{name}_{h:g}s"] = v
     accel = emergent(rs)["accel_mps2"]
     lanes = rs.series["lane_id"].reshape(-1, rs.series["lane_id"].shape[-1])
-    ever = {k: (np.nan_to_num(rs.series[k]).max(axis=-1) > 0).reshape(-1)  # at any step of the rollout
+    ever = {k: (np.nan_to_num(rs.series[k]).max(axis=-1) > 0).reshape(-1)[ran]  # at any step of the rollout
             for k in ("collision", "offroad")}
     rates = M.event_rates(ever["collision"], ever["offroad"],
-                          [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])],
-                          [lane[np.isfinite(lane)] for lane in lanes])
+                          [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])[ran]],
+                          [lane[np.isfinite(lane)] for lane in lanes[ran]])
     row.update({"collision_rate": rates.collision, "offroad_rate": rates.offroad,
                 "offroad_duration": float(np.nanmean(rs.series["offroad"])),
                 "hard_brake_rate": rates.hard_brake, "lane_changes_per_rollout": rates.lane_changes_per_rollout})
@@ -101,23 +109,36 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
     names = [m.name for m in models]
     if "human" in names or len(set(names)) != len(names):
         raise NgsimInputError(f"model names must be distinct and not 'human' (the reference), got {names}")
-    sets: dict[str, RolloutSet] = {}
-    for model in [Model("human", "expert", deterministic=True, source="recording")] + list(models):
-        fcd = out / "fcd" / model.name if cfg.write_fcd else None
-        sets[model.name] = run_model(traj, model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon, cfg.background,
-                                     cfg.seed, fcd, progress=progress,
-                                     terminate_on_events=cfg.terminate_on_events)
-    human = sets["human"]
-    table = pd.DataFrame([model_metrics(human, sets[m.name]) for m in models])
-    write_json(out / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {"driver": m.driver,
-               "source": m.source, "deterministic": m.deterministic} for m in models}, **(extra_config or {})})
-    write_text(out / "metrics.csv", table.to_csv(index=False))
-    from .plots import plot_distributions, plot_rwse
+    with staged_dir(out) as stage:
+        sets: dict[str, RolloutSet] = {}
+        with Rollouts(traj) as rollouts:  # one SUMO worker process for every model
+            for model in [Model("human", "expert", deterministic=True, source="recording")] + list(models):
+                fcd = stage / "fcd" / model.name if cfg.write_fcd else None
+                sets[model.name] = rollouts.run(model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon,
+                                                cfg.background, cfg.seed, fcd, progress=progress,
+                                                terminate_on_events=cfg.terminate_on_events)
+        human = sets["human"]
+        table = pd.DataFrame([model_metrics(human, sets[m.name]) for m in models])
+        failed = [f for rs in sets.values() for f in rs.failed]
+        write_json(stage / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {
+            "driver": m.driver_name, "source": m.source, "deterministic": m.deterministic} for m in models},
+            **(extra_config or {})})
+        write_text(stage / "metrics.csv", table.to_csv(index=False))
+        write_text(stage / "failed_rollouts.csv", failed_rollouts_frame(failed).to_csv(index=False))
+        from .plots import plot_distributions, plot_rwse
 
-    plot_rwse(table, out / "rwse.png")
-    plot_distributions({k: emergent(v) for k, v in sets.items()}, out / "distributions.png")
-    write_text(out / "report.md", markdown_report(table, cfg))
+        plot_rwse(table, stage / "rwse.png")
+        plot_distributions({k: emergent(v) for k, v in sets.items()}, stage / "distributions.png")
+        write_text(stage / "report.md", markdown_report(table, cfg, failed))
     return table
+
+
+def failed_rollouts_frame(failed: list[FailedRollout]) -> pd.DataFrame:
+    """``failed_rollouts.csv``: one row per rollout given up (model, ego id, window start, rollout
+    index, the dead workers' exit codes separated by ``;``)."""
+    columns = ["model", "ego_id", "t_start_s", "rollout", "exit_codes"]
+    rows = [{**asdict(f), "exit_codes": ";".join(str(c) for c in f.exit_codes)} for f in failed]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def _fmt(v) -> str:
@@ -134,7 +155,7 @@ def markdown_table(frame: pd.DataFrame, columns: list[str], header: list[str] | 
     return "\n".join(lines)
 
 
-def markdown_report(table: pd.DataFrame, cfg: EvalConfig) -> str:
+def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRollout] = ()) -> str:
     hs = [f"{h:g}" for h in M.HORIZONS_S]
     parts = [f"# Evaluation on {len(cfg.ego_ids)} held-out vehicles\n",
              f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s from each vehicle's first frame, "
@@ -155,6 +176,18 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig) -> str:
          "lane changes per rollout"]) + "\n")
     parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
         table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")
+    parts.append(_failed_lines(failed))
     parts.append("\nPlots: `rwse.png` (RWSE against horizon), `distributions.png` (overlays). FCD of every "
                  "rollout: `fcd/<model>/`.\n")
     return "".join(parts)
+
+
+def _failed_lines(failed: list[FailedRollout]) -> str:
+    if not failed:
+        return "\nSUMO crashed in no rollout (`failed_rollouts.csv` is empty).\n"
+    lines = [f"\n## Failed rollouts\n\nSUMO crashed twice (in a fresh worker the second time) in {len(failed)} "
+             "rollout(s), left out of the metrics above (`failed_rollouts` in `metrics.csv`, the scenes in "
+             "`failed_rollouts.csv`):\n"]
+    lines += [f"- model `{f.model}`, ego {f.ego_id}, window from t={f.t_start_s:.1f} s, rollout {f.rollout} "
+              f"(exit codes {', '.join(str(c) for c in f.exit_codes)})" for f in failed]
+    return "\n".join(lines) + "\n"

@@ -25,7 +25,7 @@ import pandas as pd
 
 from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
 
-from .baselines import BCConfig, constant_velocity, load_env_policy, train_bc
+from .baselines import BCConfig, PolicyActor, constant_velocity, load_env_policy, train_bc
 from .data import NgsimInputError, load_trajectories, split_vehicles
 from .evaluate import EvalConfig, evaluate, markdown_table
 from .extract import extract_experts
@@ -170,8 +170,8 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
                 "bc": (bc_path, load_env_policy(bc_path))}
 
     def learned(deterministic: bool) -> list[Model]:
-        return [Model(name, "policy", lambda o, p=policy: p.act(o, deterministic=deterministic),
-                      deterministic=deterministic, source=str(path)) for name, (path, policy) in policies.items()]
+        return [Model(name, "policy", PolicyActor(path, deterministic, policy), deterministic=deterministic,
+                      source=str(path)) for name, (path, policy) in policies.items()]
 
     cv = Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline")
     models = learned(False) + [cv, Model("sumo", "sumo", source="SUMO Krauss car following + LC2013 lane changing")]
