@@ -19,10 +19,10 @@ import pandas as pd
 
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.scenes import simulate_traffic
-from ngsim_gail.ngsim.baselines import BCConfig, constant_velocity, load_env_policy, train_bc
+from ngsim_gail.ngsim.baselines import BCConfig, PolicyActor, constant_velocity, train_bc
 from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.extract import extract_experts
-from ngsim_gail.ngsim.rollouts import Model, run_model
+from ngsim_gail.ngsim.rollouts import Model, Rollouts
 from ngsim_gail.ngsim.train import ngsim_config, train
 
 
@@ -59,14 +59,16 @@ def main() -> None:
         rate = len(data.observations) / (time.perf_counter() - t0)
         print(f"expert extraction:                {rate:7.0f} pairs/s  = {rate / base:.2f} x baseline")
         train_bc(tmp / "e.npz", tmp / "bc.pt", BCConfig(epochs=5), progress=False)
-        bc = load_env_policy(tmp / "bc.pt")
-        for model in (Model("constant velocity", "policy", constant_velocity),
-                      Model("SUMO driver", "sumo"),
-                      Model("BC policy (sampled)", "policy", lambda o: bc.act(o, deterministic=False))):
-            t0 = time.perf_counter()
-            rs = run_model(traj, model, ids, 1, horizon, progress=False)
-            rate = rs.steps.sum() / (time.perf_counter() - t0)
-            print(f"rollouts, {model.name:22s} {rate:7.0f} steps/s  = {rate / base:.2f} x baseline")
+        bc = PolicyActor(tmp / "bc.pt", deterministic=False)
+        with Rollouts(traj) as rollouts:  # SUMO's worker process, started (not timed) by a first rollout
+            rollouts.run(Model("warm-up", "policy", constant_velocity), ids[:1], 1, horizon, progress=False)
+            for model in (Model("constant velocity", "policy", constant_velocity),
+                          Model("SUMO driver", "sumo"),
+                          Model("BC policy (sampled)", "policy", bc)):
+                t0 = time.perf_counter()
+                rs = rollouts.run(model, ids, 1, horizon, progress=False)
+                rate = rs.steps.sum() / (time.perf_counter() - t0)
+                print(f"rollouts, {model.name:22s} {rate:7.0f} steps/s  = {rate / base:.2f} x baseline")
     # training: the trainer needs a Parquet path (each worker process loads it)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

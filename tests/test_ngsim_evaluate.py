@@ -48,6 +48,8 @@ def test_outputs_are_written_and_fcd_files_readable(evaluated):
     assert len(index) == 6 and set(index["ego_id"]) == set(cfg.ego_ids)
     fcd = read_fcd(out / "fcd" / "sumo" / index["fcd_file"].iloc[0])
     assert "ego" in set(fcd["vehicle_id"]) and fcd["time_s"].nunique() == 51
+    assert len(pd.read_csv(out / "failed_rollouts.csv")) == 0 and (table["failed_rollouts"] == 0).all()
+    assert not [p for p in out.rglob("*") if ".part-" in p.name or p.name.startswith(".staging-")]
     with pytest.raises(FileExistsError, match="--force"):
         evaluate(traj, [], cfg, out, progress=False)
 
@@ -59,6 +61,15 @@ def test_horizon_shorter_than_five_seconds_is_refused(study_parquet, tmp_path):
         evaluate(traj, [], cfg, tmp_path, progress=False)
 
 
+def test_a_model_that_does_not_pickle_is_refused_by_name(study_parquet):
+    from ngsim_gail.ngsim.rollouts import run_model
+
+    traj = load_trajectories(study_parquet)
+    local = Model("local", "policy", lambda obs: np.zeros(2, np.float32), deterministic=True)
+    with pytest.raises(TypeError, match="model local: its act and driver must pickle"):
+        run_model(traj, local, eligible_vehicles(traj, 50)[:1].tolist(), 1, horizon=50, progress=False)
+
+
 def test_model_names_must_be_distinct_and_not_the_reference(study_parquet, tmp_path):
     traj = load_trajectories(study_parquet)
     cfg = EvalConfig(str(study_parquet), (1,), rollouts=1, horizon=50)
@@ -67,13 +78,18 @@ def test_model_names_must_be_distinct_and_not_the_reference(study_parquet, tmp_p
             evaluate(traj, models, cfg, tmp_path, progress=False)
 
 
+def veer_left(obs):
+    """A driver model's act (module-level: it is sent to SUMO's worker process)."""
+    return np.array([0.0, 0.3], np.float32)
+
+
 def test_rollouts_run_through_events_unless_told_to_stop_there(study_parquet):
     from ngsim_gail.ngsim.evaluate import model_metrics
     from ngsim_gail.ngsim.rollouts import run_model
 
     traj = load_trajectories(study_parquet)
     ids = eligible_vehicles(traj, 50)[:2].tolist()
-    veer = Model("veer-left", "policy", lambda obs: np.array([0.0, 0.3], np.float32), deterministic=True)
+    veer = Model("veer-left", "policy", veer_left, deterministic=True)
     through = run_model(traj, veer, ids, 1, horizon=50, progress=False)
     stopped = run_model(traj, veer, ids, 1, horizon=50, progress=False, terminate_on_events=True)
     assert (through.steps == 50).all() and (through.end == "horizon").all()

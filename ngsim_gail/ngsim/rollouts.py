@@ -20,6 +20,7 @@ picklable callable such as :class:`~ngsim_gail.ngsim.baselines.PolicyActor`.
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -191,6 +192,11 @@ class Rollouts:
             if fcd_dir is not None:
                 remove_partial_fcd(fcd_dir, died.pid)
 
+        try:
+            pickle.dumps(model)
+        except Exception as exc:
+            raise TypeError(f"model {model.name}: its act and driver must pickle to run in SUMO's worker process "
+                            f"(a module-level function or a picklable callable such as PolicyActor): {exc}") from exc
         self.worker.configure(model, env_kwargs, seed, torch.get_num_threads())
         bar = tqdm(total=m * reps, desc=f"rollouts {model.name}", unit="rollout", disable=not progress)
         for i, ego in enumerate(ego_ids):
