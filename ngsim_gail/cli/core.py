@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ngsim_gail.base.guard import Parser, positive_int, run_command, seed
 from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config, parse_overrides
+from ngsim_gail.core.rollout import base_env_id
 
 PROG = "ngsim-gail"
 
@@ -23,7 +24,7 @@ def _train(args: argparse.Namespace, algo: str) -> int:
 
     cfg = build_config(algo, args.env, args.seed, args.preset, args.steps, args.num_envs, args.vector_env,
                        args.set)
-    out = Path(args.out or f"runs/{algo}-{args.env.rpartition(':')[2]}-s{args.seed}")
+    out = Path(args.out or f"runs/{algo}-{base_env_id(args.env)}-s{args.seed}")
     expert = getattr(args, "expert", None)
     trainer = (Trainer.resume(out, cfg, expert) if args.resume else
                Trainer.new(cfg, out, expert, force=args.force))
@@ -52,7 +53,7 @@ def _train_sac(args: argparse.Namespace) -> int:
                                       ("--vector-env", args.vector_env)) if value is not None]
     if given:
         raise ConfigError(f"{', '.join(given)}: not used by --algo sac (it takes --set KEY=VALUE, SACConfig's fields)")
-    out = Path(args.out or f"runs/sac-{args.env.rpartition(':')[2]}-s{args.seed}")
+    out = Path(args.out or f"runs/sac-{base_env_id(args.env)}-s{args.seed}")
     train_sac_expert(args.env, args.seed, args.steps, out, resume=args.resume, force=args.force,
                      overrides=parse_overrides(args.set))
     return 0

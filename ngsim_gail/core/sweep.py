@@ -27,6 +27,7 @@ from pathlib import Path
 from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.guard import EXIT_FAILED, run_guarded
 from ngsim_gail.core.config import ALGOS, Config, build_config
+from ngsim_gail.core.rollout import base_env_id
 
 
 class SweepError(BadInputError):
@@ -78,7 +79,7 @@ def grid(algos: list[str], envs: list[str], seeds: list[int], experts: dict[str,
                 raise SweepError(f"expert file {experts[env]} for {env} does not exist")
             expert = str(Path(experts[env]).resolve())
         config = build_config(algo, env, seed, steps=steps, overrides=overrides)
-        jobs.append(Job(config, Path(out) / f"{algo}-{env.rpartition(':')[2]}-s{seed}", expert, resume, force))
+        jobs.append(Job(config, Path(out) / f"{algo}-{base_env_id(env)}-s{seed}", expert, resume, force))
     return jobs
 
 
