@@ -6,7 +6,10 @@ alone is compared) and with the default pipeline, and prints the RMSE of positio
 acceleration against the truth, with the issue's criteria:
 
 * default acceleration RMSE <= 1/4 of the raw data's and <= Savitzky-Golay (21, 3)'s;
-* default position RMSE <= the raw data's.
+* default position RMSE <= the raw data's;
+* default speed and acceleration RMSE below Savitzky-Golay (41, 3)'s (issue 10), and >= 98 % of the
+  raw rows kept, on the whole period and on a crop like a held-out real case (a 60 s, 150 m piece of
+  the road, where most vehicles are recorded for less than 10 s).
 
     .venv/bin/python benchmarks/bench_preprocessing_fidelity.py [--duration-s 900] [--seed 0]
 """
@@ -24,7 +27,7 @@ import pandas as pd
 from preprocessing.grouped import Groups, gradient
 from preprocessing.ngsim_io import to_network_frame
 from preprocessing.pipeline import clean
-from preprocessing.quality import cleaned_view, indicators, raw_view
+from preprocessing.quality import cleaned_view, indicators, raw_view, row_accounting
 from preprocessing.smoothing import SmootherConfig
 from preprocessing.steps import CleanConfig
 from preprocessing.synth import SynthConfig, corrupt, simulate
@@ -61,14 +64,15 @@ def main() -> None:
     variants = [
         ("sEMA, Thiemann T=0.5 s", CleanConfig(smoother=SmootherConfig(method="sema")), ("repair",)),
         ("Savitzky-Golay (21, 3)", CleanConfig(smoother=SmootherConfig(method="savgol")), ("repair",)),
+        ("Savitzky-Golay (41, 3)", SG41, ("repair",)),
         ("Butterworth 1st order 1 Hz", CleanConfig(smoother=SmootherConfig(method="butterworth")), ("repair",)),
         ("local quadratic, Gauss 1.2 s", CleanConfig(smoother=SmootherConfig(method="local_quadratic")), ("repair",)),
         ("default pipeline", CleanConfig(), ()),
     ]
     for name, ccfg, skip in variants:
-        cleaned, _ = clean(si, ccfg, skip, progress=False)
+        cleaned, records = clean(si, ccfg, skip, progress=False)
         results[name] = rmse(cleaned, truth_cols, "speed_mps", "accel_mps2")
-    default_cleaned = cleaned
+    default_cleaned, kept = cleaned, row_accounting(len(si), len(cleaned), records)["share_of_raw_rows_kept"]
 
     print(f"\n{'data':32s} {'position RMSE m':>16s} {'speed RMSE m/s':>15s} {'accel RMSE m/s2':>16s}")
     for name, r in results.items():
@@ -79,11 +83,14 @@ def main() -> None:
         "default accel RMSE / raw accel RMSE <= 0.25": default["accel_mps2"] / raw_r["accel_mps2"],
         "default accel RMSE / Savitzky-Golay(21,3) accel RMSE <= 1": default["accel_mps2"] / sg["accel_mps2"],
         "default position RMSE / raw position RMSE <= 1": default["position_m"] / raw_r["position_m"],
+        **against_sg41(results),
     }
-    limits = [0.25, 1.0, 1.0]
+    limits = [0.25, 1.0, 1.0, 1.0, 1.0]
     print()
-    for (label, ratio), limit in zip(checks.items(), limits):
+    for (label, ratio), limit in zip(checks.items(), limits, strict=True):
         print(f"{label:58s} ratio {ratio:.3f}  {'PASS' if ratio <= limit else 'FAIL'}")
+    print(f"{'share of raw rows kept >= 0.98':58s} {kept:.4f}  {'PASS' if kept >= 0.98 else 'FAIL'}")
+    crop = crop_case(si, truth_cols)
     # the report's indicators for raw, cleaned and the truth itself (what "clean" looks like here)
     g = Groups.from_ids(truth["true_id"].to_numpy())
     truth_view = pd.DataFrame({"key": truth["true_id"], "frame": truth["frame"], "x_m": truth["x_m"],
@@ -100,7 +107,38 @@ def main() -> None:
         print(f"{key:44s} " + " ".join(f"{table[c][key]:9.3f}" for c in table))
     if args.json:
         args.json.write_text(json.dumps({"config": vars(args) | {"json": str(args.json)}, "rmse": results,
-                                         "ratios": checks, "indicators": table}, indent=2))
+                                         "ratios": checks, "rows_kept": kept, "crop": crop,
+                                         "indicators": table}, indent=2))
+
+
+SG41 = CleanConfig(smoother=SmootherConfig(method="savgol", savgol_window=41))
+
+
+def against_sg41(results: dict) -> dict[str, float]:
+    sg41, default = results["Savitzky-Golay (41, 3)"], results["default pipeline"]
+    return {"default speed RMSE / Savitzky-Golay(41,3) speed RMSE <= 1": default["speed_mps"] / sg41["speed_mps"],
+            "default accel RMSE / Savitzky-Golay(41,3) accel RMSE <= 1": default["accel_mps2"] / sg41["accel_mps2"]}
+
+
+def crop_case(si: pd.DataFrame, truth_cols: pd.DataFrame, x_m=(150.0, 300.0), time_s=(300.0, 360.0)) -> dict:
+    """The pipeline and Savitzky-Golay (41, 3) on a crop of the period: rows kept and RMSEs."""
+    t = (si["frame"] - si["frame"].min()) * 0.1
+    part = si[si["x_m"].between(*x_m) & t.between(*time_s)].reset_index(drop=True)
+    lengths = part.groupby("source_id").size()
+    results = {}
+    for name, ccfg, skip in (("Savitzky-Golay (41, 3)", SG41, ("repair",)), ("default pipeline", CleanConfig(), ())):
+        cleaned, records = clean(part, ccfg, skip, progress=False)
+        results[name] = rmse(cleaned, truth_cols, "speed_mps", "accel_mps2")
+    kept = row_accounting(len(part), len(cleaned), records)["share_of_raw_rows_kept"]
+    print(f"\ncrop x in {x_m} m, t in {time_s} s: {len(part):,} raw rows, {lengths.size} NGSIM ids, "
+          f"{(lengths < 100).mean():.0%} of them under 10 s")
+    for name, r in results.items():
+        print(f"{name:32s} {r['position_m']:16.3f} {r['speed_mps']:15.3f} {r['accel_mps2']:16.3f}")
+    checks = against_sg41(results)
+    for label, ratio in checks.items():
+        print(f"{label:58s} ratio {ratio:.3f}  {'PASS' if ratio <= 1 else 'FAIL'}")
+    print(f"{'share of raw rows kept >= 0.98':58s} {kept:.4f}  {'PASS' if kept >= 0.98 else 'FAIL'}")
+    return {"rmse": results, "ratios": checks, "rows_kept": kept, "short_share": float((lengths < 100).mean())}
 
 
 if __name__ == "__main__":

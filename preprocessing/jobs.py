@@ -11,18 +11,19 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ngsim_gail.base.errors import InputError
+from ngsim_gail.base.errors import BadInputError, InputError
 from ngsim_gail.base.outputs import atomic_path, json_default, refuse_existing, staged_dir, write_json
 
 from .ngsim_io import read_ngsim, read_report
 from .pipeline import clean_periods, config_dict
-from .quality import REPORT_FILES, build_report, load_steps, write_report
+from .quality import REPORT_FILES, build_report, load_steps, removals, row_accounting, write_report
 from .routes import write_routes
 from .steps import CleanConfig
 
@@ -55,6 +56,7 @@ def clean_files(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     raw = read_ngsim(inputs, period, progress=progress)
+    read = asdict(read_report(raw))
     for line in read_report(raw).warnings():
         log(f"warning: {line}")
     if raw.empty:
@@ -73,6 +75,10 @@ def clean_files(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple
         f"periods: {', '.join(periods)}")
     config = {"inputs": [str(p) for p in inputs], "period": period, **config_dict(cfg, skip)}
     results = clean_periods(raw, cfg, skip, progress)
+    for p, (cleaned, steps) in results.items():
+        if cleaned.empty:
+            why = "; ".join(f"{r['rows']:,} {r['reason']}" for r in removals(steps))
+            raise BadInputError(f"period {p}: no rows left after cleaning ({why}); nothing written")
     with staged_dir(out_dir) as stage:  # all outputs appear together, or none
         for p, (cleaned, steps) in results.items():
             raw_p = raw[(raw["period"] == p).to_numpy()]
@@ -80,8 +86,10 @@ def clean_files(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple
             if routes:
                 write_routes(cleaned, routes_path(stage, p))
             if report:
-                write_report(build_report(raw_p, cleaned, steps, p, config), raw_p, cleaned, report_dir(stage, p))
-            log(f"period {p}: {len(raw_p):,} raw rows -> {len(cleaned):,} cleaned rows, "
+                write_report(build_report(raw_p, cleaned, steps, p, config, read), raw_p, cleaned, report_dir(stage, p))
+            rows = row_accounting(len(raw_p), len(cleaned), steps)
+            log(f"period {p}: {len(raw_p):,} raw rows -> {len(cleaned):,} cleaned rows "
+                f"({rows['rows_removed']:,} removed, {rows['rows_filled']:,} gap rows filled), "
                 f"{cleaned['vehicle_id'].nunique():,} trajectories")
         write_json(stage / "clean-config.json", config)
     log(f"cleaned in {time.perf_counter() - t0:.1f} s; outputs in {out_dir}")
@@ -101,6 +109,7 @@ def report_files(inputs: list[Path], cleaned_dir: Path, out_dir: Path | None, pe
         refuse_existing([target / f for f in REPORT_FILES], force)
         cleaned = pd.read_parquet(path)
         raw_p = raw[(raw["period"] == p).to_numpy()]
-        written += write_report(build_report(raw_p, cleaned, load_steps(path), p), raw_p, cleaned, target)
+        report = build_report(raw_p, cleaned, load_steps(path), p, read=asdict(read_report(raw)))
+        written += write_report(report, raw_p, cleaned, target)
         log(f"report for {p}: {target}")
     return written

@@ -236,8 +236,9 @@ class ReadReport:
     period and ``Global_Time`` taken from the trajectory."""
     global_time_vehicles: list[int] = field(default_factory=list)
     """NGSIM ids of the vehicles holding such rows (at most :data:`MAX_LISTED` of them)."""
-    phantom_rows_dropped: int = 0
-    """Rows whose own ``Global_Time`` would make a period of a few vehicles only, dropped."""
+    phantom_rows_reassigned: int = 0
+    """Rows whose own ``Global_Time`` would make a period of a few vehicles only: given to the
+    nearest real period (also counted in ``global_time_disagreements``)."""
     phantom_periods: dict[str, int] = field(default_factory=dict)
     """Those would-be periods, with their rows."""
     periods: dict[str, int] = field(default_factory=dict)
@@ -250,9 +251,9 @@ class ReadReport:
             ids = ", ".join(map(str, self.global_time_vehicles))
             lines.append(f"{self.global_time_disagreements:,} rows whose Global_Time disagrees with their "
                          f"Frame_ID (vehicles {ids}): period and Global_Time taken from their trajectory")
-        if self.phantom_rows_dropped:
-            lines.append(f"{self.phantom_rows_dropped:,} rows dropped whose Global_Time names a period "
-                         f"of too few vehicles ({', '.join(self.phantom_periods)}), not a recording")
+        if self.phantom_rows_reassigned:
+            lines.append(f"{self.phantom_rows_reassigned:,} of them named a period of too few vehicles "
+                         f"({', '.join(self.phantom_periods)}), no recording: given to the nearest period")
         if self.malformed_other_rows:
             lines.append(f"{self.malformed_other_rows:,} malformed rows of other locations skipped")
         return lines
@@ -622,7 +623,8 @@ def assign_periods(si: pd.DataFrame, report: ReadReport) -> pd.DataFrame:
     Rows whose ``Global_Time`` disagrees with their ``Frame_ID`` take their trajectory's period
     and get ``Global_Time = epoch + 100 ms × Frame_ID``; they are counted in ``report``. A
     would-be period holding fewer than :data:`PHANTOM_SHARE` of the vehicles of the largest one
-    is no recording (a vehicle whose every Global_Time is off): its rows are dropped and counted.
+    is no recording (a vehicle whose every Global_Time is off): its rows go to the real period
+    nearest in time, their ``Global_Time`` rewritten the same way, and are counted.
     """
     sid, frame = si["source_id"].to_numpy(), si["frame"].to_numpy()
     own = row_epochs(si["global_time_ms"].to_numpy(), frame)
@@ -637,16 +639,28 @@ def assign_periods(si: pd.DataFrame, report: ReadReport) -> pd.DataFrame:
         gt[off] = (epochs[off] + frame[off]) * FRAME_MS
         out["global_time_ms"] = gt
     labels = _labels_of(epochs)
-    out["period"] = pd.array(labels, dtype="string")
     vehicles = pd.Series(sid).groupby(labels).nunique()
     phantom = vehicles.index[vehicles < PHANTOM_SHARE * vehicles.max()] if len(vehicles) else []
     if len(phantom):
+        # a vehicle whose every Global_Time is off: it belongs to the nearest real recording
+        epoch_of = pd.Series(epochs).groupby(labels).median()
+        real = epoch_of.drop(phantom)
         drop = np.isin(labels, list(phantom))
-        counts = pd.Series(labels[drop]).value_counts()
-        for label, n in counts.items():
-            report.phantom_periods[str(label)] = report.phantom_periods.get(str(label), 0) + int(n)
-        report.phantom_rows_dropped += int(drop.sum())
-        out = out[~drop].reset_index(drop=True)
+        for label in phantom:
+            rows = np.flatnonzero(labels == label)
+            nearest = real.index[np.argmin(np.abs(real.to_numpy() - epoch_of[label]))]
+            target = int(np.median(epochs[labels == nearest]))
+            report.phantom_periods[str(label)] = report.phantom_periods.get(str(label), 0) + int(rows.size)
+            epochs[rows] = target
+            labels[rows] = nearest
+        report.phantom_rows_reassigned += int(drop.sum())
+        report.global_time_disagreements += int(drop.sum())
+        report.global_time_vehicles = sorted(set(report.global_time_vehicles) | set(
+            np.unique(sid[drop]).tolist()))[:MAX_LISTED]
+        gt = out["global_time_ms"].to_numpy().copy()
+        gt[drop] = (epochs[drop] + frame[drop]) * FRAME_MS
+        out["global_time_ms"] = gt
+    out["period"] = pd.array(labels, dtype="string")
     return out
 
 

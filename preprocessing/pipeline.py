@@ -25,6 +25,8 @@ Step = Callable[[pd.DataFrame, CleanConfig], "tuple[pd.DataFrame, dict]"]
 
 STEPS: dict[str, Step] = {
     "deduplicate": st.deduplicate,
+    "spikes": st.repair_spikes,
+    "crop": st.crop_to_network,
     "split_ids": st.split_reused_ids,
     "fill_gaps": st.fill_gaps,
     "drop_short": st.drop_short,
@@ -83,9 +85,11 @@ def clean(raw: pd.DataFrame, cfg: CleanConfig | None = None, skip: Iterable[str]
 
 
 def to_schema(df: pd.DataFrame) -> pd.DataFrame:
-    """Select, order and type the :data:`CLEAN_COLUMNS`; ``time_s`` counts from the period's first frame."""
+    """Select, order and type the :data:`CLEAN_COLUMNS`; ``time_s`` counts from the period's first
+    frame, ``n_frames`` is each trajectory's row count."""
     first = df["frame"].min() if len(df) else 0
-    out = df.assign(time_s=(df["frame"].to_numpy() - first) * FRAME_S)
+    out = df.assign(time_s=(df["frame"].to_numpy() - first) * FRAME_S,
+                    n_frames=df.groupby("vehicle_id")["frame"].transform("size").to_numpy())
     out = out.sort_values(["vehicle_id", "frame"], kind="stable", ignore_index=True)
     return out[list(CLEAN_COLUMNS)].astype(CLEAN_COLUMNS)
 

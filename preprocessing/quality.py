@@ -88,22 +88,46 @@ def indicators(view: pd.DataFrame) -> dict:
     }
 
 
+def removals(steps: list[dict]) -> list[dict]:
+    """Every removal of rows the steps recorded, one entry per (step, reason) that removed any:
+    ``{"step", "reason", "rows", "vehicles": {NGSIM Vehicle_ID: rows}}``."""
+    return [{"step": r["step"], **rem} for r in steps for rem in r.get("removed", []) if rem["rows"]]
+
+
+def row_accounting(raw_rows: int, cleaned_rows: int, steps: list[dict]) -> dict:
+    """Raw rows, rows removed (by reason), rows added by gap filling, cleaned rows; ``balanced``
+    says whether they add up (raw − removed + filled = cleaned)."""
+    removed = sum(r["rows"] for r in removals(steps))
+    filled = sum(r.get("frames_filled", 0) for r in steps if r.get("enabled", True))
+    kept = (raw_rows - removed) / raw_rows if raw_rows else 1.0
+    return {"raw_rows": raw_rows, "rows_removed": removed, "rows_filled": filled,
+            "cleaned_rows": cleaned_rows, "share_of_raw_rows_kept": kept,
+            "balanced": raw_rows - removed + filled == cleaned_rows}
+
+
 def build_report(raw: pd.DataFrame, cleaned: pd.DataFrame, steps: list[dict], period: str,
-                 config: dict | None = None) -> dict:
-    """The report as plain data (what ``report.json`` holds)."""
+                 config: dict | None = None, read: dict | None = None) -> dict:
+    """The report as plain data (what ``report.json`` holds); ``read`` is the reader's
+    :class:`~preprocessing.ngsim_io.ReadReport` as a dict (all files, every period)."""
     by = {r["step"]: r for r in steps}
     return {
         "period": period,
         "raw": indicators(raw_view(raw)),
         "cleaned": indicators(cleaned_view(cleaned)),
+        "rows": row_accounting(int(len(raw)), int(len(cleaned)), steps),
+        "removed": removals(steps),
+        "read": read or {},
         "steps": steps,
         "summary": {
             "raw_rows": int(len(raw)),
             "cleaned_rows": int(len(cleaned)),
             "duplicates_removed": by.get("deduplicate", {}).get("duplicate_rows_removed", 0),
+            "absurd_points_repaired": by.get("spikes", {}).get("absurd_points_repaired", 0),
+            "rows_outside_network_removed": by.get("crop", {}).get("rows_outside", 0),
             "ids_split": by.get("split_ids", {}).get("ids_split", 0),
             "new_trajectories_from_splits": by.get("split_ids", {}).get("new_trajectories", 0),
             "trajectories_dropped_short": by.get("drop_short", {}).get("trajectories_dropped", 0),
+            "trajectories_shorter_than_10s_kept": int((cleaned.groupby("vehicle_id").size() < 101).sum()),
             "outlier_points_replaced": by.get("outliers", {}).get("outlier_points_replaced", 0),
             "implausible_points_repaired": by.get("repair", {}).get("implausible_points_before", 0),
             "overlap_rows": by.get("neighbours", {}).get("overlap_rows", 0),
@@ -126,19 +150,52 @@ _ROWS = [
 ]
 
 
+MD_LISTED = 20
+"""Vehicle ids listed per removal reason in ``report.md`` (``report.json`` lists them all)."""
+
+
+def _ids(vehicles: dict[str, int]) -> str:
+    ids = sorted(vehicles, key=int)
+    text = ", ".join(f"{i} ({vehicles[i]})" for i in ids[:MD_LISTED])
+    return text + (f", … {len(ids) - MD_LISTED} more in report.json" if len(ids) > MD_LISTED else "")
+
+
+def _counts(record: dict) -> str:
+    return ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items()
+                     if k not in ("step", "enabled", "rows_in", "rows_out", "seconds")
+                     and not isinstance(v, dict | list))
+
+
 def report_markdown(report: dict) -> str:
     raw, cln = report["raw"], report["cleaned"]
     lines = [f"# Data quality, period {report['period']}", "",
              "| indicator | raw | cleaned |", "|---|---:|---:|"]
     for key, label, fmt in _ROWS:
         lines.append(f"| {label} | {fmt.format(raw.get(key, 0))} | {fmt.format(cln.get(key, 0))} |")
+    rows = report.get("rows")
+    if rows:
+        lines += ["", "## Rows", "",
+                  f"{rows['raw_rows']:,} raw rows − {rows['rows_removed']:,} removed + {rows['rows_filled']:,} "
+                  f"filled gaps = {rows['cleaned_rows']:,} cleaned rows; {rows['share_of_raw_rows_kept']:.2%} "
+                  "of the raw rows kept."]
+    lines += ["", "## Rows removed, by reason", ""]
+    if report.get("removed"):
+        lines += ["| step | reason | rows | vehicles | NGSIM Vehicle_ID (rows) |", "|---|---|---:|---:|---|"]
+        lines += [f"| {r['step']} | {r['reason']} | {r['rows']:,} | {len(r['vehicles']):,} | {_ids(r['vehicles'])} |"
+                  for r in report["removed"]]
+    else:
+        lines.append("None.")
+    repaired = next((r.get("vehicles_repaired") for r in report["steps"] if r["step"] == "spikes"), None)
+    if repaired:
+        lines += ["", f"Absurd points re-interpolated (NGSIM Vehicle_ID (rows)): {_ids(repaired)}."]
+    read_lines = _read_lines(report.get("read") or {})
+    if read_lines:
+        lines += ["", "## Reading", ""] + [f"- {line}" for line in read_lines]
     lines += ["", "## Pipeline steps", "", "| step | on | rows in | rows out | s | counts |",
               "|---|---|---:|---:|---:|---|"]
     for r in report["steps"]:
-        counts = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.items()
-                           if k not in ("step", "enabled", "rows_in", "rows_out", "seconds", "worst_overlaps"))
         lines.append(f"| {r['step']} | {'yes' if r['enabled'] else 'off'} | {r['rows_in']:,} | "
-                     f"{r['rows_out']:,} | {r['seconds']:.2f} | {counts} |")
+                     f"{r['rows_out']:,} | {r['seconds']:.2f} | {_counts(r)} |")
     worst = next((r.get("worst_overlaps") for r in report["steps"] if r["step"] == "neighbours"), None)
     if worst:
         lines += ["", "## Worst leader/follower overlaps", "", "| follower | leader | min gap (m) |",
@@ -147,6 +204,27 @@ def report_markdown(report: dict) -> str:
     lines += ["", "## Plots", "", "![acceleration](accel_hist.png)", "![jerk](jerk_hist.png)",
               "![example vehicle](example_vehicle.png)", "![time-space](time_space.png)", ""]
     return "\n".join(lines)
+
+
+def _read_lines(read: dict) -> list[str]:
+    """The reader's counts (all input files) as sentences."""
+    if not read:
+        return []
+    lines = [f"{read.get('rows', 0):,} data rows read; rows per period: "
+             + ", ".join(f"{p} {n:,}" for p, n in read.get("periods", {}).items())]
+    if read.get("other_locations"):
+        lines.append("rows of other NGSIM sites left out: "
+                     + ", ".join(f"{n:,} {loc}" for loc, n in read["other_locations"].items()))
+    if read.get("malformed_other_rows"):
+        lines.append(f"{read['malformed_other_rows']:,} malformed rows of other sites left out")
+    if read.get("global_time_disagreements"):
+        lines.append(f"{read['global_time_disagreements']:,} rows whose Global_Time disagreed with their Frame_ID "
+                     f"(vehicles {', '.join(map(str, read.get('global_time_vehicles', [])))}): period and "
+                     "Global_Time taken from their trajectory")
+    if read.get("phantom_rows_reassigned"):
+        lines.append(f"{read['phantom_rows_reassigned']:,} of them named a period of too few vehicles "
+                     f"({', '.join(read.get('phantom_periods', {}))}): given to the nearest period")
+    return lines
 
 
 def _hist(ax, raw, cleaned, limit, bins, label):

@@ -41,8 +41,18 @@ class CleanConfig:
     """A jump of more than this many frames inside one Vehicle_ID starts a new trajectory."""
     split_speed_mps: float = 60.0
     """...as does a jump between consecutive rows implying more than this speed (a reused id)."""
-    min_frames: int = 100
-    """Trajectories shorter than this (10 s) are dropped, as sisl/ngsim_env does."""
+    min_frames: int = 0
+    """Trajectories shorter than this many frames are dropped (0, the default, keeps them all:
+    short ones are real traffic; ``n_frames`` in the output flags them). sisl/ngsim_env uses 100."""
+    duplicate_tolerance_m: float = 1.0
+    """A repeated (Vehicle_ID, frame) row within this distance of the first one is the same
+    observation twice; a farther one contradicts it (both counted, the first kept)."""
+    spike_max_frames: int = 5
+    """At most this many consecutive rows that jump away implausibly fast (> ``split_speed_mps``)
+    and back, with a plausible bridge over them, are absurd points: re-interpolated."""
+    area_x_m: tuple[float, float] = (net.UPSTREAM_X_M, net.DOWNSTREAM_X_M)
+    area_y_m: tuple[float, float] = (-60.0, 10.0)
+    """The network's extent (m, network frame): rows outside it are removed (counted by vehicle)."""
     outlier_window_s: float = 0.5
     """Width (Gaussian std) of the local line that positions are compared with, seconds."""
     outlier_sigmas: float = 4.0
@@ -72,13 +82,97 @@ def _time_s(df: pd.DataFrame) -> np.ndarray:
     return df["frame"].to_numpy() * FRAME_S
 
 
+def removal(reason: str, source_id: np.ndarray) -> dict:
+    """The record of rows a step removed: its reason, row count and rows per NGSIM Vehicle_ID
+    (JSON keys, so strings), for the quality report."""
+    ids, counts = np.unique(np.asarray(source_id, dtype=np.int64), return_counts=True)
+    return {"reason": reason, "rows": int(counts.sum()),
+            "vehicles": {str(int(i)): int(n) for i, n in zip(ids, counts, strict=True)}}
+
+
 def deduplicate(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
-    """Sort by (source id, frame) and keep the first of rows repeating a (source id, frame)."""
+    """Sort by (source id, frame) and keep the first of rows repeating a (source id, frame).
+
+    Repeats at the first row's position (within ``cfg.duplicate_tolerance_m``) are the same
+    observation twice; farther ones contradict it. Both kinds are removed and counted apart.
+    """
     df = df.sort_values(["source_id", "frame"], kind="stable", ignore_index=True)
     dup = df.duplicated(["source_id", "frame"], keep="first").to_numpy()
+    by = df.groupby(["source_id", "frame"], sort=False)
+    dist = np.hypot(df["x_m"].to_numpy() - by["x_m"].transform("first").to_numpy(),
+                    df["y_m"].to_numpy() - by["y_m"].transform("first").to_numpy())
+    conflicting = dup & (dist > cfg.duplicate_tolerance_m)
+    src = df["source_id"].to_numpy()
     return df[~dup].reset_index(drop=True), {
         "duplicate_rows_removed": int(dup.sum()),
+        "conflicting_duplicates": int(conflicting.sum()),
         "vehicles_with_duplicates": int(df.loc[dup, "source_id"].nunique()),
+        "removed": [removal("repeated (Vehicle_ID, Frame_ID) row at the same position", src[dup & ~conflicting]),
+                    removal("repeated (Vehicle_ID, Frame_ID) row contradicting the first one's position",
+                            src[conflicting])],
+    }
+
+
+def _jumps(df: pd.DataFrame, cfg: CleanConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per row (sorted by source id and frame): whether it continues the previous row's vehicle
+    within ``cfg.split_gap_frames``, and whether the step from that row implies more than
+    ``cfg.split_speed_mps``."""
+    src, frame = df["source_id"].to_numpy(), df["frame"].to_numpy()
+    dframe = np.r_[1, np.diff(frame)]
+    same = np.r_[False, src[1:] == src[:-1]] & (dframe <= cfg.split_gap_frames)
+    step_m = np.r_[0.0, np.hypot(np.diff(df["x_m"].to_numpy()), np.diff(df["y_m"].to_numpy()))]
+    return same, same & (step_m / np.maximum(dframe, 1) / FRAME_S > cfg.split_speed_mps)
+
+
+def repair_spikes(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
+    """Re-interpolate absurd points: runs of at most ``cfg.spike_max_frames`` rows that a vehicle
+    enters and leaves by impossible jumps while the rows around them are consistent.
+
+    Without this, one absurd row would make :func:`split_reused_ids` cut its trajectory in
+    three. A jump that is not followed by a jump back is left for the split (a reused id).
+    """
+    same, fast = _jumps(df, cfg)
+    x, y = df["x_m"].to_numpy().copy(), df["y_m"].to_numpy().copy()
+    frame = df["frame"].to_numpy()
+    spike = np.zeros(len(df), dtype=bool)
+    starts = np.flatnonzero(fast)
+    for s in starts:  # implausible jumps are rare: a loop over them, not over rows
+        if spike[s]:
+            continue
+        for e in range(s + 1, min(s + cfg.spike_max_frames, len(df) - 1) + 1):
+            if not same[e]:
+                break
+            if not fast[e]:
+                continue
+            gap_s = (frame[e] - frame[s - 1]) * FRAME_S
+            bridge = np.hypot(x[e] - x[s - 1], y[e] - y[s - 1]) / gap_s
+            if bridge <= cfg.split_speed_mps:
+                w = (frame[s:e] - frame[s - 1]) / (frame[e] - frame[s - 1])
+                x[s:e] = x[s - 1] + w * (x[e] - x[s - 1])
+                y[s:e] = y[s - 1] + w * (y[e] - y[s - 1])
+                spike[s:e] = True
+                break
+    src = df["source_id"].to_numpy()
+    return df.assign(x_m=x, y_m=y), {
+        "absurd_points_repaired": int(spike.sum()),
+        "vehicles_repaired": {str(int(i)): int(n) for i, n in zip(*np.unique(src[spike], return_counts=True),
+                                                                   strict=True)},
+    }
+
+
+def crop_to_network(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
+    """Remove the rows outside the network (``cfg.area_x_m`` x ``cfg.area_y_m``): SUMO cannot hold
+    them. A vehicle recorded only there is removed whole; both are counted by vehicle."""
+    x, y = df["x_m"].to_numpy(), df["y_m"].to_numpy()
+    (x0, x1), (y0, y1) = cfg.area_x_m, cfg.area_y_m
+    out = ~((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
+    src = df["source_id"].to_numpy()
+    gone = np.setdiff1d(np.unique(src[out]), np.unique(src[~out]))
+    return df[~out].reset_index(drop=True), {
+        "rows_outside": int(out.sum()),
+        "vehicles_removed_whole": int(gone.size),
+        "removed": [removal(f"outside the network (x in [{x0:g}, {x1:g}] m, y in [{y0:g}, {y1:g}] m)",
+                            src[out])],
     }
 
 
@@ -142,13 +236,16 @@ def fill_gaps(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
 
 
 def drop_short(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
-    """Drop trajectories with fewer than ``cfg.min_frames`` frames."""
+    """Drop trajectories with fewer than ``cfg.min_frames`` frames (the user's explicit choice;
+    the default 0 keeps every trajectory)."""
     g = _groups(df)
     short = g.size < cfg.min_frames
     return df[~short].reset_index(drop=True), {
         "trajectories_dropped": int((g.length < cfg.min_frames).sum()),
         "rows_dropped": int(short.sum()),
         "min_frames": cfg.min_frames,
+        "removed": [removal(f"trajectory shorter than --min-frames {cfg.min_frames}",
+                            df["source_id"].to_numpy()[short])],
     }
 
 

@@ -141,19 +141,20 @@ def test_real_txt_cleans_end_to_end_and_its_one_vehicle_is_accounted_for(tmp_pat
     rc, log, err = _clean(capsys, [REAL_TXT], out)
     assert rc == 0, err
     cleaned = pd.read_parquet(out / f"trajectories-{PERIOD}.parquet")
-    # one vehicle of exactly 100 frames: drop_short's default (--min-frames 100) keeps it whole
     assert len(cleaned) == 100 and cleaned["source_id"].unique().tolist() == [3]
+    assert (cleaned["n_frames"] == 100).all()
     assert (out / f"routes-{PERIOD}.rou.xml").read_text().count("<vehicle ") == 1
-    assert any("100 raw rows -> 100 cleaned rows, 1 trajectories" in line for line in log)
-    # a stricter --min-frames than the vehicle's length: whatever the cleaning policy, the
-    # vehicle is either kept or counted as dropped in the report, never lost without a word
+    assert any("100 raw rows -> 100 cleaned rows (0 removed, 0 gap rows filled), 1 trajectories" in line
+               for line in log)
+    report = json.loads((out / f"report-{PERIOD}" / "report.json").read_text())
+    assert report["rows"]["balanced"] and report["rows"]["share_of_raw_rows_kept"] == 1.0
+    assert report["removed"] == [] and report["read"]["rows"] == 100
+    # an explicit --min-frames longer than the vehicle removes every row: refused, nothing written
     out2 = tmp_path / "strict"
     rc, log, err = _clean(capsys, [REAL_TXT], out2, "--min-frames", "101")
-    assert rc == 0, err
-    kept = len(pd.read_parquet(out2 / f"trajectories-{PERIOD}.parquet"))
-    summary = json.loads((out2 / f"report-{PERIOD}" / "report.json").read_text())["summary"]
-    assert kept == 100 or summary["trajectories_dropped_short"] == 1
-    assert any(f"100 raw rows -> {kept} cleaned rows" in line for line in log)
+    assert rc == 2 and len(err) == 1, err
+    assert "no rows left" in err[0] and "100 trajectory shorter than --min-frames 101" in err[0]
+    assert not out2.exists()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -381,7 +382,7 @@ def test_global_time_that_disagrees_is_reported_and_makes_no_phantom_period(tmp_
     path = _write_txt(tmp_path / "gt.txt", tokens)
     got = read_ngsim([path])
     report = read_report(got)
-    assert report.periods == {PERIOD: 100} and report.phantom_rows_dropped == 0
+    assert report.periods == {PERIOD: 100} and report.phantom_rows_reassigned == 0
     assert report.global_time_disagreements == 3 and report.global_time_vehicles == [3]
     assert "3 rows whose Global_Time disagrees with their Frame_ID (vehicles 3)" in report.warnings()[0]
     # their Global_Time is the trajectory's: epoch + 100 ms x Frame_ID (the 20-ms one is kept)
@@ -403,24 +404,34 @@ def test_a_stray_row_finds_its_trajectory_when_the_id_is_in_two_periods(tmp_path
     got = read_ngsim([path])
     report = read_report(got)
     assert report.periods == {"0500-0515": 100, PERIOD: 100}
-    assert report.global_time_disagreements == 1 and report.phantom_rows_dropped == 0
+    assert report.global_time_disagreements == 1 and report.phantom_rows_reassigned == 0
     pd.testing.assert_frame_equal(_sorted(got[got["period"] == PERIOD]), _sorted(txt_si))
     assert len(read_ngsim([path], period=PERIOD)) == 100
 
 
-def test_a_vehicle_whose_every_global_time_is_off_is_no_period(tmp_path):
+def test_a_vehicle_whose_every_global_time_is_off_is_no_period(tmp_path, capsys):
     """Thirty vehicles (copies of the real one) in 5:15-5:30; one of them an hour off throughout:
-    a would-be period of one vehicle, dropped and counted, not written."""
+    a would-be period of one vehicle. It is given to the real period (nothing lost), its
+    Global_Time rewritten, and reported; no phantom period is written."""
     base = txt_tokens()
     tokens = []
     for vid in range(3, 33):
         copy = [[str(vid)] + t[1:] for t in base]
         tokens += shifted(copy, 3_600_000) if vid == 32 else copy
-    got = read_ngsim([_write_txt(tmp_path / "many.txt", tokens)])
+    path = _write_txt(tmp_path / "many.txt", tokens)
+    got = read_ngsim([path])
     report = read_report(got)
-    assert report.periods == {PERIOD: 2900}
-    assert report.phantom_rows_dropped == 100 and report.phantom_periods == {"0615-0630": 100}
-    assert any("rows dropped" in line and "0615-0630" in line for line in report.warnings())
+    assert report.periods == {PERIOD: 3000}
+    assert report.phantom_rows_reassigned == 100 and report.phantom_periods == {"0615-0630": 100}
+    assert report.global_time_disagreements == 100 and report.global_time_vehicles == [32]
+    v32, v3 = got[got["source_id"] == 32], got[got["source_id"] == 3]
+    assert (v32["global_time_ms"].to_numpy() == v3["global_time_ms"].to_numpy()).all()
+    assert any("0615-0630" in line and "nearest period" in line for line in report.warnings())
+    rc, _, err = _clean(capsys, [path], tmp_path / "out")
+    assert rc == 0, err
+    assert [p.name for p in (tmp_path / "out").glob("*.parquet")] == [f"trajectories-{PERIOD}.parquet"]
+    md = (tmp_path / "out" / f"report-{PERIOD}" / "report.md").read_text()
+    assert "100 of them named a period of too few vehicles (0615-0630)" in md
 
 
 # ---------------------------------------------------------------------------------------------

@@ -142,11 +142,73 @@ def test_fill_gaps_interpolates_missing_frames():
     assert np.allclose(out["x_m"], a["x_m"]) and (np.diff(out["frame"]) == 1).all()
 
 
-def test_drop_short_counts_what_it_drops():
+def test_short_trajectories_are_kept_unless_the_user_asks():
     df = _frame(_traj(1, 99), _traj(2, 100)).assign(vehicle_id=lambda d: d["source_id"])
     out, counts = st.drop_short(df, CFG)
-    assert counts == {"trajectories_dropped": 1, "rows_dropped": 99, "min_frames": 100}
+    assert len(out) == len(df) and counts["rows_dropped"] == 0 and counts["removed"][0]["rows"] == 0
+    out, counts = st.drop_short(df, CleanConfig(min_frames=100))
+    assert counts["trajectories_dropped"] == 1 and counts["rows_dropped"] == 99
+    assert counts["removed"] == [{"reason": "trajectory shorter than --min-frames 100", "rows": 99,
+                                  "vehicles": {"1": 99}}]
     assert set(out["vehicle_id"]) == {2}
+
+
+def test_duplicates_are_counted_apart_when_they_contradict():
+    a = _traj(7, 50)
+    same = a.iloc[[10, 20]].copy()
+    other = a.iloc[[30]].copy().assign(x_m=a["x_m"].iloc[30] + 40.0)
+    out, counts = st.deduplicate(_frame(a, same, other), CFG)
+    assert len(out) == 50 and np.allclose(out["x_m"], a["x_m"])  # the first of each pair kept
+    assert counts["duplicate_rows_removed"] == 3 and counts["conflicting_duplicates"] == 1
+    assert [(r["rows"], r["vehicles"]) for r in counts["removed"]] == [(2, {"7": 2}), (1, {"7": 1})]
+
+
+@pytest.mark.parametrize("where, run", [(60, 1), (10, 3), (140, 5)])
+def test_an_absurd_point_is_repaired_and_keeps_its_trajectory(where, run):
+    """A run of absurd rows (1 km away) inside a 150-frame trajectory: re-interpolated, so the
+    vehicle is one trajectory after the pipeline, with every row kept."""
+    a = _traj(5, 150, x0=50.0)
+    truth = a["x_m"].to_numpy().copy()
+    a.loc[where:where + run - 1, "x_m"] -= 1000.0
+    out, counts = st.repair_spikes(a, CFG)
+    assert counts["absurd_points_repaired"] == run and counts["vehicles_repaired"] == {"5": run}
+    assert np.allclose(out["x_m"], truth)
+    cleaned, records = clean(a, CFG, progress=False)
+    assert len(cleaned) == 150 and cleaned["vehicle_id"].nunique() == 1
+    assert (cleaned["n_frames"] == 150).all()
+
+
+def test_a_reused_id_is_split_not_repaired():
+    """A jump without a jump back (another vehicle under the same id) is left to the split."""
+    a = _traj(5, 150, x0=50.0)
+    a.loc[100:, "x_m"] += 300.0
+    out, counts = st.repair_spikes(a, CFG)
+    assert counts["absurd_points_repaired"] == 0
+    cleaned, _ = clean(a, CFG, progress=False)
+    assert len(cleaned) == 150 and sorted(cleaned.groupby("vehicle_id").size()) == [50, 100]
+
+
+def test_rows_outside_the_network_are_removed_and_listed():
+    inside = _traj(1, 80, x0=100.0)
+    far = _traj(2, 80, x0=-1000.0)  # 1 km upstream the whole time
+    leaving = _traj(3, 80, x0=640.0)  # crosses the network's end at x = 653 m
+    out, counts = st.crop_to_network(_frame(inside, far, leaving), CFG)
+    assert set(out["source_id"]) == {1, 3} and out["x_m"].max() <= net.DOWNSTREAM_X_M
+    assert counts["vehicles_removed_whole"] == 1
+    rem = counts["removed"][0]
+    assert rem["vehicles"]["2"] == 80 and 0 < rem["vehicles"]["3"] < 80 and "1" not in rem["vehicles"]
+    assert rem["rows"] == 80 + rem["vehicles"]["3"]
+
+
+def test_tiny_trajectories_clean_without_warnings():
+    """One-, two- and three-row vehicles (tracks cut at the recording's edges) go through every
+    step with finite kinematics."""
+    df = _frame(_traj(1, 1), _traj(2, 2, x0=30.0), _traj(3, 3, x0=60.0), _traj(4, 120, x0=90.0))
+    with np.errstate(all="raise"):
+        cleaned, _ = clean(df, CFG, progress=False)
+    assert len(cleaned) == len(df)
+    assert cleaned.groupby("vehicle_id")["n_frames"].first().to_dict() == {1: 1, 2: 2, 3: 3, 4: 120}
+    assert np.isfinite(cleaned[["speed_mps", "accel_mps2", "jerk_mps3", "heading_rad"]].to_numpy()).all()
 
 
 def test_outliers_are_replaced_by_interpolation():
@@ -231,10 +293,11 @@ def test_pipeline_output_follows_the_schema_and_steps_can_be_switched_off():
     assert list(out.columns) == list(CLEAN_COLUMNS)
     assert {c: str(t) for c, t in out.dtypes.items()} == CLEAN_COLUMNS
     assert [r["step"] for r in records] == list(STEPS) and all(r["enabled"] for r in records)
-    assert out["time_s"].min() == 0.0 and set(out["vehicle_id"]) == {1, 2}
+    assert out["time_s"].min() == 0.0 and set(out["vehicle_id"]) == {1, 2, 3}
+    assert out.groupby("vehicle_id")["n_frames"].first().to_dict() == {1: 150, 2: 150, 3: 50}
     raw_out, rec = clean(df, CleanConfig(smoother=SmootherConfig(method="none")),
                          skip=("smooth", "repair", "outliers", "lanes"), progress=False)
     assert [r["step"] for r in rec if not r["enabled"]] == ["outliers", "smooth", "repair", "lanes"]
-    assert np.allclose(raw_out["x_m"], df[df["source_id"] < 3]["x_m"])
+    assert np.allclose(raw_out["x_m"], df["x_m"])
     with pytest.raises(ValueError):
         clean(df, skip=("kinematics",), progress=False)

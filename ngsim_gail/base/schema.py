@@ -29,6 +29,9 @@ v_class             int8       -      1 motorcycle, 2 auto, 3 truck
 leader_id           int64      -      vehicle_id of the vehicle ahead in the same lane, 0 = none
 follower_id         int64      -      vehicle_id of the vehicle behind in the same lane, 0 = none
 period              string     -      NGSIM period, e.g. "0400-0415"
+n_frames            int64      -      frames (rows) of this trajectory: every real vehicle is
+                                      kept, and those shorter than an episode (fewer than
+                                      horizon + 1 frames) are background traffic only
 ==================  =========  =====  ==========================================================
 """
 
@@ -57,6 +60,7 @@ CLEAN_COLUMNS: dict[str, str] = {
     "leader_id": "int64",
     "follower_id": "int64",
     "period": "string",
+    "n_frames": "int64",
 }
 """Column name -> pandas dtype of a cleaned-trajectory frame, in file order."""
 

@@ -11,7 +11,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ngsim_gail.base.guard import Parser, positive_float, positive_int, run_command, seed
+from ngsim_gail.base.guard import Parser, non_negative_int, positive_float, positive_int, run_command, seed
 from preprocessing.jobs import clean_files, report_files
 from preprocessing.pipeline import REQUIRED_STEPS, STEPS
 from preprocessing.smoothing import SMOOTHERS, SmootherConfig
@@ -76,8 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=[s for s in STEPS if s not in REQUIRED_STEPS],
                    help="switch a step off (repeatable); one of: "
                         + ", ".join(s for s in STEPS if s not in REQUIRED_STEPS))
-    c.add_argument("--min-frames", type=positive_int, default=CleanConfig.min_frames,
-                   help="drop trajectories shorter than this many 0.1-s frames")
+    c.add_argument("--min-frames", type=non_negative_int, default=CleanConfig.min_frames,
+                   help="drop trajectories shorter than this many 0.1-s frames (default 0: keep every "
+                        "vehicle; short ones are flagged by n_frames and stay background traffic)")
     c.add_argument("--split-gap-frames", type=positive_int, default=CleanConfig.split_gap_frames,
                    help="split a Vehicle_ID where its frames jump by more than this")
     c.add_argument("--no-report", action="store_true", help="do not write the quality report")

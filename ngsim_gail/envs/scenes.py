@@ -36,6 +36,7 @@ def complete_schema(frame: pd.DataFrame, period: str = "synthetic") -> pd.DataFr
     df["leader_id"], df["follower_id"], _ = leaders_and_followers(
         df["frame"].to_numpy(), df["lane"].to_numpy(), df["x_m"].to_numpy(), df["vehicle_id"].to_numpy())
     df["period"] = period
+    df["n_frames"] = df.groupby("vehicle_id")["frame"].transform("size")
     return df[list(CLEAN_COLUMNS)].astype(CLEAN_COLUMNS)
 
 
