@@ -32,7 +32,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 import sumo_networks as net
-from ngsim_gail.base.errors import InputError
+from ngsim_gail.base.errors import BadInputError, InputError
 from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 
 LAYOUT_RAW_TXT = "raw-txt"
@@ -672,8 +672,27 @@ def _quarter_label(epoch_ms: int) -> str:
     return f"{start.hour % 12 or 12:02d}{start.minute:02d}-{end.hour % 12 or 12:02d}{end.minute:02d}"
 
 
+PERIOD_EXPECTED = "a 15-minute period HHMM-HHMM on a 12-hour clock, e.g. 0400-0415"
+PERIOD_LABEL = re.compile(r"(0[1-9]|1[0-2])([0-5][0-9])-(0[1-9]|1[0-2])([0-5][0-9])")
+
+
+def check_period_label(label: str) -> str:
+    """``label`` if it names a 15-minute afternoon period as NGSIM does (``HHMM-HHMM``, 12-hour
+    clock, the end 15 minutes after the start: ``0400-0415``), else :class:`BadInputError`."""
+    m = PERIOD_LABEL.fullmatch(str(label))
+    ok = False
+    if m:
+        start = int(m[1]) % 12 * 60 + int(m[2])
+        end = int(m[3]) % 12 * 60 + int(m[4])
+        ok = (end - start) % 720 == 15
+    if not ok:
+        raise BadInputError(f"period: expected {PERIOD_EXPECTED}, got {label!r}")
+    return str(label)
+
+
 def period_epoch_ms(label: str, day: str = "2005-04-13") -> int:
     """Unix time (ms) of the start of NGSIM period ``label`` (e.g. ``"0400-0415"`` = 4:00 pm PDT)."""
+    check_period_label(label)
     hh, mm = int(label[:2]) + 12, int(label[2:4])
     local = datetime.fromisoformat(f"{day}T{hh:02d}:{mm:02d}:00").replace(tzinfo=NGSIM_TZ)
     return int(local.timestamp() * 1000)

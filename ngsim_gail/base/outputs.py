@@ -9,6 +9,7 @@ crash or a kill never leaves a half-written result, and an old result stays whol
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -24,6 +25,15 @@ os.umask(_UMASK)
 
 STAGING_PREFIX = ".staging-"
 """Name prefix of :func:`staged_dir`'s hidden folders (a killed run's leftovers carry it)."""
+
+
+def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
+    """Hex SHA-256 of a file's bytes (to tell whether a run's input changed)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
 
 
 def refuse_existing(paths: Iterable[Path], force: bool, hint: str = "pass --force to overwrite it") -> None:

@@ -12,6 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ngsim_gail.base.errors import RunFailedError
 from ngsim_gail.base.guard import Parser, positive_int, run_command, seed
 from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config, parse_overrides
 from ngsim_gail.core.rollout import base_env_id
@@ -92,7 +93,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                         steps=args.steps, overrides=args.set, force=args.force, resume=args.resume)
     for r in results:
         print(f"{r['run_dir']}: exit {r['returncode']}")
-    return 1 if any(r["returncode"] != 0 for r in results) else 0
+    failed = [r for r in results if r["returncode"] != 0]
+    if failed:
+        raise RunFailedError(f"{len(failed)} of {len(results)} runs failed: "
+                             + ", ".join(f"{r['run_dir']} (exit {r['returncode']}, log {r['run_dir']}.log)"
+                                         for r in failed[:3]) + (" …" if len(failed) > 3 else ""))
+    return 0
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:

@@ -11,8 +11,10 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.guard import Parser, non_negative_int, positive_float, positive_int, run_command, seed
 from preprocessing.jobs import clean_files, report_files
+from preprocessing.ngsim_io import PERIOD_EXPECTED, check_period_label
 from preprocessing.pipeline import REQUIRED_STEPS, STEPS
 from preprocessing.smoothing import SMOOTHERS, SmootherConfig
 from preprocessing.steps import CleanConfig
@@ -47,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration-s", type=positive_float, default=SynthConfig.duration_s,
                    help="recorded seconds (default 900 = one NGSIM period, about 1.2 million rows)")
     s.add_argument("--seed", type=seed, default=0, help="seed of the simulation and the corruption")
-    s.add_argument("--period", default=SynthConfig.period, help="period label the timestamps get (default 0400-0415)")
+    s.add_argument("--period", type=period_label, default=SynthConfig.period,
+                   help="period label the timestamps get (default 0400-0415)")
     s.add_argument("--force", action="store_true", help="overwrite existing outputs")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_synth)
@@ -59,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
                    help="NGSIM files: raw TXT, official CSV or combined portal CSV; plain, .gz or .zip")
     c.add_argument("--out", type=Path, required=True, help="output folder")
-    c.add_argument("--period", help="clean only this period, e.g. 0400-0415; every period found when omitted")
+    c.add_argument("--period", type=period_label,
+                   help="clean only this period, e.g. 0400-0415; every period found when omitted")
     c.add_argument("--smoother", choices=SMOOTHERS, default=CleanConfig().smoother.method,
                    help="position smoother (see docs/preprocessing.md)")
     c.add_argument("--lq-width-s", type=positive_float, default=SmootherConfig.lq_width_s,
@@ -93,10 +97,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="the raw NGSIM files that were cleaned")
     r.add_argument("--cleaned", type=Path, required=True, help="folder written by 'clean'")
     r.add_argument("--out", type=Path, help="output folder (default: the --cleaned folder)")
-    r.add_argument("--period", help="only this period")
+    r.add_argument("--period", type=period_label, help="only this period")
     r.add_argument("--force", action="store_true", help="overwrite existing report files")
     r.set_defaults(func=_report)
     return parser
+
+
+def period_label(text: str) -> str:
+    """argparse type: an NGSIM period label (see :func:`preprocessing.ngsim_io.check_period_label`)."""
+    try:
+        return check_period_label(text)
+    except BadInputError:
+        raise argparse.ArgumentTypeError(f"expected {PERIOD_EXPECTED}, got {text!r}") from None
 
 
 def _synth(args) -> int:

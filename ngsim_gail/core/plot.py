@@ -51,9 +51,15 @@ def aggregate(frames: list[pd.DataFrame], metric: str) -> pd.DataFrame:
                          "runs": wide.notna().sum(axis=1)})
 
 
+IMAGE_FORMATS = ("png", "pdf", "svg")
+
+
 def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled_return",
               force: bool = False, title: str | None = None) -> Path:
     out = Path(out)
+    if out.suffix.lower().lstrip(".") not in IMAGE_FORMATS:
+        raise PlotError(f"{out}: expected an image file name ending in {', '.join('.' + f for f in IMAGE_FORMATS)}, "
+                        f"got {out.suffix or 'no extension'!r}")
     refuse_existing([out], force)
     groups: dict[str, dict[str, list[pd.DataFrame]]] = {}
     randoms: dict[str, list[float]] = {}
@@ -86,7 +92,7 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled
     fig.tight_layout()
     try:
         with atomic_path(out) as tmp:
-            fig.savefig(tmp, dpi=120, format=out.suffix.lstrip(".") or "png")
+            fig.savefig(tmp, dpi=120, format=out.suffix.lower().lstrip("."))
     finally:
         plt.close(fig)
     return out

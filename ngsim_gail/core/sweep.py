@@ -16,6 +16,7 @@ from __future__ import annotations
 import itertools
 import multiprocessing
 import os
+import socket
 import sys
 import traceback
 from collections.abc import Iterator
@@ -27,7 +28,7 @@ from pathlib import Path
 from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.guard import EXIT_FAILED, run_guarded
 from ngsim_gail.core.config import ALGOS, Config, build_config
-from ngsim_gail.core.rollout import base_env_id
+from ngsim_gail.core.rollout import base_env_id, same_env
 
 
 class SweepError(BadInputError):
@@ -69,7 +70,10 @@ def grid(algos: list[str], envs: list[str], seeds: list[int], experts: dict[str,
     for algo in algos:
         if algo not in ALGOS:
             raise SweepError(f"unknown algo {algo!r}: expected one of {', '.join(ALGOS)}")
+    from ngsim_gail.core.expert_data import load_expert_data
+
     jobs = []
+    checked: set[tuple[str, str]] = set()
     for algo, env, seed in itertools.product(algos, envs, seeds):
         expert = None
         if algo != "trpo":
@@ -78,6 +82,11 @@ def grid(algos: list[str], envs: list[str], seeds: list[int], experts: dict[str,
             if not Path(experts[env]).is_file():
                 raise SweepError(f"expert file {experts[env]} for {env} does not exist")
             expert = str(Path(experts[env]).resolve())
+            if (expert, env) not in checked:  # before any worker starts: a bad file fails the sweep, not its runs
+                data = load_expert_data(expert)
+                if not same_env(data.env_id, env):
+                    raise SweepError(f"{experts[env]}: expert data is for env {data.env_id!r}, not {env!r}")
+                checked.add((expert, env))
         config = build_config(algo, env, seed, steps=steps, overrides=overrides)
         jobs.append(Job(config, Path(out) / f"{algo}-{base_env_id(env)}-s{seed}", expert, resume, force))
     return jobs
@@ -144,12 +153,33 @@ def _run_local(jobs: list[Job], workers: int) -> list[int]:
     return codes
 
 
+RAY_CONNECT_TIMEOUT_S = 10.0
+
+
+def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Refuse, within ``timeout_s``, a Ray address ``HOST:PORT`` or ``ray://HOST:PORT`` where nothing
+    listens (``ray.init`` itself retries for minutes). ``auto`` and ``local`` pass."""
+    if address in ("auto", "local"):
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise SweepError(f"--ray-address {address!r}: expected HOST:PORT, ray://HOST:PORT, auto or local")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise SweepError(f"--ray-address {address}: no Ray head answers there "
+                         f"({exc.strerror or exc.__class__.__name__}, within {timeout_s:g} s)") from None
+
+
 def _run_ray(jobs: list[Job], address: str, workers: int) -> list[int]:
     import ray
 
     if address == "local":
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     else:
+        check_ray_address(address)
         ray.init(address=address)
     try:
         task = ray.remote(num_cpus=1)(run_job)
@@ -163,6 +193,8 @@ def run_sweep(algos: list[str], envs: list[str], seeds: list[int], experts: list
               overrides: list[str] | None = None, force: bool = False, resume: bool = False) -> list[dict]:
     """Run the grid; one record (run directory, algo, env, seed, exit code) per run."""
     jobs = grid(algos, envs, seeds, parse_experts(experts, envs), Path(out), steps, overrides, force, resume)
+    if ray_address:
+        check_ray_address(ray_address)
     codes = _run_ray(jobs, ray_address, workers) if ray_address else _run_local(jobs, workers)
     return [{"run_dir": str(j.run_dir), "algo": j.config.algo, "env_id": j.config.env_id, "seed": j.config.seed,
              "returncode": c} for j, c in zip(jobs, codes)]

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from ngsim_gail.base.errors import BadInputError
-from ngsim_gail.base.outputs import refuse_occupied_dir, write_text
+from ngsim_gail.base.outputs import file_sha256, refuse_occupied_dir, write_text
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError, config_diff
@@ -136,6 +136,9 @@ class Trainer:
             expert = resume_state["expert_path"]
         self.expert_path = None if expert is None else str(Path(expert).resolve())
         data = self._load_expert(expert)
+        self.input_digests = self._input_digests()
+        if resume_state is not None:
+            self._check_same_inputs(resume_state)
         self._build_envs()
         try:
             self._check_expert(data, expert)
@@ -186,6 +189,25 @@ class Trainer:
             return state
         refuse_occupied_dir(self.run_dir, force)
         return None
+
+    def _input_digests(self) -> dict[str, str]:
+        """SHA-256 of every file the run reads: the expert file and file paths among ``env_kwargs``."""
+        files = {"expert": self.expert_path} if self.expert_path else {}
+        files |= {f"env_kwargs.{k}": v for k, v in self.cfg.env_kwargs.items()
+                  if isinstance(v, str) and Path(v).is_file()}
+        return {name: file_sha256(path) for name, path in files.items()}
+
+    def _check_same_inputs(self, state: dict) -> None:
+        """A resume must read the same bytes as the run did (checkpoints from before digests pass)."""
+        saved = state.get("input_digests") or {}
+        for name, digest in saved.items():
+            if self.input_digests.get(name, digest) != digest:
+                path = self.expert_path if name == "expert" else self.cfg.env_kwargs[name.split(".", 1)[1]]
+                was = state.get("expert_path") if name == "expert" else path
+                raise RunDirError(f"{self.ckpt_path}: --resume with {name} {path}: the run was trained on {was} "
+                                  f"(sha256 {digest[:12]}), this file's content differs "
+                                  f"(sha256 {self.input_digests[name][:12]}); resume with the run's own input, "
+                                  "or start a new run")
 
     def _load_expert(self, expert: str | Path | None) -> ExpertData | None:
         if self.cfg.algo not in IMITATION_ALGOS:
@@ -275,6 +297,7 @@ class Trainer:
         return {
             "config": self.cfg.to_dict(), "iteration": self.iteration, "env_steps": self.env_steps,
             "wall_time_s": self.wall_time, "expert_path": self.expert_path, "reference": self.reference,
+            "input_digests": self.input_digests,
             "policy_spec": self.policy.spec(), "policy": self.policy.state_dict(),
             "value": self.value.state_dict(), "value_optimizer": self.value_opt.state_dict(),
             "discriminator": None if self.disc is None else self.disc.state_dict(),
