@@ -100,16 +100,21 @@ def report_files(inputs: list[Path], cleaned_dir: Path, out_dir: Path | None, pe
               force: bool, log=print) -> list[Path]:
     """Raw-versus-cleaned report for each period found in both ``inputs`` and ``cleaned_dir``."""
     raw = read_ngsim(inputs, period)
-    written = []
-    for p in sorted(raw["period"].unique()):
+    root = Path(out_dir) if out_dir else Path(cleaned_dir)
+    periods = sorted(raw["period"].unique())
+    for p in periods:  # every period checked before anything is written
         path = parquet_path(cleaned_dir, p)
         if not path.exists():
             raise InputError(path, f"the cleaned Parquet of period {p}", got="no such file")
-        target = Path(out_dir) / f"report-{p}" if out_dir else report_dir(cleaned_dir, p)
-        refuse_existing([target / f for f in REPORT_FILES], force)
-        cleaned = pd.read_parquet(path)
-        raw_p = raw[(raw["period"] == p).to_numpy()]
-        report = build_report(raw_p, cleaned, load_steps(path), p, read=asdict(read_report(raw)))
-        written += write_report(report, raw_p, cleaned, target)
-        log(f"report for {p}: {target}")
+        refuse_existing([root / f"report-{p}" / f for f in REPORT_FILES], force)
+    written = []
+    with staged_dir(root) as stage:  # the reports of every period appear together, or none
+        for p in periods:
+            path = parquet_path(cleaned_dir, p)
+            cleaned = pd.read_parquet(path)
+            raw_p = raw[(raw["period"] == p).to_numpy()]
+            report = build_report(raw_p, cleaned, load_steps(path), p, read=asdict(read_report(raw)))
+            files = write_report(report, raw_p, cleaned, stage / f"report-{p}")
+            written += [root / f.relative_to(stage) for f in files]
+            log(f"report for {p}: {root / f'report-{p}'}")
     return written

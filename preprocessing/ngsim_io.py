@@ -161,8 +161,14 @@ def detect_layout(source: Source) -> Layout:
         raise InputError(source.name, "a readable plain, gzip or zip file", got=str(exc)) from None
     if first is None:
         raise InputError(source.name, "NGSIM trajectory rows", line=1, got="an empty file")
+    if first.startswith("PAR1"):
+        raise InputError(source.name, "a raw NGSIM file (TXT or CSV)", got="a Parquet file (cleaned "
+                         "trajectories are read by the env and the study's --trajectories, not cleaned again)")
     if "," in first:
-        tokens = [t.strip() for t in next(csv.reader([first]))]
+        try:
+            tokens = [t.strip() for t in next(csv.reader([first]))]
+        except csv.Error:
+            tokens = [""]
         if tokens[0].lower() == "vehicle_id":
             names = tuple(_CANONICAL.get(t.lower(), t) for t in tokens)
             if "Location" in names:

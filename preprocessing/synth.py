@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 
 import sumo_networks as net
 from ngsim_gail.base.errors import BadInputError
-from ngsim_gail.base.outputs import atomic_path, refuse_existing, write_json, write_text
+from ngsim_gail.base.outputs import atomic_path, refuse_existing, staged_dir, write_json, write_text
 from ngsim_gail.base.schema import FRAME_S, RAW_COLUMNS
 
 from .grouped import Groups, symmetric_kernel_filter
@@ -353,19 +353,24 @@ def synthesise(out_dir: Path, cfg: SynthConfig, force: bool = False, progress: b
     truth = simulate(cfg, progress)
     if truth.empty:
         raise BadInputError("the simulation recorded no vehicle in the study area; increase duration_s")
-    bar = tqdm(total=3, desc="synth: corrupt, write raw, write truth", disable=not progress, leave=False)
+    with tqdm(total=3, desc="synth: corrupt, write raw, write truth", disable=not progress, leave=False) as bar:
+        _corrupt_and_write(truth, cfg, out_dir, bar)
+    return paths
+
+
+def _corrupt_and_write(truth: pd.DataFrame, cfg: SynthConfig, out_dir: Path, bar) -> None:
     raw, corrupt_id = corrupt(truth, cfg)
     bar.update()
     truth = truth.assign(source_id=corrupt_id)
     true_raw = to_raw(truth, "true_id", truth["speed_mps"].to_numpy(), truth["accel_mps2"].to_numpy(),
                       truth["lane"].to_numpy(), truth["length_m"].to_numpy(), truth["width_m"].to_numpy(), cfg)
-    write_text(paths["raw"], format_raw_txt(raw))
-    bar.update()
-    write_text(paths["truth_txt"], format_raw_txt(true_raw))
-    with atomic_path(paths["truth"]) as tmp:
-        truth.drop(columns=["sumo_id", "heading_rad"]).to_parquet(tmp, index=False)
-    bar.update()
-    bar.close()
-    write_json(paths["config"], {"synth": asdict(cfg), "rows": len(raw), "truth_rows": len(truth),
-                                 "vehicles": int(truth["true_id"].nunique()), "sumo_net": str(net.I80_NET)})
-    return paths
+    with staged_dir(out_dir) as stage:  # the four files appear together, or none
+        staged = output_paths(stage, cfg.period)
+        write_text(staged["raw"], format_raw_txt(raw))
+        bar.update()
+        write_text(staged["truth_txt"], format_raw_txt(true_raw))
+        with atomic_path(staged["truth"]) as tmp:
+            truth.drop(columns=["sumo_id", "heading_rad"]).to_parquet(tmp, index=False)
+        bar.update()
+        write_json(staged["config"], {"synth": asdict(cfg), "rows": len(raw), "truth_rows": len(truth),
+                                      "vehicles": int(truth["true_id"].nunique()), "sumo_net": str(net.I80_NET)})

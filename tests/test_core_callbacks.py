@@ -164,3 +164,48 @@ def test_env_ids_with_and_without_module_name_the_same_env():
     _, _, _, _, info2 = env.step(0)
     assert 0 < info["env_time_s"] < info2["env_time_s"] == env.env_time_s
     env.close()
+
+
+class KillWorker(Callback):
+    """Kills one async env worker with SIGKILL (as a simulator's segfault would) after iteration ``at``."""
+
+    def __init__(self, at: int, times: int = 1):
+        self.at, self.times = at, times
+
+    def on_iteration(self, trainer, rollout, row):
+        if trainer.iteration >= self.at and self.times > 0:
+            self.times -= 1
+            import signal
+            os.kill(trainer.envs.processes[0].pid, signal.SIGKILL)
+
+
+def test_a_dead_env_worker_costs_one_batch_not_the_run(tmp_path, monkeypatch):
+    """A killed worker: the env processes restart and the batch is sampled again; the run
+    finishes. Killed again in the retried batch's place: a RunFailedError naming --resume."""
+    from ngsim_gail.base.errors import RunFailedError
+
+    lines = []
+    cfg = small_config(vector_env="async", total_env_steps=512 * 3)
+    trainer = Trainer.new(cfg, tmp_path / "run", log=lines.append)
+    trainer.train([KillWorker(at=1)])
+    assert trainer.iteration == 3 and trainer.env_steps == 512 * 3
+    assert any("iteration 2: an env worker process died" in line for line in lines), lines
+
+    from ngsim_gail.core.rollout import Sampler
+
+    original = Sampler.collect
+    calls = []
+
+    def dying_collect(self, policy, steps):  # from the second batch on, every batch loses a worker
+        calls.append(1)
+        if len(calls) > 1:
+            import signal
+            import time
+            os.kill(self.envs.processes[0].pid, signal.SIGKILL)
+            time.sleep(0.2)
+        return original(self, policy, steps)
+
+    monkeypatch.setattr(Sampler, "collect", dying_collect)
+    again = Trainer.new(cfg, tmp_path / "run2", log=lines.append)
+    with pytest.raises(RunFailedError, match="died twice in iteration 2.*--resume"):
+        again.train()

@@ -35,7 +35,7 @@ def _run(script: str) -> subprocess.CompletedProcess:
 
 def _leftovers(out: Path) -> list[str]:
     return [str(p) for p in out.rglob("*") if ".part-" in p.name or p.name.startswith(STAGING_PREFIX)
-            or p.name.endswith(".tmp")]
+            or ".tmp-" in p.name]
 
 
 @pytest.fixture(scope="module")

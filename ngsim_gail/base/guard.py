@@ -92,3 +92,22 @@ positive_int = _number(int, lambda v: v >= 1, "an integer >= 1")
 non_negative_int = _number(int, lambda v: v >= 0, "an integer >= 0")
 positive_float = _number(float, lambda v: 0.0 < v < float("inf"), "a finite number > 0")
 fraction = _number(float, lambda v: 0.0 < v < 1.0, "a number in (0, 1)")
+
+
+def sizes(text: str) -> tuple[int, ...]:
+    """argparse type: comma-separated integers >= 1, e.g. layer sizes ``100,100``."""
+    parts = [p.strip() for p in text.split(",")]
+    if not parts or not all(p.isdigit() and int(p) >= 1 for p in parts):
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers >= 1 (e.g. 100,100), got {text!r}")
+    return tuple(int(p) for p in parts)
+
+
+def file_name(*suffixes: str) -> Callable[[str], str]:
+    """argparse type: a file name ending in one of ``suffixes`` (e.g. ``".npz"``), so that what is
+    written is what its name says."""
+    def parse(text: str) -> str:
+        if not text.lower().endswith(suffixes):
+            raise argparse.ArgumentTypeError(f"expected a file name ending in {' or '.join(suffixes)}, got {text!r}")
+        return text
+    parse.__name__ = f"a {'/'.join(suffixes)} file name"
+    return parse

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -73,15 +74,50 @@ def _fsync_path(path: Path, directory: bool = False) -> None:
         os.close(fd)
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this machine (a leftover's writer may still be running)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+_LEFTOVER = re.compile(r"^\.(?:staging-|.+\.tmp-)(\d+)-")
+
+
+def remove_leftovers(directory: Path) -> list[Path]:
+    """Remove from ``directory`` the temporary files and staging folders of :func:`atomic_path` and
+    :func:`staged_dir` whose process is gone (a killed run's); returns them. Their names carry
+    the writer's process id, so a run still writing is left alone."""
+    directory = Path(directory)
+    gone = []
+    try:
+        entries = list(directory.iterdir())
+    except OSError:
+        return gone
+    for p in entries:
+        m = _LEFTOVER.match(p.name)
+        if m and not pid_alive(int(m[1])):
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
+
+
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is synced to disk and replaces
-    ``path``, on error it is removed."""
+    ``path``, on error it is removed. A killed writer's temporary files there are removed first."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(path.parent)
     # the temporary name ends with the target's suffix, so writers that pick a format from the
     # extension (matplotlib's savefig, for one) write the right one
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-{os.getpid()}-", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     tmp = Path(tmp)
     try:
@@ -95,21 +131,104 @@ def atomic_path(path: Path) -> Iterator[Path]:
             tmp.unlink()
 
 
+def _created_dirs(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first."""
+    missing = []
+    for p in (path, *path.parents):
+        if p.exists():
+            break
+        missing.append(p)
+    return missing
+
+
+def _remove_if_empty(dirs: list[Path]) -> None:
+    for d in dirs:  # deepest first
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
 @contextmanager
 def staged_dir(out_dir: Path) -> Iterator[Path]:
     """Yield a hidden staging folder inside ``out_dir``; on success every file written there is
-    moved into ``out_dir`` (same relative path, ``os.replace``), on error nothing is."""
+    moved into ``out_dir`` (same relative path, ``os.replace``), on error nothing is, and the
+    folders this call created are removed again. A killed run's staging folders are removed first."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out_dir))
+    created = _created_dirs(out_dir)
+    ensure_dir(out_dir)
+    remove_leftovers(out_dir)
+    stage = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=out_dir))
+    ok = False
     try:
         yield stage
         for src in sorted(p for p in stage.rglob("*") if p.is_file()):
             dst = out_dir / src.relative_to(stage)
             dst.parent.mkdir(parents=True, exist_ok=True)
             os.replace(src, dst)
+        ok = True
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+        if not ok:
+            _remove_if_empty(created)
+
+
+INCOMPLETE_MARK = ".incomplete"
+"""Written into a multi-stage run's folder while it runs (see :func:`multi_stage_run`)."""
+
+
+def _remove_names(out_dir: Path, names: Iterable[str]) -> None:
+    for name in names:
+        p = Path(out_dir) / name
+        shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+
+
+def remove_killed_run(out_dir: Path, outputs: Iterable[str]) -> bool:
+    """If ``out_dir`` holds :data:`INCOMPLETE_MARK` of a run that is gone (killed), remove that
+    run's ``outputs`` and the mark; returns whether it did. Call it before refusing existing
+    outputs, so that a killed run's leftovers do not block the next run."""
+    mark = Path(out_dir) / INCOMPLETE_MARK
+    try:
+        pid = int(mark.read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        if not mark.exists():
+            return False
+        pid = -1
+    if pid_alive(pid) and pid != os.getpid():
+        raise OutputExistsError(Path(out_dir), f"process {pid} is writing there", what="is in use")
+    _remove_names(out_dir, outputs)
+    mark.unlink(missing_ok=True)
+    return True
+
+
+@contextmanager
+def multi_stage_run(out_dir: Path, outputs: Iterable[str]) -> Iterator[Path]:
+    """A run that writes ``outputs`` (names inside ``out_dir``) stage by stage.
+
+    While it runs, ``out_dir`` holds :data:`INCOMPLETE_MARK` (with its process id). A run that
+    finds the mark of a killed one first removes that run's ``outputs``
+    (:func:`remove_killed_run`). A run that fails removes the ``outputs`` it added and the
+    folders it created, so a failure leaves nothing behind; a finished run's outputs remain.
+    """
+    out_dir = Path(out_dir)
+    names = list(outputs)
+    created = _created_dirs(out_dir)
+    ensure_dir(out_dir)
+    remove_killed_run(out_dir, names)
+    remove_leftovers(out_dir)
+    before = {n for n in names if (out_dir / n).exists()}
+    mark = out_dir / INCOMPLETE_MARK
+    write_text(mark, f"pid {os.getpid()}\n")
+    ok = False
+    try:
+        yield out_dir
+        ok = True
+    finally:
+        if not ok:
+            _remove_names(out_dir, [n for n in names if n not in before])
+        mark.unlink(missing_ok=True)
+        if not ok:
+            _remove_if_empty(created)
 
 
 def write_bytes(path: Path, data: bytes) -> Path:

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ngsim_gail.base.errors import RunFailedError
-from ngsim_gail.base.guard import Parser, positive_int, run_command, seed
+from ngsim_gail.base.guard import Parser, file_name, positive_int, run_command, seed
 from ngsim_gail.core.config import IMITATION_ALGOS, PRESETS, ConfigError, build_config, parse_overrides
 from ngsim_gail.core.rollout import base_env_id
 
@@ -127,7 +127,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     es = esub.add_parser("sample", help="write expert trajectories from a policy checkpoint")
     es.add_argument("--checkpoint", required=True, help="checkpoint.pt of an expert run")
     es.add_argument("--trajectories", type=positive_int, default=18)
-    es.add_argument("--out", required=True, help="expert .npz to write")
+    es.add_argument("--out", required=True, type=file_name(".npz"), help="expert .npz to write")
     es.add_argument("--env", help="env id (default: the checkpoint's)")
     es.add_argument("--seed", type=seed, default=12345)
     es.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 
-from ngsim_gail.base.guard import fraction, positive_int, seed
+from ngsim_gail.base.guard import file_name, fraction, positive_int, seed, sizes
 from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
@@ -60,8 +60,7 @@ def _cmd_extract(args: argparse.Namespace) -> int:
 def _cmd_bc(args: argparse.Namespace) -> int:
     from ngsim_gail.ngsim.baselines import BCConfig, train_bc
 
-    hidden = tuple(int(h) for h in args.hidden.split(","))
-    summary = train_bc(args.expert, args.out, BCConfig(hidden=hidden, epochs=args.epochs, seed=args.seed),
+    summary = train_bc(args.expert, args.out, BCConfig(hidden=args.hidden, epochs=args.epochs, seed=args.seed),
                        force=args.force)
     print(f"bc: {summary['pairs']} pairs, validation log-likelihood {summary['validation_log_likelihood']:.3f} "
           f"(best epoch {summary['best_epoch']}), action std {summary['action_std']} -> {args.out}")
@@ -142,7 +141,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
              "max_train_vehicles": args.train_vehicles, "train_steps": args.train_steps,
              "num_envs": args.num_envs}
     cfg = replace(cfg, **{k: v for k, v in sizes.items() if v is not None})
-    run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg)
+    run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg,
+              progress=not args.quiet)
     return 0
 
 
@@ -156,13 +156,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("extract", help="replay recorded vehicles in expert mode and write expert data")
     _add_common(p, "train")
-    p.add_argument("--out", required=True, help="expert file to write (.npz, the core's format)")
+    p.add_argument("--out", required=True, type=file_name(".npz"),
+                   help="expert file to write (.npz, the core's format)")
     p.set_defaults(func=_cmd_extract)
 
     p = sub.add_parser("bc", help="fit the behavioural-cloning baseline to an expert file")
     p.add_argument("--expert", required=True)
-    p.add_argument("--out", required=True, help="checkpoint to write (core format)")
-    p.add_argument("--hidden", default="100,100", help="hidden layer sizes (default 100,100)")
+    p.add_argument("--out", required=True, type=file_name(".pt"), help="checkpoint to write (core format, .pt)")
+    p.add_argument("--hidden", type=sizes, default=(100, 100), help="hidden layer sizes (default 100,100)")
     p.add_argument("--epochs", type=positive_int, default=300)
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--force", action="store_true")
@@ -213,4 +214,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
     p.add_argument("--num-envs", type=positive_int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--force", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_study)

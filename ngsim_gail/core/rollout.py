@@ -221,8 +221,19 @@ class Sampler:
         fresh, self._fresh = self._fresh, False
         return Rollout(obs_buf, actions, rew, term, trunc, next_buf, ep_returns, ep_lengths, infos, fresh)
 
-    def close(self) -> None:
-        self.envs.close()
+    def close(self, terminate: bool = False) -> None:
+        """Close the envs; when a worker process is gone (or ``terminate``), stop the others
+        without waiting for them."""
+        try:
+            self.envs.close(terminate=terminate)
+        except ENV_WORKER_DIED:
+            for proc in getattr(self.envs, "processes", ()):
+                if proc.is_alive():
+                    proc.terminate()
+
+
+ENV_WORKER_DIED = (BrokenPipeError, EOFError, ConnectionResetError)
+"""What an async vector env raises when one of its worker processes is gone."""
 
 
 def _finite_obs(obs, num_envs: int) -> np.ndarray:

@@ -33,7 +33,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.errors import BadInputError, RunFailedError
 from ngsim_gail.base.outputs import file_sha256, refuse_occupied_dir, write_text
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -45,6 +45,7 @@ from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.metrics_file import truncate_rows
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, load_policy, make_policy
 from ngsim_gail.core.rollout import (
+    ENV_WORKER_DIED,
     EpisodeWindow,
     Rollout,
     Sampler,
@@ -334,13 +335,33 @@ class Trainer:
         """One iteration (see the module doc); its metrics row."""
         return self._iterate()[1]
 
+    def _collect(self) -> Rollout:
+        """One batch. An env worker process that dies (a simulator's segfault) costs the batch
+        only: the env processes are started again, reset with a seed of their own, and the
+        batch is sampled again once; a second death ends the run (it can go on with --resume)."""
+        cfg = self.cfg
+        try:
+            return self.sampler.collect(self.policy, cfg.rollout_length)
+        except ENV_WORKER_DIED as exc:
+            self.log(f"iteration {self.iteration + 1}: an env worker process died ({exc.__class__.__name__}); "
+                     "env processes restarted, the batch is sampled again")
+            self.sampler.close(terminate=True)
+            self._build_envs()
+            self.sampler.reset(int(np.random.SeedSequence([cfg.seed, self.iteration, 1]).generate_state(1)[0]))
+        try:
+            return self.sampler.collect(self.policy, cfg.rollout_length)
+        except ENV_WORKER_DIED as exc:
+            raise RunFailedError(f"{self.run_dir}: env worker processes died twice in iteration "
+                                 f"{self.iteration + 1} ({exc.__class__.__name__}); the run continues from its "
+                                 f"checkpoint (iteration {self._last_ckpt_iteration()}) with --resume") from exc
+
     def _iterate(self) -> tuple[Rollout, dict[str, float]]:
         cfg = self.cfg
         self.start()
         if self.iteration % cfg.checkpoint_every == 0:  # the start, or right after a checkpoint
             self.sampler.reset(int(np.random.SeedSequence([cfg.seed, self.iteration]).generate_state(1)[0]))
         t0 = time.perf_counter()
-        ro = self.sampler.collect(self.policy, cfg.rollout_length)
+        ro = self._collect()
         t_sampled = time.perf_counter()
         T, N = ro.env_rewards.shape
         obs = torch.from_numpy(ro.obs.reshape(T * N, -1))

@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from ngsim_gail.base.errors import RunFailedError
-from ngsim_gail.base.outputs import ensure_dir, refuse_existing, write_json
+from ngsim_gail.base.outputs import multi_stage_run, refuse_existing, remove_killed_run, write_json
 from preprocessing.jobs import clean_files
 from preprocessing.pipeline import config_dict
 from preprocessing.routes import check_routes
@@ -105,6 +105,9 @@ def stage_study(run: Run) -> None:
                        fcd=paths["fcd"], policy=paths["checkpoint"])
 
 
+DEMO_OUTPUTS = ("data", "clean", "study", "demo-config.json")
+"""What the demo writes into its folder."""
+
 STAGES: list[tuple[str, Callable[[Run], None]]] = [
     ("synth", stage_synth),
     ("clean", stage_clean),
@@ -116,19 +119,21 @@ STAGES: list[tuple[str, Callable[[Run], None]]] = [
 def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = True, log=print) -> dict:
     """Run :data:`STAGES` in order; returns the paths they wrote. Raises on bad input or failure."""
     run = Run(Path(out), cfg, force, progress, log)
-    # refuse before any stage runs, so that a run without --force changes nothing
+    # refuse before any stage runs, so that a run without --force changes nothing (a killed
+    # run's leftovers are removed first: they are no results)
+    remove_killed_run(run.out, DEMO_OUTPUTS)
     refuse_existing([run.out / "demo-config.json", run.out / "clean" / "clean-config.json",
                      run.out / "study" / "study.json",
                      *output_paths(run.out / "data", run.synth_cfg.period).values()], force)
-    ensure_dir(run.out)
     t0 = time.perf_counter()
-    for i, (name, stage) in enumerate(STAGES, 1):
-        log(f"[{i}/{len(STAGES)}] {name}: {stage.__doc__.splitlines()[0]}")
-        stage(run)
-    run.outputs["config"] = run.out / "demo-config.json"
-    write_json(run.outputs["config"], {"seed": cfg.seed, "stages": [n for n, _ in STAGES],
-                                       "synth": asdict(run.synth_cfg), "clean": config_dict(cfg.clean),
-                                       "study": asdict(cfg.study)})
+    with multi_stage_run(run.out, DEMO_OUTPUTS):  # a failed or killed demo leaves nothing behind
+        for i, (name, stage) in enumerate(STAGES, 1):
+            log(f"[{i}/{len(STAGES)}] {name}: {stage.__doc__.splitlines()[0]}")
+            stage(run)
+        run.outputs["config"] = run.out / "demo-config.json"
+        write_json(run.outputs["config"], {"seed": cfg.seed, "stages": [n for n, _ in STAGES],
+                                           "synth": asdict(run.synth_cfg), "clean": config_dict(cfg.clean),
+                                           "study": asdict(cfg.study)})
     log(f"done in {time.perf_counter() - t0:.0f} s. Outputs:")
     for name, path in run.outputs.items():
         log(f"  {name:8s} {path}")

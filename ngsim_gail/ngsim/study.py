@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ngsim_gail.base.outputs import refuse_existing, write_json, write_text
+from ngsim_gail.base.outputs import multi_stage_run, refuse_existing, remove_killed_run, write_json, write_text
 
 from .baselines import BCConfig, PolicyActor, constant_velocity, load_env_policy, train_bc
 from .data import NgsimInputError, load_trajectories, split_vehicles
@@ -127,10 +127,22 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     cfg = config or (StudyConfig.quick() if quick else StudyConfig())
     if ngsim_files or cleaned:  # nothing is synthesised
         cfg = replace(cfg, synth_duration_s=0.0)
+    remove_killed_run(out, STUDY_OUTPUTS)
     refuse_existing([out / "study.json"], force, "it holds a study; pass --force to run it again")
     if force:
         for sub in ("eval", "eval-mean", "train"):
             shutil.rmtree(out / sub, ignore_errors=True)
+    with multi_stage_run(out, STUDY_OUTPUTS):  # a failed or killed study leaves nothing behind
+        return _run_study(out, cfg, seed, ngsim_files, force, progress, log, cleaned)
+
+
+STUDY_OUTPUTS = ("data", "split.json", "experts.npz", "experts.npz.json", "bc.pt", "train", "eval", "eval-mean",
+                 "REPORT.md", "study.json")
+"""What a study writes into its folder."""
+
+
+def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool, progress: bool,
+               log: Callable[[str], None], cleaned: tuple[Path, Path] | None) -> dict[str, Path]:
     t0, n = time.perf_counter(), 7
     if cleaned:
         source = f"cleaned trajectories {cleaned[0]}"
