@@ -22,7 +22,7 @@ from ngsim_gail.base.outputs import write_text
 
 SUMO_VCLASS = {1: "motorcycle", 2: "passenger", 3: "truck"}
 GUI_SHAPE = {1: "motorcycle", 2: "passenger", 3: "truck"}
-EDGE_START_X = {net.EDGE_UP: net.UPSTREAM_X_M, net.EDGE_MERGE: 0.0, net.EDGE_MAIN: net.MERGE_END_X_M,
+EDGE_START_X = {net.EDGE_UP: net.UPSTREAM_X_M, net.EDGE_MERGE: net.RAMP_JOIN_X_M, net.EDGE_MAIN: net.MERGE_END_X_M,
                 net.EDGE_DOWN: net.STUDY_LENGTH_M}
 ROUTES_FROM = {net.EDGE_RAMP: net.ROUTE_RAMP, **{e: net.ROUTE_MAINLINE[i:] for i, e in enumerate(net.ROUTE_MAINLINE)}}
 SPEED_FACTOR = 1.5
@@ -31,10 +31,30 @@ speedFactor x the lane's limit."""
 
 
 @lru_cache(maxsize=1)
-def _lane_lengths() -> dict[str, float]:
+def _network():
     import sumolib
-    network = sumolib.net.readNet(str(net.I80_NET))
-    return {e.getID(): e.getLanes()[0].getLength() for e in network.getEdges()}
+    return sumolib.net.readNet(str(net.I80_NET))
+
+
+@lru_cache(maxsize=1)
+def _lane_lengths() -> dict[str, float]:
+    return {e.getID(): e.getLanes()[0].getLength() for e in _network().getEdges()}
+
+
+@lru_cache(maxsize=1)
+def _ramp_x_to_pos() -> tuple[np.ndarray, np.ndarray]:
+    """The ramp lane's shape as (x, distance along the lane) pairs: its x grows monotonically."""
+    shape = np.asarray(_network().getEdge(net.EDGE_RAMP).getLanes()[0].getShape(), dtype=float)
+    steps = np.hypot(*np.diff(shape, axis=0).T)
+    return shape[:, 0], np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def ramp_position(x_m) -> np.ndarray:
+    """Position along the ramp lane (m from its start) of points at longitudinal ``x_m`` (m);
+    beyond its ends, extended along x."""
+    xs, pos = _ramp_x_to_pos()
+    x_m = np.asarray(x_m, dtype=float)
+    return np.interp(x_m, xs, pos) + np.minimum(x_m - xs[0], 0.0) + np.maximum(x_m - xs[-1], 0.0)
 
 
 def departures(cleaned: pd.DataFrame) -> pd.DataFrame:
@@ -42,8 +62,9 @@ def departures(cleaned: pd.DataFrame) -> pd.DataFrame:
     first = cleaned.sort_values(["vehicle_id", "frame"]).drop_duplicates("vehicle_id")
     x = first["x_m"].to_numpy()
     lane = first["lane"].to_numpy().astype(np.int64)
+    upstream = x < net.RAMP_JOIN_X_M
     edge = np.select(
-        [(x < 0) & (lane == net.RAMP_LANE_ID), x < 0, x < net.MERGE_END_X_M, x < net.STUDY_LENGTH_M],
+        [upstream & (lane == net.RAMP_LANE_ID), upstream, x < net.MERGE_END_X_M, x < net.STUDY_LENGTH_M],
         [net.EDGE_RAMP, net.EDGE_UP, net.EDGE_MERGE, net.EDGE_MAIN], net.EDGE_DOWN)
     shoulder = lane == net.SHOULDER_LANE_ID  # no shoulder lane in the network: the rightmost lane
     idx = np.where(shoulder, 0, net.sumo_lane_index(np.where(shoulder, net.MAINLINE_LANES, lane), x))
@@ -51,8 +72,8 @@ def departures(cleaned: pd.DataFrame) -> pd.DataFrame:
     lengths = _lane_lengths()
     edge_len = np.array([lengths[e] for e in edge])
     start = np.array([EDGE_START_X.get(e, 0.0) for e in edge])
-    # on the ramp, x < 0 counts back from its end at the entry edge
-    pos = np.where(edge == net.EDGE_RAMP, edge_len + x, x - start)
+    # the ramp is curved: its position comes from its lane's shape
+    pos = np.where(edge == net.EDGE_RAMP, ramp_position(x), x - start)
     pos = np.clip(pos, 0.1, edge_len - 0.1)
     return pd.DataFrame({
         "vehicle_id": first["vehicle_id"].to_numpy(), "depart_s": first["time_s"].to_numpy(),

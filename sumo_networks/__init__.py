@@ -18,8 +18,18 @@ Lanes
 -----
 NGSIM counts lanes from the left (1 = HOV lane, 6 = rightmost, 7 = Powell Street on-ramp /
 acceleration lane, 9 = shoulder). SUMO counts from the right (index 0). On the six-lane edges
-``sumo_index = 6 - lane_id``; on ``i80_merge`` (seven lanes, x in [0, 213.36] m) it is
-``7 - lane_id``, so NGSIM lane 7 is index 0 there.
+``sumo_index = 6 - lane_id``; on ``i80_merge`` (seven lanes, x in [180.9, 236.5] m) it is
+``7 - lane_id``, so NGSIM lane 7 is index 0 there. Upstream of x = 180.9 m the ramp is its own
+one-lane edge (``powell_ramp``), beside lane 6 with a gore between them, as the CAD lane lines
+have it; NGSIM lane 7 is its index 0.
+
+Geometry
+--------
+Checked against the CAD lane lines of the real road (:mod:`sumo_networks.cad`,
+``benchmarks/check_network_geometry.py``, docs/env.md "The network against the CAD lane lines"):
+the six mainline lanes agree within 0.16 m in the road-following frame the NGSIM data uses (the
+real road bends about 2 degrees left from x = 240 m on; NGSIM's Local_X does not follow the bend,
+so neither does the network); the ramp and the end of its acceleration lane follow the CAD.
 """
 
 from __future__ import annotations
@@ -42,17 +52,21 @@ RAMP_LANE_ID = 7
 SHOULDER_LANE_ID = 9
 STUDY_LENGTH_M = 503.0
 """Length of the study area along x, metres (about 1,650 ft)."""
-MERGE_END_X_M = 213.36
-"""x where the Powell Street acceleration lane (NGSIM lane 7) ends, metres (700 ft)."""
+RAMP_JOIN_X_M = 180.9
+"""x where the Powell Street ramp joins the mainline, metres: the end of the CAD's lane line
+between the ramp and lane 6 (``BOUNDARY 1``/``BOUNDARY 2`` of sisl/NGSIM.jl's boundaries80.txt)."""
+MERGE_END_X_M = 236.5
+"""x where the Powell Street acceleration lane (NGSIM lane 7) ends, metres: where the CAD's merge
+taper, beyond lane 6's right line, is down to half a lane width (it is gone, < 0.3 m, by x = 308 m)."""
 UPSTREAM_X_M = -150.0
 DOWNSTREAM_X_M = 653.0
 
 # Edge ids of the network, upstream to downstream.
-EDGE_UP = "i80_up"          # x in [-150, 0], 6 lanes
-EDGE_MERGE = "i80_merge"    # x in [0, 213.36], 7 lanes (index 0 = acceleration lane)
-EDGE_MAIN = "i80_main"      # x in [213.36, 503], 6 lanes
+EDGE_UP = "i80_up"          # x in [-150, 180.9], 6 lanes
+EDGE_MERGE = "i80_merge"    # x in [180.9, 236.5], 7 lanes (index 0 = acceleration lane)
+EDGE_MAIN = "i80_main"      # x in [236.5, 503], 6 lanes
 EDGE_DOWN = "i80_down"      # x in [503, 653], 6 lanes
-EDGE_RAMP = "powell_ramp"   # on-ramp joining from the right upstream of x = 0
+EDGE_RAMP = "powell_ramp"   # on-ramp beside lane 6 (x up to 180.9), joining i80_merge from the right
 
 ROUTE_MAINLINE = (EDGE_UP, EDGE_MERGE, EDGE_MAIN, EDGE_DOWN)
 ROUTE_RAMP = (EDGE_RAMP, EDGE_MERGE, EDGE_MAIN, EDGE_DOWN)
@@ -100,24 +114,26 @@ def sumo_angle_to_heading(angle_deg):
 
 
 def sumo_lane_index(lane_id, x_m):
-    """SUMO lane index of NGSIM lane ``lane_id`` at longitudinal position ``x_m`` (m).
+    """SUMO lane index of NGSIM lane ``lane_id`` at longitudinal position ``x_m`` (m), on the edge
+    :func:`edge_at` gives: lane 7 is index 0 of ``powell_ramp`` upstream of the join and of
+    ``i80_merge`` on the merge section.
 
-    Returns -1 where the lane does not exist there (lane 7 outside the merge section).
+    Returns -1 where the lane does not exist there (lane 7 downstream of the merge section).
     """
     lane_id = np.asarray(lane_id)
     x_m = np.asarray(x_m, dtype=float)
-    on_merge = (x_m >= 0.0) & (x_m < MERGE_END_X_M)
-    idx = np.where(on_merge, 7 - lane_id, 6 - lane_id)
-    valid = (lane_id >= 1) & (lane_id <= 6) | (on_merge & (lane_id == RAMP_LANE_ID))
+    on_merge = (x_m >= RAMP_JOIN_X_M) & (x_m < MERGE_END_X_M)
+    idx = np.where(lane_id == RAMP_LANE_ID, 0, np.where(on_merge, 7 - lane_id, 6 - lane_id))
+    valid = (lane_id >= 1) & (lane_id <= 6) | ((x_m < MERGE_END_X_M) & (lane_id == RAMP_LANE_ID))
     return np.where(valid, idx, -1)
 
 
 def edge_at(x_m, lane_id=None):
     """Name of the network edge holding longitudinal position ``x_m`` (scalar, m).
 
-    A vehicle upstream of the entry edge in NGSIM lane 7 is on the ramp.
+    A vehicle upstream of the ramp join in NGSIM lane 7 is on the ramp.
     """
-    if x_m < 0.0:
+    if x_m < RAMP_JOIN_X_M:
         return EDGE_RAMP if lane_id == RAMP_LANE_ID else EDGE_UP
     if x_m < MERGE_END_X_M:
         return EDGE_MERGE

@@ -127,9 +127,10 @@ def test_braking_to_reverse_is_flagged():
 
 
 def test_lane_angle_follows_the_curved_on_ramp():
-    # the Powell Street ramp's middle segment runs from (-59.66, -31.80) to (-19.78, -25.61)
-    angle = np.arctan2(-25.61 + 31.80, -19.78 + 59.66)
-    x0, y0 = -40.0, -31.80 + (-40.0 + 59.66) * np.tan(angle)
+    # a segment of the Powell Street ramp beside lane 6 (from the CAD) runs from (46.37, -29.80)
+    # to (70.83, -28.18)
+    angle = np.arctan2(-28.18 + 29.80, 70.83 - 46.37)
+    x0, y0 = 56.0, -29.80 + (56.0 - 46.37) * np.tan(angle)
     # place the front bumper so that the box centre sits on the centre line
     fx, fy = x0 + 2.3 * np.cos(angle), y0 + 2.3 * np.sin(angle)
     scene = straight_scene([{"id": 1, "x_m": fx, "y_m": fy, "speed_mps": 0.1, "heading_rad": angle}], 20)

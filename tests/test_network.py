@@ -21,10 +21,19 @@ def test_lane_centres_follow_ngsim_frame():
         assert abs(lane.getWidth() - net.LANE_WIDTH_M) < 1e-6
     merge = network.getEdge(net.EDGE_MERGE)
     assert merge.getLaneNumber() == 7
-    ramp_lane = merge.getLane(int(net.sumo_lane_index(net.RAMP_LANE_ID, 100.0)))
-    assert np.allclose([p[1] for p in ramp_lane.getShape()], net.lane_center_y(7), atol=1e-2)
+    assert net.edge_at(200.0, net.RAMP_LANE_ID) == net.EDGE_MERGE
+    accel_lane = merge.getLane(int(net.sumo_lane_index(net.RAMP_LANE_ID, 200.0)))
+    assert np.allclose([p[1] for p in accel_lane.getShape()], net.lane_center_y(7), atol=1e-2)
     # the acceleration lane ends at the merge: it has no successor on i80_main
-    assert not ramp_lane.getOutgoing()
+    assert not accel_lane.getOutgoing()
+    # upstream of the join, lane 7 is the ramp's own edge, right of lane 6 with a gore between them
+    assert net.edge_at(100.0, net.RAMP_LANE_ID) == net.EDGE_RAMP and net.edge_at(100.0, 6) == net.EDGE_UP
+    assert net.sumo_lane_index(net.RAMP_LANE_ID, 100.0) == 0
+    assert net.sumo_lane_index(net.RAMP_LANE_ID, net.MERGE_END_X_M + 1.0) == -1
+    ramp_lane = network.getEdge(net.EDGE_RAMP).getLane(0)
+    shape = np.asarray(ramp_lane.getShape())
+    beside = (shape[:, 0] > 0.0) & (shape[:, 0] < net.RAMP_JOIN_X_M - 5.0)
+    assert (shape[beside, 1] + 0.5 * ramp_lane.getWidth() < -6 * net.LANE_WIDTH_M).all()
 
 
 def test_transforms_round_trip():

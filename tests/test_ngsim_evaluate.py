@@ -88,7 +88,10 @@ def test_rollouts_run_through_events_unless_told_to_stop_there(study_parquet):
     from ngsim_gail.ngsim.rollouts import run_model
 
     traj = load_trajectories(study_parquet)
-    ids = eligible_vehicles(traj, 50)[:2].tolist()
+    first_lane = pd.read_parquet(study_parquet).sort_values("frame").groupby("vehicle_id")["lane"].first()
+    # 5 s of veering left takes the ego's centre off the road from lanes 1-5; from lane 6 it ends just inside
+    ids = [i for i in eligible_vehicles(traj, 50).tolist() if first_lane[i] <= 5][:2]
+    assert len(ids) == 2
     veer = Model("veer-left", "policy", veer_left, deterministic=True)
     through = run_model(traj, veer, ids, 1, horizon=50, progress=False)
     stopped = run_model(traj, veer, ids, 1, horizon=50, progress=False, terminate_on_events=True)

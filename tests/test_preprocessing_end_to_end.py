@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+import sumolib
 from preprocessing_fixtures import SMALL_SYNTH
 
 import sumo_networks as net
@@ -115,9 +116,18 @@ def test_route_departures_match_the_first_frames(small_synth):
     first = cleaned.sort_values("frame").drop_duplicates("vehicle_id").set_index("vehicle_id")
     assert np.allclose(dep.loc[first.index, "depart_s"], first["time_s"])
     on_merge = dep["edge"] == net.EDGE_MERGE
-    assert np.allclose(dep.loc[on_merge, "pos_m"], first.loc[dep.index[on_merge], "x_m"].clip(0.1), atol=0.01)
+    merge_len = sumolib.net.readNet(str(net.I80_NET)).getEdge(net.EDGE_MERGE).getLength()
+    merge_x = (first.loc[dep.index[on_merge], "x_m"] - net.RAMP_JOIN_X_M).clip(0.1, merge_len - 0.1)
+    assert on_merge.any() and np.allclose(dep.loc[on_merge, "pos_m"], merge_x, atol=0.01)
     ramp = first["lane"] == net.RAMP_LANE_ID
     assert (dep.loc[first.index[ramp], "lane_index"] == 0).all()
+    # upstream of the join a lane-7 vehicle departs on the curved ramp, at its distance along it
+    on_ramp = (dep["edge"] == net.EDGE_RAMP).to_numpy()
+    ramp_x = first.loc[dep.index[on_ramp], "x_m"].to_numpy()
+    assert on_ramp.any() and (ramp_x < net.RAMP_JOIN_X_M).all()
+    shape = sumolib.net.readNet(str(net.I80_NET)).getEdge(net.EDGE_RAMP).getLane(0).getShape()
+    at = [sumolib.geomhelper.positionAtShapeOffset(shape, p)[0] for p in dep.loc[on_ramp, "pos_m"]]
+    assert np.allclose(at, ramp_x, atol=0.01)
     mainline = (first["lane"] <= 6) & (dep.loc[first.index, "edge"] == net.EDGE_MERGE).to_numpy()
     assert (dep.loc[first.index[mainline], "lane_index"] == 7 - first.loc[mainline, "lane"]).all()
     assert np.all(np.diff(dep["depart_s"].to_numpy()) >= 0)  # sorted, as SUMO wants

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <connections>
-    <!-- upstream mainline lanes 0..5 continue on merge lanes 1..6 -->
+    <!-- upstream mainline lanes 0..5 continue on merge lanes 1..6 (at ramp_join) -->
     <connection from="i80_up" to="i80_merge" fromLane="0" toLane="1"/>
     <connection from="i80_up" to="i80_merge" fromLane="1" toLane="2"/>
     <connection from="i80_up" to="i80_merge" fromLane="2" toLane="3"/>

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-13T15:07:34.258310+00:00 by Eclipse SUMO netconvert 1.28.0
+<!-- generated on 2026-12-15T14:20:07.604174+00:00 by Eclipse SUMO netconvert 1.28.0
 <netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
 
     <input>
@@ -31,19 +31,8 @@
 
 <net version="1.20" limitTurnSpeed="5.50" xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/net_file.xsd">
 
-    <location netOffset="0.00,0.00" convBoundary="-150.00,-50.00,653.00,0.00" origBoundary="-150.00,-50.00,653.00,0.00" projParameter="!"/>
+    <location netOffset="0.00,0.00" convBoundary="-150.00,-48.00,653.00,0.00" origBoundary="-150.00,-48.00,653.00,0.00" projParameter="!"/>
 
-    <edge id=":entry_0" function="internal">
-        <lane id=":entry_0_0" index="0" speed="24.53" length="3.00" width="3.66" shape="-1.60,-23.94 -0.71,-23.86 -0.10,-23.82 0.51,-23.79 1.40,-23.79"/>
-    </edge>
-    <edge id=":entry_1" function="internal">
-        <lane id=":entry_1_0" index="0" speed="29.06" length="3.00" width="3.66" shape="-1.60,-20.13 1.40,-20.13"/>
-        <lane id=":entry_1_1" index="1" speed="29.06" length="3.00" width="3.66" shape="-1.60,-16.47 1.40,-16.47"/>
-        <lane id=":entry_1_2" index="2" speed="29.06" length="3.00" width="3.66" shape="-1.60,-12.81 1.40,-12.81"/>
-        <lane id=":entry_1_3" index="3" speed="29.06" length="3.00" width="3.66" shape="-1.60,-9.15 1.40,-9.15"/>
-        <lane id=":entry_1_4" index="4" speed="29.06" length="3.00" width="3.66" shape="-1.60,-5.49 1.40,-5.49"/>
-        <lane id=":entry_1_5" index="5" speed="29.06" length="3.00" width="3.66" shape="-1.60,-1.83 1.40,-1.83"/>
-    </edge>
     <edge id=":exit_0" function="internal">
         <lane id=":exit_0_0" index="0" speed="29.06" length="0.10" width="3.66" shape="503.00,-20.13 503.00,-20.13"/>
         <lane id=":exit_0_1" index="1" speed="29.06" length="0.10" width="3.66" shape="503.00,-16.47 503.00,-16.47"/>
@@ -53,12 +42,23 @@
         <lane id=":exit_0_5" index="5" speed="29.06" length="0.10" width="3.66" shape="503.00,-1.83 503.00,-1.83"/>
     </edge>
     <edge id=":merge_end_0" function="internal">
-        <lane id=":merge_end_0_0" index="0" speed="29.06" length="8.00" width="3.66" shape="209.36,-20.13 217.36,-20.13"/>
-        <lane id=":merge_end_0_1" index="1" speed="29.06" length="8.00" width="3.66" shape="209.36,-16.47 217.36,-16.47"/>
-        <lane id=":merge_end_0_2" index="2" speed="29.06" length="8.00" width="3.66" shape="209.36,-12.81 217.36,-12.81"/>
-        <lane id=":merge_end_0_3" index="3" speed="29.06" length="8.00" width="3.66" shape="209.36,-9.15 217.36,-9.15"/>
-        <lane id=":merge_end_0_4" index="4" speed="29.06" length="8.00" width="3.66" shape="209.36,-5.49 217.36,-5.49"/>
-        <lane id=":merge_end_0_5" index="5" speed="29.06" length="8.00" width="3.66" shape="209.36,-1.83 217.36,-1.83"/>
+        <lane id=":merge_end_0_0" index="0" speed="29.06" length="1.00" width="3.66" shape="236.00,-20.13 237.00,-20.13"/>
+        <lane id=":merge_end_0_1" index="1" speed="29.06" length="1.00" width="3.66" shape="236.00,-16.47 237.00,-16.47"/>
+        <lane id=":merge_end_0_2" index="2" speed="29.06" length="1.00" width="3.66" shape="236.00,-12.81 237.00,-12.81"/>
+        <lane id=":merge_end_0_3" index="3" speed="29.06" length="1.00" width="3.66" shape="236.00,-9.15 237.00,-9.15"/>
+        <lane id=":merge_end_0_4" index="4" speed="29.06" length="1.00" width="3.66" shape="236.00,-5.49 237.00,-5.49"/>
+        <lane id=":merge_end_0_5" index="5" speed="29.06" length="1.00" width="3.66" shape="236.00,-1.83 237.00,-1.83"/>
+    </edge>
+    <edge id=":ramp_join_0" function="internal">
+        <lane id=":ramp_join_0_0" index="0" speed="24.53" length="3.00" width="3.66" shape="179.38,-23.86 182.38,-23.79"/>
+    </edge>
+    <edge id=":ramp_join_1" function="internal">
+        <lane id=":ramp_join_1_0" index="0" speed="29.06" length="3.00" width="3.66" shape="179.38,-20.13 182.38,-20.13"/>
+        <lane id=":ramp_join_1_1" index="1" speed="29.06" length="3.00" width="3.66" shape="179.38,-16.47 182.38,-16.47"/>
+        <lane id=":ramp_join_1_2" index="2" speed="29.06" length="3.00" width="3.66" shape="179.38,-12.81 182.38,-12.81"/>
+        <lane id=":ramp_join_1_3" index="3" speed="29.06" length="3.00" width="3.66" shape="179.38,-9.15 182.38,-9.15"/>
+        <lane id=":ramp_join_1_4" index="4" speed="29.06" length="3.00" width="3.66" shape="179.38,-5.49 182.38,-5.49"/>
+        <lane id=":ramp_join_1_5" index="5" speed="29.06" length="3.00" width="3.66" shape="179.38,-1.83 182.38,-1.83"/>
     </edge>
 
     <edge id="i80_down" from="exit" to="downstream" priority="10">
@@ -70,44 +70,35 @@
         <lane id="i80_down_5" index="5" speed="29.06" length="150.00" width="3.66" shape="503.00,-1.83 653.00,-1.83"/>
     </edge>
     <edge id="i80_main" from="merge_end" to="exit" priority="10">
-        <lane id="i80_main_0" index="0" speed="29.06" length="285.64" width="3.66" shape="217.36,-20.13 503.00,-20.13"/>
-        <lane id="i80_main_1" index="1" speed="29.06" length="285.64" width="3.66" shape="217.36,-16.47 503.00,-16.47"/>
-        <lane id="i80_main_2" index="2" speed="29.06" length="285.64" width="3.66" shape="217.36,-12.81 503.00,-12.81"/>
-        <lane id="i80_main_3" index="3" speed="29.06" length="285.64" width="3.66" shape="217.36,-9.15 503.00,-9.15"/>
-        <lane id="i80_main_4" index="4" speed="29.06" length="285.64" width="3.66" shape="217.36,-5.49 503.00,-5.49"/>
-        <lane id="i80_main_5" index="5" speed="29.06" length="285.64" width="3.66" shape="217.36,-1.83 503.00,-1.83"/>
+        <lane id="i80_main_0" index="0" speed="29.06" length="266.00" width="3.66" shape="237.00,-20.13 503.00,-20.13"/>
+        <lane id="i80_main_1" index="1" speed="29.06" length="266.00" width="3.66" shape="237.00,-16.47 503.00,-16.47"/>
+        <lane id="i80_main_2" index="2" speed="29.06" length="266.00" width="3.66" shape="237.00,-12.81 503.00,-12.81"/>
+        <lane id="i80_main_3" index="3" speed="29.06" length="266.00" width="3.66" shape="237.00,-9.15 503.00,-9.15"/>
+        <lane id="i80_main_4" index="4" speed="29.06" length="266.00" width="3.66" shape="237.00,-5.49 503.00,-5.49"/>
+        <lane id="i80_main_5" index="5" speed="29.06" length="266.00" width="3.66" shape="237.00,-1.83 503.00,-1.83"/>
     </edge>
-    <edge id="i80_merge" from="entry" to="merge_end" priority="10">
-        <lane id="i80_merge_0" index="0" speed="29.06" length="207.96" width="3.66" acceleration="1" shape="1.40,-23.79 209.36,-23.79"/>
-        <lane id="i80_merge_1" index="1" speed="29.06" length="207.96" width="3.66" shape="1.40,-20.13 209.36,-20.13"/>
-        <lane id="i80_merge_2" index="2" speed="29.06" length="207.96" width="3.66" shape="1.40,-16.47 209.36,-16.47"/>
-        <lane id="i80_merge_3" index="3" speed="29.06" length="207.96" width="3.66" shape="1.40,-12.81 209.36,-12.81"/>
-        <lane id="i80_merge_4" index="4" speed="29.06" length="207.96" width="3.66" shape="1.40,-9.15 209.36,-9.15"/>
-        <lane id="i80_merge_5" index="5" speed="29.06" length="207.96" width="3.66" shape="1.40,-5.49 209.36,-5.49"/>
-        <lane id="i80_merge_6" index="6" speed="29.06" length="207.96" width="3.66" shape="1.40,-1.83 209.36,-1.83"/>
+    <edge id="i80_merge" from="ramp_join" to="merge_end" priority="10">
+        <lane id="i80_merge_0" index="0" speed="29.06" length="53.62" width="3.66" acceleration="1" shape="182.38,-23.79 236.00,-23.79"/>
+        <lane id="i80_merge_1" index="1" speed="29.06" length="53.62" width="3.66" shape="182.38,-20.13 236.00,-20.13"/>
+        <lane id="i80_merge_2" index="2" speed="29.06" length="53.62" width="3.66" shape="182.38,-16.47 236.00,-16.47"/>
+        <lane id="i80_merge_3" index="3" speed="29.06" length="53.62" width="3.66" shape="182.38,-12.81 236.00,-12.81"/>
+        <lane id="i80_merge_4" index="4" speed="29.06" length="53.62" width="3.66" shape="182.38,-9.15 236.00,-9.15"/>
+        <lane id="i80_merge_5" index="5" speed="29.06" length="53.62" width="3.66" shape="182.38,-5.49 236.00,-5.49"/>
+        <lane id="i80_merge_6" index="6" speed="29.06" length="53.62" width="3.66" shape="182.38,-1.83 236.00,-1.83"/>
     </edge>
-    <edge id="i80_up" from="upstream" to="entry" priority="10">
-        <lane id="i80_up_0" index="0" speed="29.06" length="148.40" width="3.66" shape="-150.00,-20.13 -1.60,-20.13"/>
-        <lane id="i80_up_1" index="1" speed="29.06" length="148.40" width="3.66" shape="-150.00,-16.47 -1.60,-16.47"/>
-        <lane id="i80_up_2" index="2" speed="29.06" length="148.40" width="3.66" shape="-150.00,-12.81 -1.60,-12.81"/>
-        <lane id="i80_up_3" index="3" speed="29.06" length="148.40" width="3.66" shape="-150.00,-9.15 -1.60,-9.15"/>
-        <lane id="i80_up_4" index="4" speed="29.06" length="148.40" width="3.66" shape="-150.00,-5.49 -1.60,-5.49"/>
-        <lane id="i80_up_5" index="5" speed="29.06" length="148.40" width="3.66" shape="-150.00,-1.83 -1.60,-1.83"/>
+    <edge id="i80_up" from="upstream" to="ramp_join" priority="10">
+        <lane id="i80_up_0" index="0" speed="29.06" length="329.38" width="3.66" shape="-150.00,-20.13 179.38,-20.13"/>
+        <lane id="i80_up_1" index="1" speed="29.06" length="329.38" width="3.66" shape="-150.00,-16.47 179.38,-16.47"/>
+        <lane id="i80_up_2" index="2" speed="29.06" length="329.38" width="3.66" shape="-150.00,-12.81 179.38,-12.81"/>
+        <lane id="i80_up_3" index="3" speed="29.06" length="329.38" width="3.66" shape="-150.00,-9.15 179.38,-9.15"/>
+        <lane id="i80_up_4" index="4" speed="29.06" length="329.38" width="3.66" shape="-150.00,-5.49 179.38,-5.49"/>
+        <lane id="i80_up_5" index="5" speed="29.06" length="329.38" width="3.66" shape="-150.00,-1.83 179.38,-1.83"/>
     </edge>
-    <edge id="powell_ramp" from="ramp_start" to="entry" priority="5" shape="-150.00,-50.00 -60.00,-30.00 -20.00,-23.79 0.00,-21.96">
-        <lane id="powell_ramp_0" index="0" speed="20.00" length="150.75" width="3.66" shape="-149.60,-51.79 -59.66,-31.80 -19.78,-25.61 -1.60,-23.94"/>
+    <edge id="powell_ramp" from="ramp_start" to="ramp_join" priority="5" shape="-150.00,-48.00 -100.00,-39.50 -50.00,-33.20 0.00,-29.77 12.55,-29.28 46.27,-27.97 70.74,-26.35 87.26,-25.76 103.88,-25.19 120.48,-24.58 137.10,-23.92 142.33,-23.67 180.90,-21.96">
+        <lane id="powell_ramp_0" index="0" speed="20.00" length="330.47" width="3.66" shape="-149.69,-49.80 -99.73,-41.31 -49.82,-35.02 0.10,-31.60 12.62,-31.11 46.37,-29.80 70.83,-28.18 87.32,-27.59 103.94,-27.02 120.55,-26.41 137.18,-25.75 142.41,-25.50 179.38,-23.86"/>
     </edge>
 
     <junction id="downstream" type="dead_end" x="653.00" y="0.00" incLanes="i80_down_0 i80_down_1 i80_down_2 i80_down_3 i80_down_4 i80_down_5" intLanes="" shape="653.00,-21.96 653.00,0.00"/>
-    <junction id="entry" type="priority" x="0.00" y="0.00" incLanes="powell_ramp_0 i80_up_0 i80_up_1 i80_up_2 i80_up_3 i80_up_4 i80_up_5" intLanes=":entry_0_0 :entry_1_0 :entry_1_1 :entry_1_2 :entry_1_3 :entry_1_4 :entry_1_5" shape="1.40,0.00 1.40,-25.62 -1.60,-25.78 -1.60,0.00">
-        <request index="0" response="0000000" foes="0000000" cont="0"/>
-        <request index="1" response="0000000" foes="0000000" cont="0"/>
-        <request index="2" response="0000000" foes="0000000" cont="0"/>
-        <request index="3" response="0000000" foes="0000000" cont="0"/>
-        <request index="4" response="0000000" foes="0000000" cont="0"/>
-        <request index="5" response="0000000" foes="0000000" cont="0"/>
-        <request index="6" response="0000000" foes="0000000" cont="0"/>
-    </junction>
     <junction id="exit" type="priority" x="503.00" y="0.00" incLanes="i80_main_0 i80_main_1 i80_main_2 i80_main_3 i80_main_4 i80_main_5" intLanes=":exit_0_0 :exit_0_1 :exit_0_2 :exit_0_3 :exit_0_4 :exit_0_5" shape="503.00,0.00 503.00,-21.96 503.00,0.00">
         <request index="0" response="000000" foes="000000" cont="0"/>
         <request index="1" response="000000" foes="000000" cont="0"/>
@@ -116,7 +107,7 @@
         <request index="4" response="000000" foes="000000" cont="0"/>
         <request index="5" response="000000" foes="000000" cont="0"/>
     </junction>
-    <junction id="merge_end" type="priority" x="213.36" y="0.00" incLanes="i80_merge_0 i80_merge_1 i80_merge_2 i80_merge_3 i80_merge_4 i80_merge_5 i80_merge_6" intLanes=":merge_end_0_0 :merge_end_0_1 :merge_end_0_2 :merge_end_0_3 :merge_end_0_4 :merge_end_0_5" shape="217.36,0.00 217.36,-21.96 209.36,-25.62 209.36,0.00">
+    <junction id="merge_end" type="priority" x="236.50" y="0.00" incLanes="i80_merge_0 i80_merge_1 i80_merge_2 i80_merge_3 i80_merge_4 i80_merge_5 i80_merge_6" intLanes=":merge_end_0_0 :merge_end_0_1 :merge_end_0_2 :merge_end_0_3 :merge_end_0_4 :merge_end_0_5" shape="236.00,0.00 237.00,0.00 237.00,-25.62 236.00,-25.62" customShape="1">
         <request index="0" response="000000" foes="000000" cont="0"/>
         <request index="1" response="000000" foes="000000" cont="0"/>
         <request index="2" response="000000" foes="000000" cont="0"/>
@@ -124,7 +115,16 @@
         <request index="4" response="000000" foes="000000" cont="0"/>
         <request index="5" response="000000" foes="000000" cont="0"/>
     </junction>
-    <junction id="ramp_start" type="dead_end" x="-150.00" y="-50.00" incLanes="" intLanes="" shape="-150.00,-50.00 -149.21,-53.57"/>
+    <junction id="ramp_join" type="priority" x="180.90" y="0.00" incLanes="powell_ramp_0 i80_up_0 i80_up_1 i80_up_2 i80_up_3 i80_up_4 i80_up_5" intLanes=":ramp_join_0_0 :ramp_join_1_0 :ramp_join_1_1 :ramp_join_1_2 :ramp_join_1_3 :ramp_join_1_4 :ramp_join_1_5" shape="182.38,0.00 182.38,-25.62 179.38,-25.69 179.38,0.00">
+        <request index="0" response="0000000" foes="0000000" cont="0"/>
+        <request index="1" response="0000000" foes="0000000" cont="0"/>
+        <request index="2" response="0000000" foes="0000000" cont="0"/>
+        <request index="3" response="0000000" foes="0000000" cont="0"/>
+        <request index="4" response="0000000" foes="0000000" cont="0"/>
+        <request index="5" response="0000000" foes="0000000" cont="0"/>
+        <request index="6" response="0000000" foes="0000000" cont="0"/>
+    </junction>
+    <junction id="ramp_start" type="dead_end" x="-150.00" y="-48.00" incLanes="" intLanes="" shape="-150.00,-48.00 -149.39,-51.61"/>
     <junction id="upstream" type="dead_end" x="-150.00" y="0.00" incLanes="" intLanes="" shape="-150.00,0.00 -150.00,-21.96"/>
 
     <connection from="i80_main" to="i80_down" fromLane="0" toLane="0" via=":exit_0_0" dir="s" state="M"/>
@@ -139,21 +139,14 @@
     <connection from="i80_merge" to="i80_main" fromLane="4" toLane="3" via=":merge_end_0_3" dir="s" state="M"/>
     <connection from="i80_merge" to="i80_main" fromLane="5" toLane="4" via=":merge_end_0_4" dir="s" state="M"/>
     <connection from="i80_merge" to="i80_main" fromLane="6" toLane="5" via=":merge_end_0_5" dir="s" state="M"/>
-    <connection from="i80_up" to="i80_merge" fromLane="0" toLane="1" via=":entry_1_0" dir="s" state="M"/>
-    <connection from="i80_up" to="i80_merge" fromLane="1" toLane="2" via=":entry_1_1" dir="s" state="M"/>
-    <connection from="i80_up" to="i80_merge" fromLane="2" toLane="3" via=":entry_1_2" dir="s" state="M"/>
-    <connection from="i80_up" to="i80_merge" fromLane="3" toLane="4" via=":entry_1_3" dir="s" state="M"/>
-    <connection from="i80_up" to="i80_merge" fromLane="4" toLane="5" via=":entry_1_4" dir="s" state="M"/>
-    <connection from="i80_up" to="i80_merge" fromLane="5" toLane="6" via=":entry_1_5" dir="s" state="M"/>
-    <connection from="powell_ramp" to="i80_merge" fromLane="0" toLane="0" via=":entry_0_0" dir="s" state="M"/>
+    <connection from="i80_up" to="i80_merge" fromLane="0" toLane="1" via=":ramp_join_1_0" dir="s" state="M"/>
+    <connection from="i80_up" to="i80_merge" fromLane="1" toLane="2" via=":ramp_join_1_1" dir="s" state="M"/>
+    <connection from="i80_up" to="i80_merge" fromLane="2" toLane="3" via=":ramp_join_1_2" dir="s" state="M"/>
+    <connection from="i80_up" to="i80_merge" fromLane="3" toLane="4" via=":ramp_join_1_3" dir="s" state="M"/>
+    <connection from="i80_up" to="i80_merge" fromLane="4" toLane="5" via=":ramp_join_1_4" dir="s" state="M"/>
+    <connection from="i80_up" to="i80_merge" fromLane="5" toLane="6" via=":ramp_join_1_5" dir="s" state="M"/>
+    <connection from="powell_ramp" to="i80_merge" fromLane="0" toLane="0" via=":ramp_join_0_0" dir="s" state="M"/>
 
-    <connection from=":entry_0" to="i80_merge" fromLane="0" toLane="0" dir="s" state="M"/>
-    <connection from=":entry_1" to="i80_merge" fromLane="0" toLane="1" dir="s" state="M"/>
-    <connection from=":entry_1" to="i80_merge" fromLane="1" toLane="2" dir="s" state="M"/>
-    <connection from=":entry_1" to="i80_merge" fromLane="2" toLane="3" dir="s" state="M"/>
-    <connection from=":entry_1" to="i80_merge" fromLane="3" toLane="4" dir="s" state="M"/>
-    <connection from=":entry_1" to="i80_merge" fromLane="4" toLane="5" dir="s" state="M"/>
-    <connection from=":entry_1" to="i80_merge" fromLane="5" toLane="6" dir="s" state="M"/>
     <connection from=":exit_0" to="i80_down" fromLane="0" toLane="0" dir="s" state="M"/>
     <connection from=":exit_0" to="i80_down" fromLane="1" toLane="1" dir="s" state="M"/>
     <connection from=":exit_0" to="i80_down" fromLane="2" toLane="2" dir="s" state="M"/>
@@ -166,5 +159,12 @@
     <connection from=":merge_end_0" to="i80_main" fromLane="3" toLane="3" dir="s" state="M"/>
     <connection from=":merge_end_0" to="i80_main" fromLane="4" toLane="4" dir="s" state="M"/>
     <connection from=":merge_end_0" to="i80_main" fromLane="5" toLane="5" dir="s" state="M"/>
+    <connection from=":ramp_join_0" to="i80_merge" fromLane="0" toLane="0" dir="s" state="M"/>
+    <connection from=":ramp_join_1" to="i80_merge" fromLane="0" toLane="1" dir="s" state="M"/>
+    <connection from=":ramp_join_1" to="i80_merge" fromLane="1" toLane="2" dir="s" state="M"/>
+    <connection from=":ramp_join_1" to="i80_merge" fromLane="2" toLane="3" dir="s" state="M"/>
+    <connection from=":ramp_join_1" to="i80_merge" fromLane="3" toLane="4" dir="s" state="M"/>
+    <connection from=":ramp_join_1" to="i80_merge" fromLane="4" toLane="5" dir="s" state="M"/>
+    <connection from=":ramp_join_1" to="i80_merge" fromLane="5" toLane="6" dir="s" state="M"/>
 
 </net>
