@@ -137,6 +137,8 @@ def local_polynomial_filter(values: np.ndarray, g: Groups, weights: np.ndarray, 
 
     Rows with the whole window inside their trajectory share one equivalent kernel (a single
     vectorised convolution); only the rows near the ends solve their own small normal equations.
+    Where a trajectory has too few samples for ``degree`` (a 3-frame track and a cubic), the fit
+    takes the highest degree its samples allow.
     """
     x = np.asarray(values, dtype=float)
     w = np.asarray(weights, dtype=float)
@@ -156,13 +158,20 @@ def local_polynomial_filter(values: np.ndarray, g: Groups, weights: np.ndarray, 
         xk = x[np.clip(idx, 0, x.size - 1)]
         a = np.einsum("rk,kp,kq->rpq", wk, vander, vander)
         b = np.einsum("rk,kp,rk->rp", wk, vander, xk)
-        det = np.linalg.det(a)
-        ok = np.abs(det) > 1e-9 * a[:, 0, 0] ** (degree + 1)
-        wsum = wk.sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):  # too short for the fit: weighted mean
-            fit = np.where(wsum > 0, (wk * xk).sum(axis=1) / wsum, x[rows])
-        if ok.any():
-            fit[ok] = np.linalg.solve(a[ok], b[ok][..., None])[:, 0, 0]
+        fit = x[rows].copy()
+        todo = np.ones(rows.size, dtype=bool)
+        for deg in range(degree, -1, -1):  # too few samples for the fit: the highest degree they allow
+            p = deg + 1
+            sub_a, sub_b = a[todo][:, :p, :p], b[todo][:, :p]
+            scale = sub_a[:, 0, 0]  # the window's weight sum
+            with np.errstate(under="ignore"):
+                ok = (scale > 0) & (np.abs(np.linalg.det(sub_a)) > 1e-9 * scale ** p)
+            if ok.any():
+                idx = np.flatnonzero(todo)[ok]
+                fit[idx] = np.linalg.solve(sub_a[ok], sub_b[ok][..., None])[:, 0, 0]
+                todo[idx] = False
+            if not todo.any():
+                break
         out[rows] = fit
     return out
 

@@ -256,9 +256,13 @@ def remove_outliers(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, d
     (Gaussian weights, ``cfg.outlier_window_s``) than ``cfg.outlier_sigmas`` robust standard
     deviations of all residuals, and at least ``cfg.outlier_min_m``. Repeated
     ``cfg.outlier_passes`` times, as removing a large outlier uncovers smaller ones next to it.
+    Only trajectories of at least one full window (``2 * reach + 1`` frames) are tested: in a
+    shorter one the reference line rests on a few noisy points, and re-interpolating from the
+    one or two left would flatten a moving vehicle.
     """
     g = _groups(df)
     reach = max(1, int(round(3 * cfg.outlier_window_s / FRAME_S)))
+    testable = g.size >= 2 * reach + 1
     kernel = np.exp(-0.5 * (np.arange(reach + 1) * FRAME_S / cfg.outlier_window_s) ** 2)
     kernel[0] = 0.0  # leave the point itself out of its own reference fit
     out = {}
@@ -267,8 +271,8 @@ def remove_outliers(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, d
         v = df[col].to_numpy().astype(float)
         for _ in range(cfg.outlier_passes):
             resid = v - local_polynomial_filter(v, g, kernel, degree=1)
-            scale = 1.4826 * np.median(np.abs(resid)) if resid.size else 0.0
-            bad = np.abs(resid) > max(cfg.outlier_sigmas * scale, cfg.outlier_min_m)
+            scale = 1.4826 * np.median(np.abs(resid[testable])) if testable.any() else 0.0
+            bad = testable & (np.abs(resid) > max(cfg.outlier_sigmas * scale, cfg.outlier_min_m))
             if not bad.any():
                 break
             v = interpolate_rows(v, bad, g)
@@ -375,8 +379,19 @@ def repair_implausible(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame
         flagged = (a < cfg.accel_min_mps2) | (a > cfg.accel_max_mps2) | (np.abs(j) > cfg.jerk_max_mps3)
         half = int(round(half * 1.5))
         passes += 1
+    # a track shorter than the repair window cannot be re-fitted with a wider one: a straight line
+    # over the whole track (constant velocity) is all its few noisy frames support
+    short = np.isin(g.code, np.unique(g.code[flagged & (g.size < 2 * max(2, int(round(cfg.repair_width_s / FRAME_S)))
+                                                          + 1)]))
+    if short.any():
+        sub = Groups.from_ids(g.code[short])
+        whole = np.ones(int(sub.size.max()) + 1)
+        x[short] = local_polynomial_filter(x[short], sub, whole, degree=1)
+        y[short] = local_polynomial_filter(y[short], sub, whole, degree=1)
+        touched |= short
     out = df.assign(x_m=x, y_m=y, **kinematics(x, y, t, g, cfg.heading_min_speed_mps))
     return out, {
+        "short_tracks_made_straight": int(np.unique(g.code[short]).size),
         "implausible_points_before": before,
         "implausible_points_after": int(_implausible(out, cfg).sum()),
         "points_adjusted": int(touched.sum()),
@@ -407,7 +422,8 @@ def lanes_from_position(x_m: np.ndarray, y_m: np.ndarray, g: Groups, hysteresis_
     A row is *sure* of its lane when its front centre is at least ``hysteresis_m`` inside the lane
     lines; other rows keep the lane of the last sure row of the trajectory (a Schmitt trigger),
     so noise near a lane line cannot make the lane flicker. Right of lane 6 is lane 7 (the
-    on-ramp's acceleration lane) on the merge section and lane 9 (shoulder) elsewhere.
+    Powell Street ramp, then its acceleration lane) upstream of the merge's end and lane 9
+    (shoulder) downstream of it.
     """
     depth = -np.asarray(y_m, dtype=float) / net.LANE_WIDTH_M  # lane-widths from the left edge
     lane = net.lane_from_y(y_m)
@@ -416,8 +432,8 @@ def lanes_from_position(x_m: np.ndarray, y_m: np.ndarray, g: Groups, hysteresis_
     lane = np.clip(lane, 1, net.MAINLINE_LANES + 1)
     sure |= (depth < 0) | (depth > net.MAINLINE_LANES + 1)
     right = lane > net.MAINLINE_LANES
-    on_merge = (np.asarray(x_m) >= 0.0) & (np.asarray(x_m) < net.MERGE_END_X_M)
-    lane = np.where(right, np.where(on_merge, net.RAMP_LANE_ID, net.SHOULDER_LANE_ID), lane)
+    ramp = np.asarray(x_m) < net.MERGE_END_X_M  # the ramp beside lane 6, then its acceleration lane
+    lane = np.where(right, np.where(ramp, net.RAMP_LANE_ID, net.SHOULDER_LANE_ID), lane)
     return forward_fill(lane, sure, g).astype(np.int8)
 
 
