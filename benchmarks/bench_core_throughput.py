@@ -7,7 +7,7 @@ Measured in one run, so the ratios hold on a noisy shared machine:
 * full iterations of ``trpo`` (true reward), ``gail`` and ``wgail-gp``: sampling, discriminator update,
   rewards, GAE, TRPO (CG + line search) and value regression, with the thesis presets.
 
-The imitation runs need an expert file: ``--expert FILE`` (e.g. ``benchmarks/data/hopper_expert.npz``);
+The imitation runs need an expert file: ``--expert FILE`` (e.g. ``benchmarks/data/Hopper-v5/expert_18traj.npz``);
 without one, the benchmark writes a stand-in from random-policy rollouts (the discriminator's cost
 does not depend on what the data shows) and says so.
 

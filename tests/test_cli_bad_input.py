@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-HOPPER_CHECKPOINT = REPO / "benchmarks" / "data" / "hopper_expert_trpo_s1_450k.pt"
+HOPPER_CHECKPOINT = REPO / "benchmarks" / "data" / "Hopper-v5" / "expert.pt"
 
 GAIL = ["-m", "ngsim_gail.cli"]
 PREPROCESS = ["-m", "ngsim_gail.cli.preprocess"]

@@ -29,8 +29,8 @@ DATA = REPO / "tests" / "data"
 TXT = DATA / "i80-0515-0530-vehicle3.txt"
 PORTAL = DATA / "peachtree-portal-first1000.csv"
 SCENE = DATA / "crash-scene-ego242.parquet"
-HOPPER_CKPT = REPO / "benchmarks" / "data" / "hopper_expert_trpo_s1_450k.pt"
-HOPPER_NPZ = REPO / "benchmarks" / "data" / "hopper_expert_18traj.npz"
+HOPPER_CKPT = REPO / "benchmarks" / "data" / "Hopper-v5" / "expert.pt"
+HOPPER_NPZ = REPO / "benchmarks" / "data" / "Hopper-v5" / "expert_18traj.npz"
 
 _PROGRESS = re.compile(r"\d+%\||it/s|step/s|B/s|\?it")
 
@@ -142,7 +142,7 @@ CLASSES = {
         ("preprocess clean {scene} --out {t}/o", "NGSIM"),
         ("gail train --algo gail --env Hopper-v5 --expert {hckpt} --out {t}/o", "expert"),
         ("gail train --algo gail --env HalfCheetah-v5 --expert {hnpz} --out {t}/o", "Hopper-v5"),
-        ("gail expert sample --checkpoint {hnpz} --out {t}/x.npz", "hopper_expert_18traj.npz"),
+        ("gail expert sample --checkpoint {hnpz} --out {t}/x.npz", "expert_18traj.npz"),
         ("gail expert sample --checkpoint {hckpt} --out {t}/x.txt", ".npz"),
         ("gail ngsim evaluate --trajectories {scene} --policy x={hckpt} --out {t}/o", "Hopper-v5"),
         ("gail ngsim evaluate --trajectories {scene} --bc {d}/npz-named.pt --out {t}/o", "npz-named.pt"),

@@ -2,6 +2,8 @@
 training vehicles only, throughput, time shares and position errors from callbacks, start from BC,
 resumable."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -111,8 +113,11 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     more = cfg.replace(total_env_steps=800)
     with pytest.raises(Exception, match="--resume"):
         train(more, tmp / "run", tmp / "experts.npz", log=lines.append)
-    with pytest.raises(Exception, match="differs in total_env_steps"):
-        train(more, tmp / "run", tmp / "experts.npz", resume=True, log=lines.append)
+    resumed = train(more, tmp / "run", tmp / "experts.npz", resume=True, log=lines.append)  # a larger budget
+    assert resumed.env_steps == 800 and any("budget 600 -> 800 env steps" in line for line in lines)
+    assert json.loads((tmp / "run" / "config.json").read_text())["total_env_steps"] == 800
+    with pytest.raises(Exception, match="differs in gamma"):
+        train(more.replace(gamma=0.5), tmp / "run", tmp / "experts.npz", resume=True, log=lines.append)
 
 
 def test_bc_start_of_another_shape_and_expert_of_other_features_are_refused(setup, tmp_path):

@@ -359,9 +359,13 @@ class SACRun:
             if not state_path.is_file():
                 raise ConfigError(f"{self.run_dir}: nothing to resume (no sb3/state.json)")
             saved = SACConfig.from_dict(json.loads((self.run_dir / "config.json").read_text()))
-            if saved != self.cfg:
+            # the step budget may change on resume (--steps); every other field is the run's own
+            if dataclasses.replace(saved, total_env_steps=self.cfg.total_env_steps) != self.cfg:
                 raise ConfigError(f"{self.run_dir}: --resume needs the run's own config; it differs in "
                                   f"{config_diff(saved, self.cfg)}")
+            if saved.total_env_steps != self.cfg.total_env_steps:
+                self.log(f"budget {saved.total_env_steps} -> {self.cfg.total_env_steps} env steps")
+                write_text(self.run_dir / "config.json", json.dumps(self.cfg.to_dict(), indent=2) + "\n")
             state = json.loads(state_path.read_text())
             if state.get("format") != RESUME_FORMAT:
                 raise ConfigError(f"{self.run_dir}: the resume state ({state.get('model')}, "

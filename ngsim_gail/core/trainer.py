@@ -184,9 +184,13 @@ class Trainer:
         if resume:
             state = _checkpoint_to_resume(self.run_dir)
             saved = Config.from_dict(state["config"])
-            if saved != self.cfg:
+            # the step budget may change on resume (--steps); every other field is the run's own
+            if saved.replace(total_env_steps=self.cfg.total_env_steps) != self.cfg:
                 raise RunDirError(f"{self.ckpt_path}: --resume needs the run's own config; it differs in "
                                   f"{config_diff(saved, self.cfg)}")
+            if saved.total_env_steps != self.cfg.total_env_steps:
+                self.log(f"budget {saved.total_env_steps} -> {self.cfg.total_env_steps} env steps")
+                write_text(self.run_dir / "config.json", self.cfg.to_json() + "\n")
             return state
         refuse_occupied_dir(self.run_dir, force)
         return None
@@ -358,7 +362,8 @@ class Trainer:
     def _iterate(self) -> tuple[Rollout, dict[str, float]]:
         cfg = self.cfg
         self.start()
-        if self.iteration % cfg.checkpoint_every == 0:  # the start, or right after a checkpoint
+        # the start, right after a checkpoint, or a resume from the final one with a larger budget
+        if self.iteration % cfg.checkpoint_every == 0 or self.sampler.obs is None:
             self.sampler.reset(int(np.random.SeedSequence([cfg.seed, self.iteration]).generate_state(1)[0]))
         t0 = time.perf_counter()
         ro = self._collect()
