@@ -44,3 +44,23 @@ class SegfaultingDriver(Driver):
 
     def observed(self, ego, k, gone):
         return self.inner.observed(ego, k, gone)
+
+
+class CrashingRolloutRunner:
+    """``ngsim-gail rollout``'s runner with :class:`SegfaultingDriver` (around the expert driver)
+    for ego ``crash_ego``: SUMO crashes in every attempt of that ego's rollout."""
+
+    crash_ego = 242
+
+    def __init__(self, trajectories, horizon, driver, background, fcd_output, deterministic):
+        from ngsim_gail.envs.env import NgsimI80Env
+        self.env = NgsimI80Env(trajectories, horizon=horizon, driver=SegfaultingDriver(self.crash_ego, "expert"),
+                               background=background, fcd_output=fcd_output)
+        self.policy = None
+
+    def __call__(self, seed, ego_id, t_start_s):
+        from ngsim_gail.envs.episode import drive_episode
+        return drive_episode(self.env, self.policy, seed, ego_id=ego_id, t_start_s=t_start_s)
+
+    def close(self):
+        self.env.close()

@@ -158,3 +158,25 @@ def test_a_worker_survives_errors_and_is_replaced_after_a_death():
         assert result is None and [d.exitcode for d in deaths] == [3, 3] and worker.started == 3 and not worker.running
     assert lines[0].endswith("in input 5; running it again in a fresh worker")
     assert lines[1].endswith("given up after 2 crashes")
+
+
+def test_the_rollout_command_survives_a_sumo_crash_and_leaves_nothing(tmp_path, capsys, monkeypatch):
+    """``ngsim-gail rollout`` drives SUMO in a worker: a scene whose SUMO crashes in both attempts
+    ends with exit 1 and one line, not a dead command, and no FCD file or record is left."""
+    from sumo_crash import CrashingRolloutRunner
+
+    import ngsim_gail.cli.rollout as rollout_cli
+    from ngsim_gail.cli import main
+
+    scene = Path(__file__).parent / "data" / "crash-scene-ego242.parquet"
+    monkeypatch.setattr(rollout_cli, "RolloutRunner", CrashingRolloutRunner)
+    out = tmp_path / "out"
+    out.mkdir()
+    rc = main(["rollout", "--trajectories", str(scene), "--ego", "242", "--driver", "expert", "--seed", "0",
+               "--fcd-output", str(out / "fcd.xml")])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 1, err
+    errors = [line for line in err if "error:" in line]
+    assert len(errors) == 1 and "SUMO crashed in both attempts" in errors[0] and "SIGSEGV" in errors[0], err
+    assert sum("SUMO crashed:" in line for line in err) == 2  # one line per crash, as in evaluation
+    assert list(out.iterdir()) == []

@@ -39,22 +39,49 @@ def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: 
     return lambda obs: policy.act(obs, deterministic=deterministic)
 
 
+class RolloutRunner:
+    """One scene's env (and policy) in a SUMO worker process (:class:`ngsim_gail.ngsim.worker.Worker`):
+    a segmentation fault in SUMO ends the worker, not the command."""
+
+    def __init__(self, trajectories: str, horizon: int, driver: str, background: str, fcd_output: str,
+                 deterministic: bool):
+        env_driver = driver if driver in ("expert", "sumo") else "policy"
+        self.env = NgsimI80Env(trajectories, horizon=horizon, driver=env_driver, background=background,
+                               fcd_output=fcd_output)
+        try:
+            self.policy = None if env_driver != "policy" else load_policy_driver(driver, self.env, deterministic)
+        except BaseException:
+            self.env.close()
+            raise
+
+    def __call__(self, seed: int, ego_id: int | None, t_start_s: float | None) -> dict:
+        return drive_episode(self.env, self.policy, seed, ego_id=ego_id, t_start_s=t_start_s)
+
+    def close(self) -> None:
+        self.env.close()  # SUMO finishes the FCD file
+
+
 def _cmd_rollout(args: argparse.Namespace) -> int:
+    from ngsim_gail.base.errors import RunFailedError
+    from ngsim_gail.envs.sumo import remove_partial_fcd
+    from ngsim_gail.ngsim.worker import Worker, run_retried
+
     fcd = Path(args.fcd_output)
     record = fcd.with_name(fcd.name + ".rollout.json")
     refuse_existing([fcd, record], args.force)
-    env_driver = args.driver if args.driver in ("expert", "sumo") else "policy"
     # the env writes the FCD here; it becomes the output only once the episode has succeeded
     partial = fcd.with_name(f".{fcd.stem}.rollout-{os.getpid()}{fcd.suffix}")
-    env = NgsimI80Env(args.trajectories, horizon=args.horizon, driver=env_driver,
-                      background=args.background, fcd_output=partial)
     summary = None
     try:
-        policy = None if env_driver != "policy" else load_policy_driver(args.driver, env, not args.stochastic)
-        summary = drive_episode(env, policy, args.seed, ego_id=None if args.random else args.ego,
-                                t_start_s=args.t_start)
+        with Worker(RolloutRunner, str(args.trajectories), args.horizon, args.driver, args.background,
+                    str(partial), not args.stochastic) as worker:
+            summary, deaths = run_retried(worker, args.seed, None if args.random else args.ego, args.t_start,
+                                          what=f"the rollout of {args.trajectories}",
+                                          after_death=lambda died: remove_partial_fcd(partial.parent, died.pid))
+        if summary is None:
+            raise RunFailedError(f"SUMO crashed in both attempts of the rollout ({'; '.join(map(str, deaths))}); "
+                                 "nothing written")
     finally:
-        env.close()  # SUMO finishes the FCD file
         if summary is None:
             partial.unlink(missing_ok=True)
     os.replace(partial, fcd)
