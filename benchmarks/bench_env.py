@@ -103,6 +103,32 @@ def lidar_timing(scene, repeats: int = 2000):
     return 1e6 * float(np.median(times)), 1e6 * float(np.median(s_times)), int(len(cx))
 
 
+def many_lidar_timing(scene, n_agents: int = 50, repeats: int = 200) -> tuple[float, float, int]:
+    """Microseconds per agent of one :func:`geometry.lidar_scan_many` call for ``n_agents`` of the
+    frame's vehicles (issue 11's multi-agent lidar), and of ``n_agents`` single scans."""
+    bg = scene.bg
+    r = bg.step_rows[0]
+    h, ln, wd = bg.heading[r], bg.length[r], bg.width[r]
+    (cx, cy), (vx, vy) = bg.centres, bg.velocity
+    cx, cy, vx, vy = cx[r], cy[r], vx[r], vy[r]
+    agents = np.arange(min(n_agents, len(cx)))
+    origins = np.stack([cx[agents], cy[agents]], 1)
+    ev = np.stack([vx[agents], vy[agents]], 1)
+    rel = geometry.beam_angles(20)
+    batch, single = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        geometry.lidar_scan_many(origins, h[agents], ev, cx, cy, h, ln, wd, vx, vy, rel, own=agents)
+        batch.append(time.perf_counter() - t)
+    for _ in range(max(repeats // 10, 5)):
+        t = time.perf_counter()
+        for a in agents:
+            geometry.lidar_scan(origins[a], h[a], cx, cy, h, ln, wd, vx, vy, ev[a], rel)
+        single.append(time.perf_counter() - t)
+    n = len(agents)
+    return 1e6 * float(np.median(batch)) / n, 1e6 * float(np.median(single)) / n, n
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--pairs", type=int, default=10, help="back-to-back (bare, env) episode pairs")
@@ -156,6 +182,9 @@ def main() -> None:
     numpy_us, shapely_us, n = lidar_timing(scene)
     print(f"lidar 20 beams vs {n} vehicles: {numpy_us:.1f} us numpy (target <= 150), "
           f"{shapely_us:.0f} us shapely STRtree reference")
+    per_agent, per_single, n_agents = many_lidar_timing(scene)
+    print(f"lidar 20 beams for {n_agents} agents vs {n} vehicles in one call: {per_agent:.1f} us per agent "
+          f"({per_single:.1f} us per agent as {n_agents} single scans; issue 11 target <= 20 us with the features)")
     print("load after (uptime):", os.popen("uptime").read().strip())
 
 

@@ -91,3 +91,27 @@ def test_overlap_matches_shapely(seed):
 def test_box_centre_is_half_a_length_behind_the_front_bumper():
     cx, cy = geometry.box_centres(10.0, 5.0, np.pi / 2, 4.0)
     assert (cx, cy) == pytest.approx((10.0, 3.0))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lidar_for_many_origins_equals_one_scan_each(seed):
+    """N agents scanned in one array operation give each agent's own scan (its box left out),
+    to the last bit of :func:`geometry.lidar_scan`."""
+    rng = np.random.default_rng(100 + seed)
+    m = int(rng.integers(30, 160))
+    cx, cy, h, ln, wd = random_scene(rng, m)
+    vx, vy = rng.normal(20, 5, m), rng.normal(0, 1, m)
+    agents = rng.choice(m, size=int(rng.integers(1, 50)), replace=False)
+    rel = geometry.beam_angles(20)
+    ox, oy = cx[agents] + rng.normal(0, 0.5, agents.size), cy[agents]
+    ego_v = np.stack([vx[agents], vy[agents]], axis=1)
+    ranges, rates = geometry.lidar_scan_many(np.stack([ox, oy], axis=1), h[agents], ego_v, cx, cy, h, ln, wd,
+                                             vx, vy, rel, 100.0, own=agents)
+    assert ranges.shape == rates.shape == (agents.size, 20)
+    for i, a in enumerate(agents):
+        others = np.arange(m) != a
+        r1, q1 = geometry.lidar_scan((ox[i], oy[i]), h[a], cx[others], cy[others], h[others], ln[others],
+                                     wd[others], vx[others], vy[others], ego_v[i], rel, 100.0)
+        np.testing.assert_array_equal(ranges[i], r1)
+        np.testing.assert_array_equal(rates[i], q1)
+    assert (ranges < 100.0).mean() > 0.2  # dense enough to mean something

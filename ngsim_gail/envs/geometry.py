@@ -99,6 +99,69 @@ def lidar_scan_relative(ego_heading_rad, relx, rely, heading_rad, length_m, widt
     return ranges, rates
 
 
+def lidar_scan_many(origins_xy, ego_headings_rad, ego_v_xy, cx, cy, heading_rad, length_m, width_m,
+                    vx_mps, vy_mps, rel_angles_rad, max_range_m: float = 100.0, own=None):
+    """:func:`lidar_scan` for ``N`` beam origins at once, against the same ``M`` rectangles: array
+    operations over the (origin, rectangle) pairs within range and the beams, no loop over origins.
+
+    ``origins_xy`` (N, 2), ``ego_headings_rad`` (N,), ``ego_v_xy`` (N, 2); ``own`` (N,) is the
+    index among the rectangles of each origin's own vehicle (left out of its scan; -1 for none).
+    Returns ranges and range rates, each (N, beams), equal to ``N`` calls of :func:`lidar_scan`
+    that each leave out the origin's own rectangle (same arithmetic, same ties).
+    """
+    origins_xy = np.asarray(origins_xy, dtype=float).reshape(-1, 2)
+    n, n_beams = origins_xy.shape[0], np.shape(rel_angles_rad)[0]
+    ranges = np.full((n, n_beams), max_range_m)
+    rates = np.zeros((n, n_beams))
+    if n == 0 or np.shape(cx)[0] == 0:
+        return ranges, rates
+    # the pairs within range (each rectangle's bounding circle), sorted by origin then rectangle
+    hl, hw = 0.5 * length_m, 0.5 * width_m
+    reach = max_range_m + np.sqrt(hl * hl + hw * hw)
+    dxy_x, dxy_y = cx[None, :] - origins_xy[:, 0:1], cy[None, :] - origins_xy[:, 1:2]
+    near = dxy_x * dxy_x + dxy_y * dxy_y <= reach[None, :] * reach[None, :]
+    if own is not None:
+        own = np.asarray(own)
+        rows = np.flatnonzero(own >= 0)
+        near[rows, own[rows]] = False
+    oi, ri = np.nonzero(near)
+    if oi.size == 0:
+        return ranges, rates
+    angles = np.asarray(ego_headings_rad, dtype=float)[oi, None] + rel_angles_rad[None, :]
+    dx, dy = np.cos(angles), np.sin(angles)                                    # (pairs, beams)
+    relx, rely = dxy_x[oi, ri][:, None], dxy_y[oi, ri][:, None]
+    c, s = np.cos(heading_rad[ri])[:, None], np.sin(heading_rad[ri])[:, None]
+    du, dv = c * dx + s * dy, c * dy - s * dx
+    du[du == 0.0] = 1e-30  # as in lidar_scan_relative: no 0 * inf
+    dv[dv == 0.0] = 1e-30
+    with np.errstate(over="ignore"):
+        inv_u, inv_v = 1.0 / du, 1.0 / dv
+        mid_u = (relx * c + rely * s) * inv_u
+        mid_v = (rely * c - relx * s) * inv_v
+        half_u = (0.5 * length_m[ri])[:, None] * np.abs(inv_u)
+        half_v = (0.5 * width_m[ri])[:, None] * np.abs(inv_v)
+        t_enter = np.maximum(mid_u - half_u, mid_v - half_v)
+        t_exit = np.minimum(mid_u + half_u, mid_v + half_v)
+    t_hit = np.maximum(t_enter, 0.0)
+    t_hit[~((t_exit >= t_hit) & (t_hit <= max_range_m))] = np.inf
+    # per origin and beam: the nearest hit, and (ties to the lowest rectangle index) its pair
+    starts = np.flatnonzero(np.r_[True, oi[1:] != oi[:-1]])
+    with_pairs = oi[starts]
+    t_first = np.minimum.reduceat(t_hit, starts, axis=0)                       # (origins with pairs, beams)
+    pair = np.arange(oi.size)[:, None]
+    first = np.minimum.reduceat(np.where(t_hit == t_first[np.searchsorted(with_pairs, oi)], pair, oi.size),
+                                starts, axis=0)
+    got = np.isfinite(t_first)
+    g_rows, g_beams = np.nonzero(got)
+    p = first[g_rows, g_beams]
+    o = with_pairs[g_rows]
+    ranges[o, g_beams] = t_first[g_rows, g_beams]
+    ev = np.asarray(ego_v_xy, dtype=float).reshape(-1, 2)
+    veh = ri[p]
+    rates[o, g_beams] = ((vx_mps[veh] - ev[o, 0]) * dx[p, g_beams] + (vy_mps[veh] - ev[o, 1]) * dy[p, g_beams])
+    return ranges, rates
+
+
 def boxes_overlap(cx0, cy0, h0, l0, w0, cx, cy, heading_rad, length_m, width_m) -> np.ndarray:
     """Which rectangles ``(cx, cy, heading_rad, length_m, width_m)`` overlap rectangle 0 (centre,
     heading, length, width): the separating-axis test on both rectangles' edge normals, after
