@@ -127,8 +127,9 @@ def lidar_scan_many(origins_xy, ego_headings_rad, ego_v_xy, cx, cy, heading_rad,
     oi, ri = np.nonzero(near)
     if oi.size == 0:
         return ranges, rates
-    angles = np.asarray(ego_headings_rad, dtype=float)[oi, None] + rel_angles_rad[None, :]
-    dx, dy = np.cos(angles), np.sin(angles)                                    # (pairs, beams)
+    angles = np.asarray(ego_headings_rad, dtype=float)[:, None] + rel_angles_rad[None, :]
+    cos_o, sin_o = np.cos(angles), np.sin(angles)                              # (origins, beams)
+    dx, dy = cos_o[oi], sin_o[oi]                                              # (pairs, beams)
     relx, rely = dxy_x[oi, ri][:, None], dxy_y[oi, ri][:, None]
     c, s = np.cos(heading_rad[ri])[:, None], np.sin(heading_rad[ri])[:, None]
     du, dv = c * dx + s * dy, c * dy - s * dx
