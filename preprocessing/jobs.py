@@ -56,8 +56,9 @@ def clean_files(inputs: list[Path], out_dir: Path, cfg: CleanConfig, skip: tuple
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     raw = read_ngsim(inputs, period, progress=progress)
-    read = asdict(read_report(raw))
-    for line in read_report(raw).warnings():
+    read_record = read_report(raw)
+    read = asdict(read_record)
+    for line in read_record.warnings():
         log(f"warning: {line}")
     if raw.empty:
         raise InputError(inputs[0], f"rows of period {period}" if period else "I-80 rows", got="none")
@@ -107,13 +108,14 @@ def report_files(inputs: list[Path], cleaned_dir: Path, out_dir: Path | None, pe
         if not path.exists():
             raise InputError(path, f"the cleaned Parquet of period {p}", got="no such file")
         refuse_existing([root / f"report-{p}" / f for f in REPORT_FILES], force)
+    read = asdict(read_report(raw))
     written = []
     with staged_dir(root) as stage:  # the reports of every period appear together, or none
         for p in periods:
             path = parquet_path(cleaned_dir, p)
             cleaned = pd.read_parquet(path)
             raw_p = raw[(raw["period"] == p).to_numpy()]
-            report = build_report(raw_p, cleaned, load_steps(path), p, read=asdict(read_report(raw)))
+            report = build_report(raw_p, cleaned, load_steps(path), p, read=read)
             files = write_report(report, raw_p, cleaned, stage / f"report-{p}")
             written += [root / f.relative_to(stage) for f in files]
             log(f"report for {p}: {root / f'report-{p}'}")

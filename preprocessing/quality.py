@@ -29,6 +29,7 @@ from ngsim_gail.base.outputs import atomic_path, write_json, write_text
 from ngsim_gail.base.schema import FRAME_S
 
 from .grouped import Groups, backward_difference, count_changes
+from .ngsim_io import ReadReport
 
 ACCEL_LIMIT_MPS2 = 3.0
 JERK_LIMIT_MPS3 = 15.0
@@ -207,7 +208,8 @@ def report_markdown(report: dict) -> str:
 
 
 def _read_lines(read: dict) -> list[str]:
-    """The reader's counts (all input files) as sentences."""
+    """The reader's counts (all input files) as sentences: what it read, the other sites it left
+    out, and its warnings (:meth:`ReadReport.warnings`)."""
     if not read:
         return []
     lines = [f"{read.get('rows', 0):,} data rows read; rows per period: "
@@ -215,16 +217,7 @@ def _read_lines(read: dict) -> list[str]:
     if read.get("other_locations"):
         lines.append("rows of other NGSIM sites left out: "
                      + ", ".join(f"{n:,} {loc}" for loc, n in read["other_locations"].items()))
-    if read.get("malformed_other_rows"):
-        lines.append(f"{read['malformed_other_rows']:,} malformed rows of other sites left out")
-    if read.get("global_time_disagreements"):
-        lines.append(f"{read['global_time_disagreements']:,} rows whose Global_Time disagreed with their Frame_ID "
-                     f"(vehicles {', '.join(map(str, read.get('global_time_vehicles', [])))}): period and "
-                     "Global_Time taken from their trajectory")
-    if read.get("phantom_rows_reassigned"):
-        lines.append(f"{read['phantom_rows_reassigned']:,} of them named a period of too few vehicles "
-                     f"({', '.join(read.get('phantom_periods', {}))}): given to the nearest period")
-    return lines
+    return lines + ReadReport(**read).warnings()
 
 
 def _hist(ax, raw, cleaned, limit, bins, label):

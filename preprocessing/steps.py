@@ -82,12 +82,15 @@ def _time_s(df: pd.DataFrame) -> np.ndarray:
     return df["frame"].to_numpy() * FRAME_S
 
 
-def removal(reason: str, source_id: np.ndarray) -> dict:
-    """The record of rows a step removed: its reason, row count and rows per NGSIM Vehicle_ID
-    (JSON keys, so strings), for the quality report."""
+def rows_by_vehicle(source_id: np.ndarray) -> dict[str, int]:
+    """Rows per NGSIM Vehicle_ID among ``source_id`` (JSON keys, so strings), for the quality report."""
     ids, counts = np.unique(np.asarray(source_id, dtype=np.int64), return_counts=True)
-    return {"reason": reason, "rows": int(counts.sum()),
-            "vehicles": {str(int(i)): int(n) for i, n in zip(ids, counts, strict=True)}}
+    return {str(int(i)): int(n) for i, n in zip(ids, counts, strict=True)}
+
+
+def removal(reason: str, source_id: np.ndarray) -> dict:
+    """The record of rows a step removed: its reason, row count and :func:`rows_by_vehicle`."""
+    return {"reason": reason, "rows": int(np.size(source_id)), "vehicles": rows_by_vehicle(source_id)}
 
 
 def deduplicate(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dict]:
@@ -155,8 +158,7 @@ def repair_spikes(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame, dic
     src = df["source_id"].to_numpy()
     return df.assign(x_m=x, y_m=y), {
         "absurd_points_repaired": int(spike.sum()),
-        "vehicles_repaired": {str(int(i)): int(n) for i, n in zip(*np.unique(src[spike], return_counts=True),
-                                                                   strict=True)},
+        "vehicles_repaired": rows_by_vehicle(src[spike]),
     }
 
 
@@ -360,6 +362,7 @@ def repair_implausible(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame
     x, y = df["x_m"].to_numpy().copy(), df["y_m"].to_numpy().copy()
     touched = np.zeros(len(df), dtype=bool)
     half = max(2, int(round(cfg.repair_width_s / FRAME_S)))
+    first_window = 2 * half + 1
     passes = 0
     while flagged.any() and passes < cfg.repair_passes:
         window = 2 * half + 1
@@ -381,8 +384,7 @@ def repair_implausible(df: pd.DataFrame, cfg: CleanConfig) -> tuple[pd.DataFrame
         passes += 1
     # a track shorter than the repair window cannot be re-fitted with a wider one: a straight line
     # over the whole track (constant velocity) is all its few noisy frames support
-    short = np.isin(g.code, np.unique(g.code[flagged & (g.size < 2 * max(2, int(round(cfg.repair_width_s / FRAME_S)))
-                                                          + 1)]))
+    short = np.isin(g.code, np.unique(g.code[flagged & (g.size < first_window)]))
     if short.any():
         sub = Groups.from_ids(g.code[short])
         whole = np.ones(int(sub.size.max()) + 1)

@@ -28,12 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import LANE_WIDTH_M, MAINLINE_LANES, ngsim_to_network
+from ngsim_gail.base.schema import RAW_COLUMNS
 
-RAW_TXT_COLUMNS = ("Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X", "Local_Y",
-                   "Global_X", "Global_Y", "v_Length", "v_Width", "v_Class", "v_Vel", "v_Acc", "Lane_ID",
-                   "Preceding", "Following", "Space_Headway", "Time_Headway")
-"""The 18 whitespace-separated columns of a raw NGSIM I-80 TXT file, in order."""
+from . import LANE_WIDTH_M, MAINLINE_LANES, ngsim_to_network
 
 
 def read_polylines(path: str | Path) -> dict[str, np.ndarray]:
@@ -67,9 +64,9 @@ def read_raw_txt(path: str | Path) -> dict[str, np.ndarray]:
     """The columns of a raw 18-column NGSIM TXT file as ``{column name: float array}`` (units as
     in the file: feet, ms, ft/s). Tolerates trailing spaces, lost padding and no final newline."""
     data = np.loadtxt(path, ndmin=2)
-    if data.shape[1] != len(RAW_TXT_COLUMNS):
-        raise ValueError(f"{path}: {data.shape[1]} columns, expected {len(RAW_TXT_COLUMNS)}")
-    return dict(zip(RAW_TXT_COLUMNS, data.T))
+    if data.shape[1] != len(RAW_COLUMNS):
+        raise ValueError(f"{path}: {data.shape[1]} columns, expected {len(RAW_COLUMNS)}")
+    return dict(zip(RAW_COLUMNS, data.T))
 
 
 @dataclass(frozen=True)

@@ -87,6 +87,14 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def _remove_path(p: Path) -> None:
+    """Remove a file or a folder tree, whichever ``p`` is (gone already is fine)."""
+    if p.is_dir():
+        shutil.rmtree(p, ignore_errors=True)
+    else:
+        p.unlink(missing_ok=True)
+
+
 _LEFTOVER = re.compile(r"^\.(?:staging-|.+\.tmp-)(\d+)-")
 
 
@@ -103,7 +111,7 @@ def remove_leftovers(directory: Path) -> list[Path]:
     for p in entries:
         m = _LEFTOVER.match(p.name)
         if m and not pid_alive(int(m[1])):
-            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            _remove_path(p)
             gone.append(p)
     return gone
 
@@ -179,8 +187,7 @@ INCOMPLETE_MARK = ".incomplete"
 
 def _remove_names(out_dir: Path, names: Iterable[str]) -> None:
     for name in names:
-        p = Path(out_dir) / name
-        shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+        _remove_path(Path(out_dir) / name)
 
 
 def remove_killed_run(out_dir: Path, outputs: Iterable[str]) -> bool:
@@ -188,11 +195,11 @@ def remove_killed_run(out_dir: Path, outputs: Iterable[str]) -> bool:
     run's ``outputs`` and the mark; returns whether it did. Call it before refusing existing
     outputs, so that a killed run's leftovers do not block the next run."""
     mark = Path(out_dir) / INCOMPLETE_MARK
+    if not mark.exists():
+        return False
     try:
         pid = int(mark.read_text().split()[1])
-    except (OSError, IndexError, ValueError):
-        if not mark.exists():
-            return False
+    except (OSError, IndexError, ValueError):  # an unreadable mark is no live writer's
         pid = -1
     if pid_alive(pid) and pid != os.getpid():
         raise OutputExistsError(Path(out_dir), f"process {pid} is writing there", what="is in use")
@@ -224,10 +231,9 @@ def multi_stage_run(out_dir: Path, outputs: Iterable[str]) -> Iterator[Path]:
         yield out_dir
         ok = True
     finally:
-        if not ok:
-            _remove_names(out_dir, [n for n in names if n not in before])
         mark.unlink(missing_ok=True)
         if not ok:
+            _remove_names(out_dir, [n for n in names if n not in before])
             _remove_if_empty(created)
 
 

@@ -261,6 +261,15 @@ def build_config(algo: str, env: str, seed: int, preset: str | None = None, step
     return Config.for_algo(algo, preset, **values)
 
 
+def check_resume_config(saved, config, where: str, error: type[Exception]) -> bool:
+    """A resume's ``config`` against the run's ``saved`` one (both config dataclasses): any field
+    but the step budget ``total_env_steps`` that differs raises ``error`` naming ``where`` and
+    the fields; returns whether the budget changed."""
+    if dataclasses.replace(saved, total_env_steps=config.total_env_steps) != config:
+        raise error(f"{where}: --resume needs the run's own config; it differs in {config_diff(saved, config)}")
+    return saved.total_env_steps != config.total_env_steps
+
+
 def config_diff(saved: Any, given: Any) -> str:
     """The fields in which two configs (dataclasses) differ, as ``name (saved vs given)`` pairs."""
     a, b = dataclasses.asdict(saved), dataclasses.asdict(given)

@@ -52,7 +52,7 @@ import torch
 
 from ngsim_gail.base.outputs import atomic_path, refuse_occupied_dir, write_text
 from ngsim_gail.core.checkpoint import save_checkpoint
-from ngsim_gail.core.config import ConfigError, config_diff
+from ngsim_gail.core.config import ConfigError, check_resume_config
 from ngsim_gail.core.metrics_file import truncate_rows
 from ngsim_gail.core.policies import TanhGaussianMLPPolicy, flat_size
 from ngsim_gail.core.rollout import make_env_fn, random_policy_return, resolve_env_id, run_episode
@@ -359,11 +359,7 @@ class SACRun:
             if not state_path.is_file():
                 raise ConfigError(f"{self.run_dir}: nothing to resume (no sb3/state.json)")
             saved = SACConfig.from_dict(json.loads((self.run_dir / "config.json").read_text()))
-            # the step budget may change on resume (--steps); every other field is the run's own
-            if dataclasses.replace(saved, total_env_steps=self.cfg.total_env_steps) != self.cfg:
-                raise ConfigError(f"{self.run_dir}: --resume needs the run's own config; it differs in "
-                                  f"{config_diff(saved, self.cfg)}")
-            if saved.total_env_steps != self.cfg.total_env_steps:
+            if check_resume_config(saved, self.cfg, str(self.run_dir), ConfigError):  # --steps changed
                 self.log(f"budget {saved.total_env_steps} -> {self.cfg.total_env_steps} env steps")
                 write_text(self.run_dir / "config.json", json.dumps(self.cfg.to_dict(), indent=2) + "\n")
             state = json.loads(state_path.read_text())

@@ -179,8 +179,7 @@ def _run_ray(jobs: list[Job], address: str, workers: int) -> list[int]:
     if address == "local":
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     else:
-        check_ray_address(address)
-        ray.init(address=address)
+        ray.init(address=address)  # run_sweep has checked that it answers
     try:
         task = ray.remote(num_cpus=1)(run_job)
         return [int(c) for c in ray.get([task.remote(job) for job in jobs])]

@@ -37,7 +37,7 @@ from ngsim_gail.base.errors import BadInputError, RunFailedError
 from ngsim_gail.base.outputs import file_sha256, refuse_occupied_dir, write_text
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError, config_diff
+from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError, check_resume_config
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.divergence import TrainingDiverged, check_parameters
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data
@@ -184,11 +184,7 @@ class Trainer:
         if resume:
             state = _checkpoint_to_resume(self.run_dir)
             saved = Config.from_dict(state["config"])
-            # the step budget may change on resume (--steps); every other field is the run's own
-            if saved.replace(total_env_steps=self.cfg.total_env_steps) != self.cfg:
-                raise RunDirError(f"{self.ckpt_path}: --resume needs the run's own config; it differs in "
-                                  f"{config_diff(saved, self.cfg)}")
-            if saved.total_env_steps != self.cfg.total_env_steps:
+            if check_resume_config(saved, self.cfg, str(self.ckpt_path), RunDirError):  # --steps changed
                 self.log(f"budget {saved.total_env_steps} -> {self.cfg.total_env_steps} env steps")
                 write_text(self.run_dir / "config.json", self.cfg.to_json() + "\n")
             return state

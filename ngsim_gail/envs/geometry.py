@@ -72,24 +72,8 @@ def lidar_scan_relative(ego_heading_rad, relx, rely, heading_rad, length_m, widt
     rates = np.zeros(n_beams)
     if relx.shape[0] == 0:
         return ranges, rates
-    c, s = np.cos(heading_rad)[:, None], np.sin(heading_rad)[:, None]
-    # Ray directions in each rectangle's frame (n, beams). Each slab is entered/left at
-    # t = mid -+ half, with mid = (centre offset along the axis) / d and half = h / |d|.
-    du, dv = c * dx + s * dy, c * dy - s * dx
-    # a beam parallel to a slab (common: a car straight ahead in the same lane) gets a tiny
-    # component instead of 0, so that 0 * inf never makes NaN
-    du[du == 0.0] = 1e-30
-    dv[dv == 0.0] = 1e-30
-    with np.errstate(over="ignore"):
-        inv_u, inv_v = 1.0 / du, 1.0 / dv
-        mid_u = (relx[:, None] * c + rely[:, None] * s) * inv_u
-        mid_v = (rely[:, None] * c - relx[:, None] * s) * inv_v
-        half_u = (0.5 * length_m)[:, None] * np.abs(inv_u)
-        half_v = (0.5 * width_m)[:, None] * np.abs(inv_v)
-        t_enter = np.maximum(mid_u - half_u, mid_v - half_v)
-        t_exit = np.minimum(mid_u + half_u, mid_v + half_v)
-    t_hit = np.maximum(t_enter, 0.0)
-    t_hit[~((t_exit >= t_hit) & (t_hit <= max_range_m))] = np.inf
+    t_hit = _slab_hits(relx[:, None], rely[:, None], np.cos(heading_rad)[:, None], np.sin(heading_rad)[:, None],
+                       dx, dy, (0.5 * length_m)[:, None], (0.5 * width_m)[:, None], max_range_m)
     first = np.argmin(t_hit, axis=0)
     t_first = t_hit[first, np.arange(n_beams)]
     got = np.isfinite(t_first)
@@ -97,6 +81,31 @@ def lidar_scan_relative(ego_heading_rad, relx, rely, heading_rad, length_m, widt
     veh = first[got]
     rates[got] = ((vx_mps[veh] - ego_v_xy[0]) * dx[got] + (vy_mps[veh] - ego_v_xy[1]) * dy[got])
     return ranges, rates
+
+
+def _slab_hits(relx, rely, c, s, dx, dy, half_length_m, half_width_m, max_range_m: float) -> np.ndarray:
+    """Distance along each beam (direction ``dx, dy``) to where it enters each rectangle (centre
+    ``relx, rely`` from the beam's origin, heading cosine/sine ``c, s``, half sizes), ``inf``
+    without a hit within ``max_range_m``: the slab method in the rectangle's own frame. The
+    arguments broadcast to (rectangles or pairs, beams)."""
+    # Ray directions in each rectangle's frame. Each slab is entered/left at t = mid -+ half,
+    # with mid = (centre offset along the axis) / d and half = h / |d|.
+    du, dv = c * dx + s * dy, c * dy - s * dx
+    # a beam parallel to a slab (common: a car straight ahead in the same lane) gets a tiny
+    # component instead of 0, so that 0 * inf never makes NaN
+    du[du == 0.0] = 1e-30
+    dv[dv == 0.0] = 1e-30
+    with np.errstate(over="ignore"):
+        inv_u, inv_v = 1.0 / du, 1.0 / dv
+        mid_u = (relx * c + rely * s) * inv_u
+        mid_v = (rely * c - relx * s) * inv_v
+        half_u = half_length_m * np.abs(inv_u)
+        half_v = half_width_m * np.abs(inv_v)
+        t_enter = np.maximum(mid_u - half_u, mid_v - half_v)
+        t_exit = np.minimum(mid_u + half_u, mid_v + half_v)
+    t_hit = np.maximum(t_enter, 0.0)
+    t_hit[~((t_exit >= t_hit) & (t_hit <= max_range_m))] = np.inf
+    return t_hit
 
 
 def lidar_scan_many(origins_xy, ego_headings_rad, ego_v_xy, cx, cy, heading_rad, length_m, width_m,
@@ -130,21 +139,9 @@ def lidar_scan_many(origins_xy, ego_headings_rad, ego_v_xy, cx, cy, heading_rad,
     angles = np.asarray(ego_headings_rad, dtype=float)[:, None] + rel_angles_rad[None, :]
     cos_o, sin_o = np.cos(angles), np.sin(angles)                              # (origins, beams)
     dx, dy = cos_o[oi], sin_o[oi]                                              # (pairs, beams)
-    relx, rely = dxy_x[oi, ri][:, None], dxy_y[oi, ri][:, None]
-    c, s = np.cos(heading_rad[ri])[:, None], np.sin(heading_rad[ri])[:, None]
-    du, dv = c * dx + s * dy, c * dy - s * dx
-    du[du == 0.0] = 1e-30  # as in lidar_scan_relative: no 0 * inf
-    dv[dv == 0.0] = 1e-30
-    with np.errstate(over="ignore"):
-        inv_u, inv_v = 1.0 / du, 1.0 / dv
-        mid_u = (relx * c + rely * s) * inv_u
-        mid_v = (rely * c - relx * s) * inv_v
-        half_u = (0.5 * length_m[ri])[:, None] * np.abs(inv_u)
-        half_v = (0.5 * width_m[ri])[:, None] * np.abs(inv_v)
-        t_enter = np.maximum(mid_u - half_u, mid_v - half_v)
-        t_exit = np.minimum(mid_u + half_u, mid_v + half_v)
-    t_hit = np.maximum(t_enter, 0.0)
-    t_hit[~((t_exit >= t_hit) & (t_hit <= max_range_m))] = np.inf
+    t_hit = _slab_hits(dxy_x[oi, ri][:, None], dxy_y[oi, ri][:, None], np.cos(heading_rad[ri])[:, None],
+                       np.sin(heading_rad[ri])[:, None], dx, dy, (0.5 * length_m[ri])[:, None],
+                       (0.5 * width_m[ri])[:, None], max_range_m)
     # per origin and beam: the nearest hit, and (ties to the lowest rectangle index) its pair
     starts = np.flatnonzero(np.r_[True, oi[1:] != oi[:-1]])
     with_pairs = oi[starts]
