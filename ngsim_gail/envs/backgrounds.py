@@ -66,6 +66,13 @@ class Background(ABC):
         """SUMO ids of the background vehicles SUMO should hold at step ``k`` (``arrived``: those
         that left the network), to name a missing one."""
 
+    def start_many(self, scene) -> None:  # noqa: B027  (a hook: most backgrounds need nothing)
+        """At reset of the multi-agent env (no ego): prepare to report every background vehicle."""
+
+    def state_many(self, scene, k: int) -> BackgroundState:
+        """Every background vehicle at step ``k`` (after the simulation step), for the multi-agent env."""
+        return self.state(scene, k, False)
+
 
 class ReplayBackground(Background):
     """Every other vehicle exactly at its recorded pose (``moveToXY`` with ``keepRoute=2``, its
@@ -99,32 +106,51 @@ class ReactiveBackground(Background):
 
     name = "reactive"
 
+    def __init__(self):
+        self._every = False  # multi-agent: each vehicle subscribed on insertion, no ego context
+
     def start(self, scene, reach_m):
+        self._every = False
         libsumo.vehicle.subscribeContext(EGO, libsumo.constants.CMD_GET_VEHICLE_VARIABLE,
                                          reach_m + CONTEXT_MARGIN_M, _CONTEXT_VARS)
 
+    def start_many(self, scene):
+        self._every = True
+
     def step(self, scene, k):
-        return reactive_step(scene, k)
+        change = reactive_step(scene, k)
+        if self._every:
+            for r in scene.bg.enter[k]:
+                libsumo.vehicle.subscribe(scene.bg.ids[r], _CONTEXT_VARS)
+        return change
 
     def state(self, scene, k, ego_gone):
         res = {} if ego_gone else libsumo.vehicle.getContextSubscriptionResults(EGO)
-        ids = [i for i in res if i != EGO]
-        if not ids:
-            e = np.empty(0)
-            return BackgroundState(e, e, e, e, e, e, e, [])
-        pos_k, ang_k, spd_k, len_k, wid_k = _CONTEXT_VARS
-        xy = np.array([res[i][pos_k] for i in ids], dtype=float)
-        heading = net.sumo_angle_to_heading(np.array([res[i][ang_k] for i in ids], dtype=float))
-        speed = np.array([res[i][spd_k] for i in ids], dtype=float)
-        length = np.array([res[i][len_k] for i in ids], dtype=float)
-        width = np.array([res[i][wid_k] for i in ids], dtype=float)
-        cx, cy = geometry.box_centres(xy[:, 0], xy[:, 1], heading, length)
-        return BackgroundState(cx, cy, heading, length, width, speed * np.cos(heading),
-                               speed * np.sin(heading), ids)
+        return _state_of(res)
+
+    def state_many(self, scene, k):
+        return _state_of(libsumo.vehicle.getAllSubscriptionResults())
 
     def expected_ids(self, scene, k, arrived):
         ids = scene.bg.ids
         return {ids[r] for step in scene.bg.enter[:k + 1] for r in step} - arrived
+
+
+def _state_of(res: dict) -> BackgroundState:
+    """The vehicles of subscription results ``res`` (SUMO id -> variables; the ego left out)."""
+    ids = [i for i in res if i != EGO]
+    if not ids:
+        e = np.empty(0)
+        return BackgroundState(e, e, e, e, e, e, e, [])
+    pos_k, ang_k, spd_k, len_k, wid_k = _CONTEXT_VARS
+    xy = np.array([res[i][pos_k] for i in ids], dtype=float)
+    heading = net.sumo_angle_to_heading(np.array([res[i][ang_k] for i in ids], dtype=float))
+    speed = np.array([res[i][spd_k] for i in ids], dtype=float)
+    length = np.array([res[i][len_k] for i in ids], dtype=float)
+    width = np.array([res[i][wid_k] for i in ids], dtype=float)
+    cx, cy = geometry.box_centres(xy[:, 0], xy[:, 1], heading, length)
+    return BackgroundState(cx, cy, heading, length, width, speed * np.cos(heading),
+                           speed * np.sin(heading), ids)
 
 
 BACKGROUNDS: dict[str, type[Background]] = {b.name: b for b in (ReplayBackground, ReactiveBackground)}

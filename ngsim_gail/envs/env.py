@@ -34,7 +34,6 @@ from pathlib import Path
 import gymnasium as gym
 import libsumo
 import numpy as np
-from gymnasium import spaces
 
 import sumo_networks as net
 from ngsim_gail.base.schema import FRAME_S
@@ -44,6 +43,7 @@ from .backgrounds import Background, make_background
 from .drivers import EGO, Driver, EgoState, make_driver
 from .features import FEATURE_NAMES, feature_index, feature_names
 from .lanes import lane_map
+from .observation import Rectangles, observation_space, observe
 from .replay import SimulationError, add_routes
 from .scene import MAX_OFFROAD_M, Scene, Trajectories, check_egos, make_scene
 from .sumo import SumoSession
@@ -131,14 +131,7 @@ class NgsimI80Env(gym.Env):
         self.action_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
         self._action_bounds = (self.action_space.low.tolist(), self.action_space.high.tolist())
         self.feature_index = feature_index(self.n_beams)
-        fi = self.feature_index
-        n_obs = fi["flags"].stop
-        low = np.full(n_obs, -np.inf, dtype=np.float32)
-        high = np.full(n_obs, np.inf, dtype=np.float32)
-        low[fi["length_m"]] = low[fi["width_m"]] = 0.0
-        low[fi["beam_range"]], high[fi["beam_range"]] = 0.0, self.max_range_m
-        low[fi["flags"]], high[fi["flags"]] = 0.0, 1.0
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.observation_space = observation_space(self.feature_index, self.max_range_m)
         self._sumo = SumoSession()
         self._scene: Scene | None = None
         self._ready = False   # an episode is running and may be stepped
@@ -169,13 +162,9 @@ class NgsimI80Env(gym.Env):
         self._sumo.load(scene.t0_s, seed=int(self.np_random.integers(2**31 - 1)),
                         extra=self.sumo_options, fcd_path=fcd, net_file=self.net_file)
         add_routes()
-        # centre distance within which the ego can touch the largest vehicle of the scene
-        bg = scene.bg
-        largest = float(np.hypot(bg.length, bg.width).max()) if len(bg.ids) else 0.0
-        self._touch_radius2 = (0.5 * (np.hypot(scene.ego_length, scene.ego_width) + largest)) ** 2
-        self._reach2 = (self.max_range_m + 0.5 * largest) ** 2
         self._k = 0
         self._count = 0
+        self._segment = np.zeros(1, dtype=np.int64)  # the ego's lane segment of the last step
         self._arrived: set[str] = set()
         self.ego = EgoState.recorded(scene, 0, np.zeros(2))
         try:
@@ -254,65 +243,32 @@ class NgsimI80Env(gym.Env):
         scene = self._scene
         gone = EGO in self._arrived
         self.ego = ego = self.driver.observed(self.ego, k, gone)
-        h, spd = ego.heading, ego.speed
-        ch, sh = math.cos(h), math.sin(h)
-        ecx, ecy = ego.x - 0.5 * scene.ego_length * ch, ego.y - 0.5 * scene.ego_length * sh
-        cx, cy, hd, ln, wd, vx, vy, ids = self.background.state(scene, k, gone)
-        # one distance cull (lidar reach plus the longest vehicle's half-length) serves the
-        # lidar, the collision test and the leader search; positions relative to the ego centre
-        rx, ry = cx - ecx, cy - ecy
-        d2 = rx * rx + ry * ry
-        near = np.flatnonzero(d2 <= self._reach2)
-        rx, ry, hd, ln, wd, vx, vy, d2 = (a[near] for a in (rx, ry, hd, ln, wd, vx, vy, d2))
-        ranges, rates = geometry.lidar_scan_relative(h, rx, ry, hd, ln, wd, vx, vy, (spd * ch, spd * sh),
-                                                     self.beam_rel, self.max_range_m)
-        off, left, right, lane_angle, lane_id, on_road = self.lanes.locate_point(ecx, ecy)
-        rel = h - lane_angle
-        rel = math.atan2(math.sin(rel), math.cos(rel))
-        close = np.flatnonzero(d2 <= self._touch_radius2)  # only these can touch the ego
-        collision = bool(close.size) and bool(geometry.boxes_overlap(
-            0.0, 0.0, h, scene.ego_length, scene.ego_width, rx[close], ry[close], hd[close],
-            ln[close], wd[close]).any())
-        offroad = (not on_road) or gone
-        reversing = spd < 0.0
-        fi = self.feature_index
-        obs = np.empty(self.observation_space.shape[0], dtype=np.float32)
-        obs[fi["core"]] = (spd, scene.ego_length, scene.ego_width, off, rel, lane_angle, left, right)
-        obs[fi["beam_range"]] = ranges
-        obs[fi["beam_range_rate"]] = rates
-        obs[fi["flags"]] = (collision, offroad, reversing)
-        self._beams = (np.array([ecx, ecy]), ranges)
-        gap, lead = _leader(lane_angle, off, 0.5 * (left + right), scene.ego_length, rx, ry, ln)
-        leader = int(ids[near[lead]]) if lead >= 0 else 0
+        bg = self.background.state(scene, k, gone)
+        seen = observe(self.lanes, [ego.x], [ego.y], [ego.heading], [ego.speed], [scene.ego_length],
+                       [scene.ego_width], Rectangles(*bg[:7]), None, [gone], self.beam_rel, self.max_range_m,
+                       self.feature_index, self._segment)
+        obs = seen.obs[0]
+        self._beams = (seen.origins[0], seen.ranges[0])
+        lead = int(seen.leader[0])
         rec_x, rec_y = float(scene.ego_x[k]), float(scene.ego_y[k])
         info = {
             "time_s": scene.time_of(k), "step": k, "ego_id": scene.ego_id,
-            "ego_x_m": ego.x, "ego_y_m": ego.y, "ego_heading_rad": h, "ego_speed_mps": spd,
+            "ego_x_m": ego.x, "ego_y_m": ego.y, "ego_heading_rad": ego.heading, "ego_speed_mps": ego.speed,
             "recorded_x_m": rec_x, "recorded_y_m": rec_y,
             "recorded_heading_rad": float(scene.ego_heading[k]), "recorded_speed_mps": float(scene.ego_speed[k]),
             "position_error_m": math.hypot(ego.x - rec_x, ego.y - rec_y),
-            "lane_id": lane_id, "lane_offset_m": off,
-            "leader_gap_m": gap, "leader_id": leader,
+            "lane_id": int(seen.lane_id[0]), "lane_offset_m": float(seen.lane_offset_m[0]),
+            "leader_gap_m": float(seen.leader_gap_m[0]), "leader_id": int(bg.ids[lead]) if lead >= 0 else 0,
             "ego_action": np.array(ego.action, dtype=float),
             "expert_action": scene.expert_action(k),
-            "collision": collision, "offroad": offroad, "reversing": reversing,
+            "collision": bool(seen.collision[0]), "offroad": bool(seen.offroad[0]),
+            "reversing": bool(seen.reversing[0]),
         }
         return obs, info
 
     def _checked_action(self, action, t: float) -> np.ndarray:
-        a = np.asarray(action, dtype=float)
-        name = self._scene.name
-        if a.shape != (2,):
-            raise ValueError(f"scene {name}: action at t={t:.1f} s must have shape (2,) "
-                             f"(accel_mps2, turn_rate_radps), got shape {a.shape}")
-        accel, turn = a.tolist()
-        if not (math.isfinite(accel) and math.isfinite(turn)):
-            raise ValueError(f"scene {name}: action {[accel, turn]} at t={t:.1f} s is not finite")
-        (a_lo, w_lo), (a_hi, w_hi) = self._action_bounds
-        if not (a_lo - 1e-6 <= accel <= a_hi + 1e-6 and w_lo - 1e-6 <= turn <= w_hi + 1e-6):
-            raise ValueError(f"scene {name}: action {[accel, turn]} at t={t:.1f} s is outside the bounds "
-                             f"accel_mps2 in [{a_lo}, {a_hi}], turn_rate_radps in [{w_lo}, {w_hi}]")
-        return a
+        where = f"scene {self._scene.name}: action at t={t:.1f} s"
+        return kinematics.checked_action(action, self._action_bounds, where)
 
     # ------------------------------------------------------------------ rendering
     def render(self):
@@ -332,19 +288,3 @@ class NgsimI80Env(gym.Env):
         return draw_frame(self.lanes, np.asarray(ego_box), others, origin, ends, float(ecx),
                           title=f"{scene.name}  t={scene.time_of(k):.1f} s  driver={self.driver.name}")
 
-
-def _leader(lane_angle, ego_offset, half_width, ego_length, rx, ry, length):
-    """Gap (m, front bumper to the leader's rear bumper; inf when none in range) and index (-1
-    when none) of the nearest vehicle ahead whose centre lies in the ego's lane; ``rx, ry`` are
-    the other centres relative to the ego's centre."""
-    if len(rx) == 0:
-        return float("inf"), -1
-    c, s = math.cos(lane_angle), math.sin(lane_angle)
-    lon = rx * c + ry * s
-    lat = ry * c - rx * s + ego_offset   # relative to the ego lane's centre line
-    ahead = (lon > 0.0) & (np.abs(lat) < half_width)
-    if not ahead.any():
-        return float("inf"), -1
-    gaps = np.where(ahead, lon - 0.5 * length - 0.5 * ego_length, np.inf)
-    i = int(np.argmin(gaps))
-    return float(gaps[i]), i

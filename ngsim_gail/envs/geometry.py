@@ -7,6 +7,9 @@ is the centre of its **front bumper** ``(x_m, y_m)`` and its heading (rad, count
 
 from __future__ import annotations
 
+from functools import lru_cache
+from typing import NamedTuple
+
 import numpy as np
 
 
@@ -108,71 +111,157 @@ def _slab_hits(relx, rely, c, s, dx, dy, half_length_m, half_width_m, max_range_
     return t_hit
 
 
+class Pairs(NamedTuple):
+    """(origin, rectangle) pairs within lidar reach, sorted by origin then rectangle:
+    indices, the rectangle centre relative to the origin (m) and its squared distance (m^2)."""
+
+    origin: np.ndarray
+    rect: np.ndarray
+    relx: np.ndarray
+    rely: np.ndarray
+    d2: np.ndarray
+    n_origins: int
+
+
+def pairs_in_range(origins_xy, cx, cy, length_m, width_m, max_range_m: float = 100.0, own=None) -> Pairs:
+    """The (origin, rectangle) pairs whose rectangle's bounding circle comes within
+    ``max_range_m`` of the origin; ``own`` (N,) is each origin's own rectangle (left out; -1 for
+    none)."""
+    origins_xy = np.asarray(origins_xy, dtype=float).reshape(-1, 2)
+    n = origins_xy.shape[0]
+    if n == 0 or np.shape(cx)[0] == 0:
+        e = np.empty(0)
+        return Pairs(np.empty(0, np.int64), np.empty(0, np.int64), e, e, e, n)
+    hl, hw = 0.5 * length_m, 0.5 * width_m
+    reach = max_range_m + np.sqrt(hl * hl + hw * hw)
+    dxy_x, dxy_y = cx[None, :] - origins_xy[:, 0:1], cy[None, :] - origins_xy[:, 1:2]
+    d2 = dxy_x * dxy_x + dxy_y * dxy_y
+    near = d2 <= reach[None, :] * reach[None, :]
+    if own is not None:
+        own = np.asarray(own).reshape(-1)
+        rows = np.flatnonzero(own >= 0)
+        near[rows, own[rows]] = False
+    oi, ri = np.nonzero(near)
+    return Pairs(oi, ri, dxy_x[oi, ri], dxy_y[oi, ri], d2[oi, ri], n)
+
+
 def lidar_scan_many(origins_xy, ego_headings_rad, ego_v_xy, cx, cy, heading_rad, length_m, width_m,
                     vx_mps, vy_mps, rel_angles_rad, max_range_m: float = 100.0, own=None):
     """:func:`lidar_scan` for ``N`` beam origins at once, against the same ``M`` rectangles: array
-    operations over the (origin, rectangle) pairs within range and the beams, no loop over origins.
+    operations over the (origin, rectangle) pairs within range, no loop over origins.
 
     ``origins_xy`` (N, 2), ``ego_headings_rad`` (N,), ``ego_v_xy`` (N, 2); ``own`` (N,) is the
     index among the rectangles of each origin's own vehicle (left out of its scan; -1 for none).
     Returns ranges and range rates, each (N, beams), equal to ``N`` calls of :func:`lidar_scan`
     that each leave out the origin's own rectangle (same arithmetic, same ties).
     """
-    origins_xy = np.asarray(origins_xy, dtype=float).reshape(-1, 2)
-    n, n_beams = origins_xy.shape[0], np.shape(rel_angles_rad)[0]
+    pairs = pairs_in_range(origins_xy, cx, cy, length_m, width_m, max_range_m, own)
+    return lidar_pairs(pairs, ego_headings_rad, ego_v_xy, heading_rad, length_m, width_m, vx_mps, vy_mps,
+                       rel_angles_rad, max_range_m)
+
+
+def lidar_pairs(pairs: Pairs, ego_headings_rad, ego_v_xy, heading_rad, length_m, width_m, vx_mps, vy_mps,
+                rel_angles_rad, max_range_m: float = 100.0):
+    """:func:`lidar_scan_many` on the pairs of :func:`pairs_in_range` (a caller that culls once
+    for several features uses this).
+
+    With evenly spaced beams (:func:`beam_angles`) each pair is tested only on the beams that can
+    meet its rectangle's bounding circle (one or two of 20 for a car more than 15 m away), which
+    is what makes many origins cheap; other beam sets test every beam of every pair.
+    """
+    rel_angles_rad = np.asarray(rel_angles_rad, dtype=float)
+    n, n_beams = pairs.n_origins, rel_angles_rad.shape[0]
     ranges = np.full((n, n_beams), max_range_m)
     rates = np.zeros((n, n_beams))
-    if n == 0 or np.shape(cx)[0] == 0:
-        return ranges, rates
-    # the pairs within range (each rectangle's bounding circle), sorted by origin then rectangle
-    hl, hw = 0.5 * length_m, 0.5 * width_m
-    reach = max_range_m + np.sqrt(hl * hl + hw * hw)
-    dxy_x, dxy_y = cx[None, :] - origins_xy[:, 0:1], cy[None, :] - origins_xy[:, 1:2]
-    near = dxy_x * dxy_x + dxy_y * dxy_y <= reach[None, :] * reach[None, :]
-    if own is not None:
-        own = np.asarray(own)
-        rows = np.flatnonzero(own >= 0)
-        near[rows, own[rows]] = False
-    oi, ri = np.nonzero(near)
+    oi, ri = pairs.origin, pairs.rect
     if oi.size == 0:
         return ranges, rates
-    angles = np.asarray(ego_headings_rad, dtype=float)[:, None] + rel_angles_rad[None, :]
+    headings = np.asarray(ego_headings_rad, dtype=float).reshape(-1)
+    angles = headings[:, None] + rel_angles_rad[None, :]
     cos_o, sin_o = np.cos(angles), np.sin(angles)                              # (origins, beams)
-    dx, dy = cos_o[oi], sin_o[oi]                                              # (pairs, beams)
-    t_hit = _slab_hits(dxy_x[oi, ri][:, None], dxy_y[oi, ri][:, None], np.cos(heading_rad[ri])[:, None],
-                       np.sin(heading_rad[ri])[:, None], dx, dy, (0.5 * length_m[ri])[:, None],
-                       (0.5 * width_m[ri])[:, None], max_range_m)
-    # per origin and beam: the nearest hit, and (ties to the lowest rectangle index) its pair
-    starts = np.flatnonzero(np.r_[True, oi[1:] != oi[:-1]])
-    with_pairs = oi[starts]
-    t_first = np.minimum.reduceat(t_hit, starts, axis=0)                       # (origins with pairs, beams)
-    pair = np.arange(oi.size)[:, None]
-    first = np.minimum.reduceat(np.where(t_hit == t_first[np.searchsorted(with_pairs, oi)], pair, oi.size),
-                                starts, axis=0)
-    got = np.isfinite(t_first)
-    g_rows, g_beams = np.nonzero(got)
-    p = first[g_rows, g_beams]
-    o = with_pairs[g_rows]
-    ranges[o, g_beams] = t_first[g_rows, g_beams]
+    relx, rely = pairs.relx, pairs.rely
+    if _evenly_spaced(rel_angles_rad):
+        hl, hw = 0.5 * length_m[ri], 0.5 * width_m[ri]
+        pi, bi = _beams_meeting_circles(relx, rely, pairs.d2, np.sqrt(hl * hl + hw * hw), headings[oi], n_beams)
+    else:
+        pi, bi = np.repeat(np.arange(oi.size), n_beams), np.tile(np.arange(n_beams), oi.size)
+    if pi.size == 0:
+        return ranges, rates
+    o, r = oi[pi], ri[pi]
+    dx, dy = cos_o[o, bi], sin_o[o, bi]
+    t_hit = _slab_hits(relx[pi], rely[pi], np.cos(heading_rad[r]), np.sin(heading_rad[r]), dx, dy,
+                       0.5 * length_m[r], 0.5 * width_m[r], max_range_m)
+    # per origin and beam: the nearest hit, and (ties to the lowest rectangle index, as the
+    # candidates are in rectangle order within an origin) the candidate that made it
+    key = o * n_beams + bi
+    t_first = np.full(n * n_beams, np.inf)
+    np.minimum.at(t_first, key, t_hit)
+    hit = np.isfinite(t_hit) & (t_hit == t_first[key])
+    first = np.full(n * n_beams, pi.size)
+    np.minimum.at(first, key[hit], np.flatnonzero(hit))
+    cells = np.flatnonzero(first < pi.size)
+    c = first[cells]
+    ranges.reshape(-1)[cells] = t_first[cells]
     ev = np.asarray(ego_v_xy, dtype=float).reshape(-1, 2)
-    veh = ri[p]
-    rates[o, g_beams] = ((vx_mps[veh] - ev[o, 0]) * dx[p, g_beams] + (vy_mps[veh] - ev[o, 1]) * dy[p, g_beams])
+    veh, oc = r[c], o[c]
+    rates.reshape(-1)[cells] = (vx_mps[veh] - ev[oc, 0]) * dx[c] + (vy_mps[veh] - ev[oc, 1]) * dy[c]
     return ranges, rates
+
+
+def _evenly_spaced(rel_angles_rad: np.ndarray) -> bool:
+    """Whether the beams are those of :func:`beam_angles` (``2*pi*k/n``)."""
+    return bool(np.array_equal(rel_angles_rad, _even_beams(rel_angles_rad.shape[0])))
+
+
+@lru_cache(maxsize=8)
+def _even_beams(n_beams: int) -> np.ndarray:
+    return beam_angles(n_beams)
+
+
+_ANGLE_MARGIN = 1e-6
+"""Margin (in beam spacings) by which :func:`_beams_meeting_circles` widens each interval, so that
+rounding never leaves out a beam that grazes a bounding circle."""
+
+
+def _beams_meeting_circles(relx, rely, d2, radius, heading, n_beams: int):
+    """(pair, beam) candidates: for each pair (rectangle centre ``relx, rely`` from its origin,
+    bounding-circle ``radius``, origin heading), the beams ``2*pi*k/n_beams`` from the heading
+    whose direction lies within the angle the circle subtends; every beam when the origin lies in
+    the circle. Returns pair indices and beam indices, in pair order."""
+    step = 2.0 * np.pi / n_beams
+    d = np.sqrt(d2)
+    inside = d <= radius
+    half = np.arcsin(np.minimum(radius / np.where(inside, 1.0, d), 1.0))
+    centre = (np.arctan2(rely, relx) - heading) / step
+    lo = np.ceil(centre - half / step - _ANGLE_MARGIN).astype(np.int64)
+    count = np.floor(centre + half / step + _ANGLE_MARGIN).astype(np.int64) - lo + 1
+    count = np.minimum(np.maximum(count, 0), n_beams)
+    lo[inside], count[inside] = 0, n_beams
+    pair = np.repeat(np.arange(relx.shape[0]), count)
+    starts = np.cumsum(count) - count
+    beam = (lo[pair] + np.arange(pair.size) - starts[pair]) % n_beams
+    return pair, beam
 
 
 def boxes_overlap(cx0, cy0, h0, l0, w0, cx, cy, heading_rad, length_m, width_m) -> np.ndarray:
     """Which rectangles ``(cx, cy, heading_rad, length_m, width_m)`` overlap rectangle 0 (centre,
-    heading, length, width): the separating-axis test on both rectangles' edge normals, after
-    culling by bounding circles (touching counts as overlap)."""
+    heading, length, width): :func:`overlap_pairs` after culling by bounding circles (touching
+    counts as overlap)."""
     cx, cy, heading_rad = np.asarray(cx, dtype=float), np.asarray(cy, dtype=float), np.asarray(heading_rad)
     length_m, width_m = np.asarray(length_m, dtype=float), np.asarray(width_m, dtype=float)
     result = np.zeros(cx.shape[0], dtype=bool)
     # only rectangles whose bounding circles meet can overlap
     reach = 0.5 * (np.hypot(l0, w0) + np.hypot(length_m, width_m))
     cand = np.flatnonzero((cx - cx0) ** 2 + (cy - cy0) ** 2 <= reach * reach)
-    if cand.size == 0:
-        return result
-    cx, cy, heading_rad, length_m, width_m = (a[cand] for a in (cx, cy, heading_rad, length_m, width_m))
+    if cand.size:
+        result[cand] = overlap_pairs(cx0, cy0, h0, l0, w0, cx[cand], cy[cand], heading_rad[cand], length_m[cand],
+                                     width_m[cand])
+    return result
+
+
+def overlap_pairs(cx0, cy0, h0, l0, w0, cx, cy, heading_rad, length_m, width_m) -> np.ndarray:
+    """Whether rectangle pairs overlap, element by element (the arguments broadcast): the
+    separating-axis test on both rectangles' edge normals (touching counts as overlap)."""
     dx, dy = cx - cx0, cy - cy0
     c0, s0 = np.cos(h0), np.sin(h0)
     c, s = np.cos(heading_rad), np.sin(heading_rad)
@@ -180,9 +269,8 @@ def boxes_overlap(cx0, cy0, h0, l0, w0, cx, cy, heading_rad, length_m, width_m) 
     sd = np.abs(s * c0 - c * s0)
     hl, hw, hl0, hw0 = 0.5 * length_m, 0.5 * width_m, 0.5 * l0, 0.5 * w0
     # separated along an axis when the centre distance exceeds the sum of the projected half-sizes
-    sep = np.abs(dx * c0 + dy * s0) > hl0 + hl * cd + hw * sd      # ego's length axis
-    sep |= np.abs(dy * c0 - dx * s0) > hw0 + hl * sd + hw * cd     # ego's width axis
-    sep |= np.abs(dx * c + dy * s) > hl + hl0 * cd + hw0 * sd      # other's length axis
-    sep |= np.abs(dy * c - dx * s) > hw + hl0 * sd + hw0 * cd      # other's width axis
-    result[cand] = ~sep
-    return result
+    sep = np.abs(dx * c0 + dy * s0) > hl0 + hl * cd + hw * sd      # first rectangle's length axis
+    sep |= np.abs(dy * c0 - dx * s0) > hw0 + hl * sd + hw * cd     # first rectangle's width axis
+    sep |= np.abs(dx * c + dy * s) > hl + hl0 * cd + hw0 * sd      # second's length axis
+    sep |= np.abs(dy * c - dx * s) > hw + hl0 * sd + hw0 * cd      # second's width axis
+    return ~sep

@@ -37,11 +37,27 @@ def action_space(accel_bounds_mps2: tuple[float, float] = ACCEL_BOUNDS_MPS2,
     return spaces.Box(low, high, dtype=np.float32)
 
 
-def integrate(x_m: float, y_m: float, heading_rad: float, speed_mps: float,
-              accel_mps2: float, turn_rate_radps: float, dt_s: float):
-    """One step of the model above; returns ``(x_m, y_m, heading_rad, speed_mps)``."""
+def integrate(x_m, y_m, heading_rad, speed_mps, accel_mps2, turn_rate_radps, dt_s: float):
+    """One step of the model above for one vehicle (floats) or many (arrays); returns
+    ``(x_m, y_m, heading_rad, speed_mps)``."""
     speed = speed_mps + accel_mps2 * dt_s
     heading = heading_rad + turn_rate_radps * dt_s
-    heading = math.atan2(math.sin(heading), math.cos(heading))
-    return (x_m + speed * math.cos(heading) * dt_s, y_m + speed * math.sin(heading) * dt_s,
-            heading, speed)
+    heading = np.arctan2(np.sin(heading), np.cos(heading))
+    return (x_m + speed * np.cos(heading) * dt_s, y_m + speed * np.sin(heading) * dt_s, heading, speed)
+
+
+def checked_action(action, bounds: tuple[list[float], list[float]], where: str) -> np.ndarray:
+    """``action`` as a float array ``(accel_mps2, turn_rate_radps)``, or ValueError (its text
+    starts with ``where``) for a wrong shape, a value that is not finite, or one outside
+    ``bounds`` = ``([accel_low, turn_low], [accel_high, turn_high])`` (1e-6 of slack)."""
+    a = np.asarray(action, dtype=float)
+    if a.shape != (2,):
+        raise ValueError(f"{where} must have shape (2,) (accel_mps2, turn_rate_radps), got shape {a.shape}")
+    accel, turn = a.tolist()
+    if not (math.isfinite(accel) and math.isfinite(turn)):
+        raise ValueError(f"{where}: {[accel, turn]} is not finite")
+    (a_lo, w_lo), (a_hi, w_hi) = bounds
+    if not (a_lo - 1e-6 <= accel <= a_hi + 1e-6 and w_lo - 1e-6 <= turn <= w_hi + 1e-6):
+        raise ValueError(f"{where}: {[accel, turn]} is outside the bounds accel_mps2 in [{a_lo}, {a_hi}], "
+                         f"turn_rate_radps in [{w_lo}, {w_hi}]")
+    return a

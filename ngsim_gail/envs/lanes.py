@@ -93,6 +93,35 @@ class LaneMap:
         return (float(p.offset_m[0]), float(p.left_m[0]), float(p.right_m[0]),
                 float(p.lane_angle_rad[0]), int(p.lane_id[0]), bool(p.on_road[0]))
 
+    def locate_near(self, x_m: np.ndarray, y_m: np.ndarray, last_segments: np.ndarray):
+        """:meth:`locate_point` for N points, each with its own previous segment
+        ``last_segments`` (N,), updated in place: a point still inside that segment's lane costs a
+        few array operations, the others go through :meth:`locate`. Returns arrays
+        ``(offset_m, left_m, right_m, lane_angle_rad, lane_id, on_road)``; the same numbers as
+        :meth:`locate_point` given the same previous segment (one point takes its scalar path)."""
+        if x_m.shape[0] == 1:
+            self._last = int(last_segments[0])
+            off, left, right, angle, lane_id, on_road = self.locate_point(float(x_m[0]), float(y_m[0]))
+            last_segments[0] = self._last
+            return (np.array([off]), np.array([left]), np.array([right]), np.array([angle]),
+                    np.array([lane_id]), np.array([on_road]))
+        seg = last_segments
+        rx, ry = x_m - self.ax[seg], y_m - self.ay[seg]
+        ux, uy = self.ux[seg], self.uy[seg]
+        along = rx * ux + ry * uy
+        lateral = ry * ux - rx * uy
+        hw = self.half_width[seg]
+        inside = (along >= 0.0) & (along <= self.seg_len[seg]) & (lateral >= -hw) & (lateral <= hw)
+        off, left, right = lateral, hw - lateral, hw + lateral
+        angle, lane_id, on_road = self.angle[seg], self.lane_id[seg], np.ones(x_m.shape[0], dtype=bool)
+        miss = np.flatnonzero(~inside)
+        if miss.size:
+            p = self.locate(x_m[miss], y_m[miss])
+            off[miss], left[miss], right[miss] = p.offset_m, p.left_m, p.right_m
+            angle[miss], lane_id[miss], on_road[miss] = p.lane_angle_rad, p.lane_id, p.on_road
+            last_segments[miss] = p.segment
+        return off, left, right, angle, lane_id, on_road
+
     def distance_outside(self, x_m, y_m, chunk: int = 4096) -> np.ndarray:
         """Distance (m) of each point from the drivable area: 0 inside a lane."""
         x = np.atleast_1d(np.asarray(x_m, dtype=float))

@@ -344,41 +344,47 @@ def make_scene(traj: Trajectories, lanes: LaneMap, horizon: int, rng: np.random.
     if not lanes.locate(ex[0], ey[0]).on_road[0]:
         raise SceneError(f"scene {name}: ego vehicle {ego_id} starts off the network at "
                          f"t={traj.time_of(start):.1f} s, (x, y) = ({ex[0]:.2f}, {ey[0]:.2f}) m")
-    bg = ~is_ego
-    b_vid, b_frame = vid[bg], traj.frame[window][bg]
-    bx, by = col(traj.x)[bg], col(traj.y)[bg]
-    near = lanes.near_road(bx, by, MAX_OFFROAD_M)
-    if not near.all():
-        i = int(np.flatnonzero(~near)[0])
-        raise SceneError(f"scene {name}: vehicle {b_vid[i]} is {lanes.distance_outside(bx[i], by[i])[0]:.1f} m "
-                         f"off the network at t={traj.time_of(int(b_frame[i])):.1f} s, "
-                         f"(x, y) = ({bx[i]:.2f}, {by[i]:.2f}) m")
-    steps = b_frame - start
-    bounds = np.searchsorted(steps, np.arange(horizon + 2))
-    step_rows = [slice(int(bounds[k]), int(bounds[k + 1])) for k in range(horizon + 1)]
-    _check_contiguous(name, traj, b_vid, b_frame)
-    first_row = _first_rows(b_vid)
-    enter = [[] for _ in range(horizon + 1)]
-    for r in first_row:
-        enter[int(steps[r])].append(int(r))
-    leave = [[] for _ in range(horizon + 1)]
-    last_row = _first_rows(b_vid[::-1])
-    for r in (len(b_vid) - 1 - last_row):
-        k = int(steps[r]) + 1
-        if k <= horizon:
-            leave[k].append(str(b_vid[r]))
+    background = background_tracks(traj, lanes, window, start, horizon, name, ~is_ego)
     heading = col(traj.heading)
-    rows = np.arange(window.start, window.stop)[bg]
-    sumo_x, sumo_y = lanes.onto_road(bx, by)
-    background = Tracks(
-        ids=traj.sumo_ids(rows), x=bx, y=by, heading=heading[bg], speed=col(traj.speed)[bg],
-        length=col(traj.length)[bg], width=col(traj.width)[bg], lane=col(traj.lane)[bg],
-        sumo_x=sumo_x, sumo_y=sumo_y, step_rows=step_rows, enter=enter, leave=leave)
     return Scene(
         name=name, ego_id=ego_id, start_frame=start, horizon=horizon, t0_s=traj.time_of(start),
         ego_x=ex, ego_y=ey, ego_heading=heading[is_ego], ego_speed=col(traj.speed)[is_ego],
         ego_lane=col(traj.lane)[is_ego], ego_length=float(col(traj.length)[is_ego][0]),
         ego_width=float(col(traj.width)[is_ego][0]), bg=background)
+
+
+def background_tracks(traj: Trajectories, lanes: LaneMap, window: slice, start: int, horizon: int, name: str,
+                      mask: np.ndarray) -> Tracks:
+    """:class:`Tracks` of the rows ``mask`` of ``window`` (frames ``start..start + horizon``):
+    checked to lie within :data:`MAX_OFFROAD_M` of the road and to have no gaps, laid out by step."""
+    vid = traj.vid[window][mask]
+    frame = traj.frame[window][mask]
+    bx, by = traj.x[window][mask], traj.y[window][mask]
+    near = lanes.near_road(bx, by, MAX_OFFROAD_M)
+    if not near.all():
+        i = int(np.flatnonzero(~near)[0])
+        raise SceneError(f"scene {name}: vehicle {vid[i]} is {lanes.distance_outside(bx[i], by[i])[0]:.1f} m "
+                         f"off the network at t={traj.time_of(int(frame[i])):.1f} s, "
+                         f"(x, y) = ({bx[i]:.2f}, {by[i]:.2f}) m")
+    steps = frame - start
+    bounds = np.searchsorted(steps, np.arange(horizon + 2))
+    step_rows = [slice(int(bounds[k]), int(bounds[k + 1])) for k in range(horizon + 1)]
+    _check_contiguous(name, traj, vid, frame)
+    enter = [[] for _ in range(horizon + 1)]
+    for r in _first_rows(vid):
+        enter[int(steps[r])].append(int(r))
+    leave = [[] for _ in range(horizon + 1)]
+    last_row = _first_rows(vid[::-1])
+    for r in (len(vid) - 1 - last_row):
+        k = int(steps[r]) + 1
+        if k <= horizon:
+            leave[k].append(str(vid[r]))
+    rows = np.arange(window.start, window.stop)[mask]
+    sumo_x, sumo_y = lanes.onto_road(bx, by)
+    return Tracks(
+        ids=traj.sumo_ids(rows), x=bx, y=by, heading=traj.heading[window][mask], speed=traj.speed[window][mask],
+        length=traj.length[window][mask], width=traj.width[window][mask], lane=traj.lane[window][mask],
+        sumo_x=sumo_x, sumo_y=sumo_y, step_rows=step_rows, enter=enter, leave=leave)
 
 
 def _first_rows(ids: np.ndarray) -> np.ndarray:

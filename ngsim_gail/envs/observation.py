@@ -1,0 +1,148 @@
+"""The 51 features of Table 4.1 for any number of driven vehicles at once: one code path for the
+single ego of ``NgsimI80-v0`` (N = 1) and the agents of ``NgsimI80Parallel-v0``.
+
+Every driven vehicle ("agent" here) sees all rectangles of the step (the background, and the
+other agents): one distance cull over the (agent, rectangle) pairs serves the lidar
+(:func:`~ngsim_gail.envs.geometry.lidar_pairs`), the collision test and the leader search, all
+array operations over those pairs; no loop over agents. Pure numpy; no SUMO.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from gymnasium import spaces
+
+from . import geometry
+from .lanes import LaneMap
+
+
+class Rectangles(NamedTuple):
+    """Vehicles as rectangles: centres (m), headings (rad), lengths and widths (m) and velocity
+    components (m/s), one entry per vehicle."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    heading: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+
+
+@dataclass
+class Observed:
+    """What :func:`observe` finds for each of N agents (arrays over agents)."""
+
+    obs: np.ndarray
+    """(N, features) float32 observations."""
+    lane_id: np.ndarray
+    lane_offset_m: np.ndarray
+    leader_gap_m: np.ndarray
+    """Front bumper to the leader's rear bumper (m), ``inf`` when no vehicle ahead in the lane is in range."""
+    leader: np.ndarray
+    """Index of the leader among the rectangles, -1 for none."""
+    collision: np.ndarray
+    offroad: np.ndarray
+    reversing: np.ndarray
+    origins: np.ndarray
+    """(N, 2) beam origins (the agents' centres, m)."""
+    ranges: np.ndarray
+    """(N, beams) beam ranges (m)."""
+
+
+def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
+            beam_rel: np.ndarray, max_range_m: float, feature_index: dict[str, slice],
+            last_segments: np.ndarray) -> Observed:
+    """Features of N agents (front-bumper poses ``x, y`` in m, ``heading`` in rad, ``speed`` in
+    m/s, sizes in m; arrays of N) among ``others``; ``own`` (N,) is each agent's own index among
+    the rectangles (-1 when it is not one of them); ``gone`` (N,): the agent has left the
+    network (reported off-road). ``last_segments`` (N,) holds each agent's lane segment of the
+    previous step and is updated in place (:meth:`~ngsim_gail.envs.lanes.LaneMap.locate_near`).
+    """
+    x, y, heading, speed, length, width = (np.asarray(a, dtype=float) for a in (x, y, heading, speed, length, width))
+    n = x.shape[0]
+    ch, sh = np.cos(heading), np.sin(heading)
+    origins = np.empty((n, 2))
+    ecx, ecy = origins[:, 0], origins[:, 1]
+    np.subtract(x, 0.5 * length * ch, out=ecx)
+    np.subtract(y, 0.5 * length * sh, out=ecy)
+    off, left, right, lane_angle, lane_id, on_road = lanes.locate_near(ecx, ecy, last_segments)
+    ev = np.empty((n, 2))
+    np.multiply(speed, ch, out=ev[:, 0])
+    np.multiply(speed, sh, out=ev[:, 1])
+    pairs = geometry.pairs_in_range(origins, others.cx, others.cy, others.length, others.width, max_range_m, own)
+    ranges, rates = geometry.lidar_pairs(pairs, heading, ev, others.heading, others.length, others.width,
+                                         others.vx, others.vy, beam_rel, max_range_m)
+    collision = _collisions(pairs, n, heading, length, width, others)
+    gap, leader = _leaders(pairs, n, lane_angle, off, 0.5 * (left + right), length, others.length)
+    rel = heading - lane_angle
+    rel = np.arctan2(np.sin(rel), np.cos(rel))
+    offroad = ~on_road | np.asarray(gone, dtype=bool)
+    reversing = speed < 0.0
+    fi = feature_index
+    obs = np.empty((n, fi["flags"].stop), dtype=np.float32)
+    for name, value in (("speed_mps", speed), ("length_m", length), ("width_m", width), ("lane_offset_m", off),
+                        ("relative_heading_rad", rel), ("lane_angle_rad", lane_angle), ("left_marking_m", left),
+                        ("right_marking_m", right), ("collision", collision), ("offroad", offroad),
+                        ("reversing", reversing)):
+        obs[:, fi[name].start] = value
+    obs[:, fi["beam_range"]] = ranges
+    obs[:, fi["beam_range_rate"]] = rates
+    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, origins, ranges)
+
+
+def _collisions(pairs: geometry.Pairs, n: int, heading, length, width, others: Rectangles) -> np.ndarray:
+    """Whether each agent's rectangle overlaps any other (separating axes on the pairs whose
+    bounding circles meet)."""
+    out = np.zeros(n, dtype=bool)
+    if pairs.origin.size == 0:
+        return out
+    o, r = pairs.origin, pairs.rect
+    touch = 0.5 * (np.hypot(length[o], width[o]) + np.hypot(others.length[r], others.width[r]))
+    close = np.flatnonzero(pairs.d2 <= touch * touch)
+    if close.size:
+        o, r = o[close], r[close]
+        hit = geometry.overlap_pairs(0.0, 0.0, heading[o], length[o], width[o], pairs.relx[close],
+                                     pairs.rely[close], others.heading[r], others.length[r], others.width[r])
+        out[o[hit]] = True
+    return out
+
+
+def _leaders(pairs: geometry.Pairs, n: int, lane_angle, offset, half_width, length, other_length):
+    """Gap (m, ``inf`` for none) and rectangle index (-1 for none) of each agent's leader: the
+    nearest rectangle in range whose centre lies ahead in the agent's lane (ties to the lowest index)."""
+    gap = np.full(n, np.inf)
+    leader = np.full(n, -1, dtype=np.int64)
+    if pairs.origin.size == 0:
+        return gap, leader
+    o = pairs.origin
+    c, s = np.cos(lane_angle)[o], np.sin(lane_angle)[o]
+    lon = pairs.relx * c + pairs.rely * s
+    lat = pairs.rely * c - pairs.relx * s + offset[o]   # relative to the agent lane's centre line
+    ahead = (lon > 0.0) & (np.abs(lat) < half_width[o])
+    if not ahead.any():
+        return gap, leader
+    gaps = np.where(ahead, lon - 0.5 * other_length[pairs.rect] - 0.5 * length[o], np.inf)
+    np.minimum.at(gap, o, gaps)
+    best = ahead & (gaps == gap[o])
+    first = np.full(n, o.size)
+    np.minimum.at(first, o[best], np.flatnonzero(best))
+    has = first < o.size
+    leader[has] = pairs.rect[first[has]]
+    return gap, leader
+
+
+def observation_space(feature_index: dict[str, slice], max_range_m: float) -> spaces.Box:
+    """The observation's Box: sizes non-negative, beam ranges within ``[0, max_range_m]``, flags
+    within ``[0, 1]``, the rest unbounded."""
+    fi = feature_index
+    n_obs = fi["flags"].stop
+    low = np.full(n_obs, -np.inf, dtype=np.float32)
+    high = np.full(n_obs, np.inf, dtype=np.float32)
+    low[fi["length_m"]] = low[fi["width_m"]] = 0.0
+    low[fi["beam_range"]], high[fi["beam_range"]] = 0.0, max_range_m
+    low[fi["flags"]], high[fi["flags"]] = 0.0, 1.0
+    return spaces.Box(low, high, dtype=np.float32)
