@@ -21,6 +21,16 @@ from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
 
+def agents_count(text: str) -> int | str:
+    """``--agents``: ``all`` or a positive count."""
+    if text == "all":
+        return text
+    try:
+        return positive_int(text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive number or 'all', got {text!r}") from exc
+
+
 def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
     """Ego ids from ``--egos`` or from the seeded split (``--vehicle-set``, ``--max-vehicles``)."""
     if getattr(args, "egos", None):
@@ -74,10 +84,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     ids = chosen_egos(args, traj, args.vehicle_set)
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
                        args.background, preset=args.preset, overrides=parse_overrides(args.set),
-                       init_policy=args.init_policy)
+                       init_policy=args.init_policy, agents=args.agents)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
-    trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force)
-    print(f"train: done, {trainer.env_steps} env steps in {trainer.iteration} iterations; checkpoint "
+    trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address)
+    unit = "env" if args.agents is None else "agent"
+    print(f"train: done, {trainer.env_steps} {unit} steps in {trainer.iteration} iterations; checkpoint "
           f"{trainer.ckpt_path}, timing {out}/timing.csv")
     return 0
 
@@ -175,7 +186,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--algo", default="wgail-gp", choices=("trpo", "gail", "wgail", "wgail-gp"))
     p.add_argument("--preset", help="core preset (default per algo)")
     p.add_argument("--steps", type=positive_int, default=200_000, help="total env steps (default 200000)")
-    p.add_argument("--num-envs", type=positive_int, default=2, help="parallel SUMO processes (default 2)")
+    p.add_argument("--num-envs", "--workers", dest="num_envs", type=positive_int, default=2,
+                   help="parallel SUMO processes, or Ray actors with --ray-address (default 2)")
+    p.add_argument("--agents", type=agents_count, default=None,
+                   help="K or 'all': drive K (or all) training vehicles of each window at once by the shared "
+                        "policy (the multi-agent env; --steps counts agent steps); default: one ego per env")
+    p.add_argument("--ray-address", help="sample on Ray actors: HOST:PORT, ray://HOST:PORT, auto, or local "
+                                         "(a Ray started here); with --agents")
     p.add_argument("--init-policy", help="start from this policy checkpoint (e.g. 'ngsim bc')")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")

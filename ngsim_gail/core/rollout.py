@@ -42,8 +42,48 @@ def env_name(env_id: str) -> str:
 
 
 def same_env(a: str, b: str) -> bool:
-    """Whether two env ids name the same env (``module:Id`` equals ``Id``)."""
-    return base_env_id(a) == base_env_id(b)
+    """Whether two env ids name the same env (``module:Id`` equals ``Id``), a multi-agent env
+    counting as its single-agent twin (:func:`register_parallel_env`): they observe and act alike."""
+    return _twin(base_env_id(a)) == _twin(base_env_id(b))
+
+
+PARALLEL_ENVS: dict[str, tuple[str, str | None]] = {}
+"""Registered PettingZoo ``ParallelEnv`` ids: entry point ``module:attr`` and single-agent twin id."""
+
+
+def register_parallel_env(env_id: str, entry_point: str, single_agent_id: str | None = None) -> None:
+    """Register a PettingZoo ``ParallelEnv`` under ``env_id`` (Gymnasium has no registry for them), so
+    that a config's ``env_id`` can name it; ``single_agent_id``: the Gymnasium env whose observations and
+    actions it shares (expert data of that env trains on it)."""
+    PARALLEL_ENVS[env_id] = (entry_point, single_agent_id)
+
+
+def _twin(env_id: str) -> str:
+    entry = PARALLEL_ENVS.get(env_id)
+    return entry[1] if entry is not None and entry[1] else env_id
+
+
+def is_parallel_env(env_id: str) -> bool:
+    """Whether ``env_id`` (``module:Id`` imports ``module``) names a registered multi-agent env."""
+    try:
+        return _import_env_modules(env_id) in PARALLEL_ENVS
+    except ModuleNotFoundError:
+        return False
+
+
+def make_parallel_env(env_id: str, kwargs: dict | None = None):
+    """A new instance of the registered multi-agent env ``env_id`` with ``kwargs``."""
+    name = _import_env_modules(env_id)
+    if name not in PARALLEL_ENVS:
+        raise EnvIdError(f"unknown multi-agent env id {env_id!r}; registered: {sorted(PARALLEL_ENVS)}")
+    module, _, attr = PARALLEL_ENVS[name][0].partition(":")
+    return getattr(importlib.import_module(module), attr)(**dict(kwargs or {}))
+
+
+def check_env_id(env_id: str) -> None:
+    """A clear :class:`EnvIdError` unless ``env_id`` names a Gymnasium env or a registered multi-agent env."""
+    if not is_parallel_env(env_id):
+        resolve_env_id(env_id)
 
 
 def _import_env_modules(env_id: str) -> str:
@@ -135,6 +175,13 @@ class Rollout:
         return int(self.obs.shape[0] * self.obs.shape[1])
 
     @property
+    def env_time_s(self) -> np.ndarray:
+        """Each env's (worker's) running total of wall time spent inside it (:class:`EnvTime`), s;
+        NaN where the envs do not report it."""
+        last = self.infos[-1] if self.infos else {}
+        return np.asarray(last["env_time_s"], float) if "env_time_s" in last else np.full(self.obs.shape[1], np.nan)
+
+    @property
     def done(self) -> np.ndarray:
         """(T, num_envs): the step ended its episode (terminated or truncated by the env)."""
         return np.array([info.get("_final_obs", np.zeros(self.obs.shape[1], bool)) for info in self.infos])
@@ -168,6 +215,7 @@ class Sampler:
     def __init__(self, envs: gym.vector.VectorEnv):
         self.envs = envs
         self.num_envs = envs.num_envs
+        self.num_columns = envs.num_envs  # a batch's second axis
         self.obs: np.ndarray | None = None
         self._ret = np.zeros(self.num_envs)
         self._len = np.zeros(self.num_envs, dtype=np.int64)

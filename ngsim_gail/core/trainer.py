@@ -43,6 +43,7 @@ from ngsim_gail.core.divergence import TrainingDiverged, check_parameters
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.metrics_file import truncate_rows
+from ngsim_gail.core.multiagent import AgentSampler, make_agent_workers, parallel_random_return
 from ngsim_gail.core.policies import RunningMeanStd, ValueNet, load_policy, make_policy
 from ngsim_gail.core.rollout import (
     ENV_WORKER_DIED,
@@ -50,10 +51,11 @@ from ngsim_gail.core.rollout import (
     Rollout,
     Sampler,
     base_env_id,
+    check_env_id,
     env_name,
+    is_parallel_env,
     make_vector_env,
     random_policy_return,
-    resolve_env_id,
 )
 from ngsim_gail.core.trpo import TRPOStats, fit_value, trpo_step
 
@@ -76,6 +78,8 @@ def solved_return(env_id: str, expert_return: float | None) -> float:
         return SOLVED_RETURNS[name]
     if expert_return is not None and math.isfinite(expert_return):
         return float(expert_return)
+    if is_parallel_env(env_id):
+        return float("nan")
     spec = gym.spec(base_env_id(env_id))
     return float(spec.reward_threshold) if spec.reward_threshold is not None else float("nan")
 
@@ -124,10 +128,13 @@ class Trainer:
     """
 
     def __init__(self, config: Config, run_dir: str | Path, expert: str | Path | None = None,
-                 resume: bool = False, force: bool = False, log: Callable[[str], None] = print):
+                 resume: bool = False, force: bool = False, log: Callable[[str], None] = print,
+                 ray_address: str | None = None):
         self.cfg = config
         self.run_dir = Path(run_dir)
         self.log = log
+        self.ray_address = ray_address  # multi-agent envs: sample on Ray actors (not in the config: it
+        # changes where the envs run, not what they sample)
         self.ckpt_path = self.run_dir / "checkpoint.pt"
         self.metrics_path = self.run_dir / "metrics.csv"
         torch.set_num_threads(config.torch_threads)
@@ -162,25 +169,25 @@ class Trainer:
 
     @classmethod
     def new(cls, config: Config, run_dir: str | Path, expert: str | Path | None = None, force: bool = False,
-            log: Callable[[str], None] = print) -> Trainer:
+            log: Callable[[str], None] = print, ray_address: str | None = None) -> Trainer:
         """A new run of ``config`` in ``run_dir``; an occupied ``run_dir`` is refused unless ``force``
         (then its run is replaced)."""
-        return cls(config, run_dir, expert, force=force, log=log)
+        return cls(config, run_dir, expert, force=force, log=log, ray_address=ray_address)
 
     @classmethod
     def resume(cls, run_dir: str | Path, config: Config | None = None, expert: str | Path | None = None,
-               log: Callable[[str], None] = print) -> Trainer:
+               log: Callable[[str], None] = print, ray_address: str | None = None) -> Trainer:
         """The run in ``run_dir``, continued from its checkpoint. ``config`` (default: the checkpoint's)
         must be the run's own; ``expert`` defaults to the run's expert file."""
         run_dir = Path(run_dir)
         if config is None:
             config = Config.from_dict(_checkpoint_to_resume(run_dir)["config"])
-        return cls(config, run_dir, expert, resume=True, log=log)
+        return cls(config, run_dir, expert, resume=True, log=log, ray_address=ray_address)
 
     # ------------------------------------------------------------------------------------------------
     def _validate(self, resume: bool, force: bool) -> dict | None:
         """Check the env id and the run directory; the checkpoint to resume from, or None for a new run."""
-        resolve_env_id(self.cfg.env_id)
+        check_env_id(self.cfg.env_id)
         if resume:
             state = _checkpoint_to_resume(self.run_dir)
             saved = Config.from_dict(state["config"])
@@ -219,9 +226,13 @@ class Trainer:
 
     def _build_envs(self) -> None:
         cfg = self.cfg
-        self.envs = make_vector_env(cfg.env_id, cfg.num_envs, cfg.vector_env, cfg.env_kwargs)
+        if is_parallel_env(cfg.env_id):  # multi-agent: every live agent of every env acts each step
+            self.envs = make_agent_workers(cfg.env_id, cfg.num_envs, cfg.vector_env, cfg.env_kwargs, self.ray_address)
+            self.sampler = AgentSampler(self.envs)
+        else:
+            self.envs = make_vector_env(cfg.env_id, cfg.num_envs, cfg.vector_env, cfg.env_kwargs)
+            self.sampler = Sampler(self.envs)
         self.action_space = self.envs.single_action_space
-        self.sampler = Sampler(self.envs)
 
     def _check_expert(self, data: ExpertData | None, source: str | Path | None) -> None:
         """Keep the expert's first ``expert_trajectories`` once its env and shapes match the envs'."""
@@ -245,7 +256,7 @@ class Trainer:
             self._start_from(config.init_policy)
         self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
-        self.reward_scaler = RewardScaler(config.num_envs, config.gamma) if config.normalize_reward else None
+        self.reward_scaler = RewardScaler(self.sampler.num_columns, config.gamma) if config.normalize_reward else None
         self.disc: Discriminator | None = None
         if self.expert is not None:
             self.expert_x = state_action_inputs(self.expert.observations, self.expert.actions, self.action_space)
@@ -271,7 +282,8 @@ class Trainer:
         if self.reference is not None:
             return
         cfg = self.cfg
-        random_ret = random_policy_return(cfg.env_id, 10, cfg.seed, cfg.env_kwargs)
+        random_return = parallel_random_return if is_parallel_env(cfg.env_id) else random_policy_return
+        random_ret = random_return(cfg.env_id, 10, cfg.seed, cfg.env_kwargs)
         self.reference = {"env_id": cfg.env_id, "random_return": random_ret, "expert_return": self._expert_return,
                           "solved_return": solved_return(cfg.env_id, self._expert_return)}
         write_text(self.run_dir / "reference.json", json.dumps(self.reference, indent=2) + "\n")

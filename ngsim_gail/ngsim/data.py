@@ -27,6 +27,8 @@ SETS = ("train", "test", "all")
 ENV_ID = f"ngsim_gail.envs:{envs.ENV_ID}"
 """The env id the NGSIM layer gives the core (``module:Id``: each worker process imports
 ``ngsim_gail.envs``, which registers ``NgsimI80-v0``); expert files and checkpoints carry it."""
+PARALLEL_ENV_ID = f"ngsim_gail.envs:{envs.PARALLEL_ENV_ID}"
+"""The multi-agent env's id for the core (``NgsimI80Parallel-v0``; its expert data is ``ENV_ID``'s)."""
 
 
 def is_ngsim_env(env_id: str) -> bool:

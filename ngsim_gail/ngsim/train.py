@@ -29,10 +29,11 @@ import pandas as pd
 from ngsim_gail.base.outputs import write_text
 from ngsim_gail.core.callbacks import Callback
 from ngsim_gail.core.config import Config
-from ngsim_gail.core.rollout import Rollout
+from ngsim_gail.core.rollout import Rollout, is_parallel_env
+from ngsim_gail.core.sweep import check_ray_address
 from ngsim_gail.core.trainer import Trainer
 
-from .data import ENV_ID, check_egos, load_trajectories
+from .data import ENV_ID, PARALLEL_ENV_ID, NgsimInputError, check_egos, load_trajectories
 from .extract import load_experts_for_env
 
 NGSIM_DEFAULTS = {"gamma": 0.95, "steps_per_iteration": 4000}
@@ -59,7 +60,7 @@ class Timing(Callback):
         self._wall, self._steps, self.env_time_s = time.perf_counter(), trainer.env_steps, 0.0
 
     def on_iteration(self, trainer: Trainer, rollout: Rollout, row: dict[str, float]) -> str:
-        env_s = float(np.mean(rollout.infos[-1]["env_time_s"]))  # each worker's running total
+        env_s = float(np.mean(rollout.env_time_s))  # each worker's running total
         now = time.perf_counter()
         wall, steps, env = now - self._wall, trainer.env_steps - self._steps, env_s - self.env_time_s
         sampling = row["sampling_s"]  # the trainer's own split of the iteration
@@ -70,7 +71,8 @@ class Timing(Callback):
                "env_share": share(env), "sampling_share": share(sampling),
                "learning_share": share(wall - sampling)}
         self.rows.append(out)
-        return (f"{out['env_steps_per_s']:6.0f} env steps/s over {trainer.cfg.num_envs} envs; wall time: "
+        unit = "agent steps" if is_parallel_env(trainer.cfg.env_id) else "env steps"
+        return (f"{out['env_steps_per_s']:6.0f} {unit}/s over {trainer.cfg.num_envs} envs; wall time: "
                 f"SUMO+features {100 * out['env_share']:4.1f}% (in the workers), sampling in all "
                 f"{100 * out['sampling_share']:4.1f}%, learning {100 * out['learning_share']:4.1f}%")
 
@@ -83,19 +85,25 @@ class PositionErrors(Callback):
     def __init__(self):
         self.rows: list[dict] = []
         self.episodes: list[tuple[float, int]] = []
-        self._running: list[list[float]] = []
+        self._running: dict[int, list[float]] = {}
 
     def on_iteration(self, trainer: Trainer, rollout: Rollout, row: dict[str, float]) -> None:
         errors, done = rollout.step_info("position_error_m"), rollout.done
-        if rollout.fresh_start or not self._running:
-            self._running = [[] for _ in range(errors.shape[1])]
+        streams = getattr(rollout, "stream_ids", None)  # a multi-agent batch: one stream per agent episode
+        if streams is None:  # one column per env
+            streams = np.broadcast_to(np.arange(errors.shape[1]), errors.shape)
+        else:
+            streams = streams[:, None]
+        if rollout.fresh_start:
+            self._running = {}
         self.episodes = []
         for t in range(errors.shape[0]):
-            for i, running in enumerate(self._running):
+            for i in range(errors.shape[1]):
+                running = self._running.setdefault(int(streams[t, i]), [])
                 running.append(float(errors[t, i]))
                 if done[t, i]:
                     self.episodes.append((float(np.mean(running)), len(running)))
-                    running.clear()
+                    del self._running[int(streams[t, i])]
         errs, lengths = [e for e, _ in self.episodes], [n for _, n in self.episodes]
         self.rows.append({"iteration": trainer.iteration, "env_steps": trainer.env_steps,
                           "episodes": len(self.episodes),
@@ -106,41 +114,74 @@ class PositionErrors(Callback):
 def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: int = 0,
                  steps: int = 200_000, num_envs: int = 2, horizon: int = 100, background: str = "replay",
                  expert_trajectories: int = 10**6, preset: str | None = None,
-                 overrides: dict[str, Any] | None = None, init_policy: str | Path | None = None) -> Config:
+                 overrides: dict[str, Any] | None = None, init_policy: str | Path | None = None,
+                 agents: int | str | None = None) -> Config:
     """The core config of a training run on I-80: ``preset`` (default per algo) with
     :data:`NGSIM_DEFAULTS`, then ``overrides`` (config fields, typed values).
 
     ``init_policy``: a policy checkpoint (BC) to start from, with :data:`BC_START_DEFAULTS`
-    (``overrides`` win over them).
+    (``overrides`` win over them). ``agents`` (``K`` or ``"all"``): train on the multi-agent env
+    (``NgsimI80Parallel-v0``), ``K`` of the training vehicles of each window (or all of them)
+    driven by the shared policy at once; ``steps`` and ``steps_per_iteration`` then count agent
+    steps. ``None``: the single-ego env.
     """
-    env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "ego_ids": [int(i) for i in ego_ids],
-                  "horizon": int(horizon), "background": background}
-    values = {"env_id": ENV_ID, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
+    ids = [int(i) for i in ego_ids]
+    if agents is None:
+        env_id = ENV_ID
+        env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "ego_ids": ids,
+                      "horizon": int(horizon), "background": background}
+    else:
+        check_agents(agents, ids)
+        env_id = PARALLEL_ENV_ID
+        env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "agents": agents, "agent_pool": ids,
+                      "horizon": int(horizon), "background": background}
+    values = {"env_id": env_id, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
               "vector_env": "async", **NGSIM_DEFAULTS, "expert_trajectories": expert_trajectories}
     if init_policy is not None:
         values.update(init_policy=str(Path(init_policy).resolve()), **BC_START_DEFAULTS)
     return Config.for_algo(algo, preset, **values).replace(**{**(overrides or {}), "env_kwargs": env_kwargs})
 
 
+def check_agents(agents, pool: list[int]) -> None:
+    """:class:`NgsimInputError` unless ``agents`` is ``"all"`` or a count of at most ``len(pool)``."""
+    if agents == "all":
+        return
+    if isinstance(agents, bool) or not isinstance(agents, int) or agents < 1:
+        raise NgsimInputError(f"--agents must be a positive number or 'all', got {agents!r}")
+    if agents > len(pool):
+        raise NgsimInputError(f"--agents {agents} is larger than the {len(pool)} training vehicles that can be "
+                              "agents")
+
+
 def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: bool = False,
-          force: bool = False, log: Callable[[str], None] = print, callbacks: Iterable[Callback] = ()
-          ) -> Trainer:
+          force: bool = False, log: Callable[[str], None] = print, callbacks: Iterable[Callback] = (),
+          ray_address: str | None = None) -> Trainer:
     """Run ``cfg`` to its step budget in ``run_dir`` (resumable) with :class:`Timing` and ``callbacks``;
-    returns the finished trainer."""
+    returns the finished trainer. ``ray_address``: sample on Ray actors there (``local``: a Ray
+    started here), one per env, each with its own SUMO."""
     kw = cfg.env_kwargs
     traj = load_trajectories(kw["trajectories"])
-    check_egos(traj, kw["ego_ids"], kw.get("horizon", 100))
+    multi = is_parallel_env(cfg.env_id)
+    check_egos(traj, kw["agent_pool"] if multi else kw["ego_ids"], kw.get("horizon", 100))
+    if ray_address:
+        check_ray_address(ray_address)
     if expert is not None:
         load_experts_for_env(expert, kw.get("n_beams", 20))
     timing = Timing()
-    trainer = (Trainer.resume(run_dir, cfg, expert, log=log) if resume else
-               Trainer.new(cfg, run_dir, expert, force=force, log=log))
+    trainer = (Trainer.resume(run_dir, cfg, expert, log=log, ray_address=ray_address) if resume else
+               Trainer.new(cfg, run_dir, expert, force=force, log=log, ray_address=ray_address))
     if cfg.init_policy and not resume:
         log(f"train: started from {cfg.init_policy}: observation statistics "
             f"{'updated' if cfg.update_obs_stats else 'kept fixed'}, {cfg.policy_warmup_iterations} iterations "
             f"before the first policy step, σ at least {list(cfg.init_std_floor or [])}")
-    log(f"train {run_dir}: {cfg.algo} on {len(kw['ego_ids'])} training vehicles, {cfg.num_envs} SUMO "
-        f"processes, {cfg.total_env_steps} env steps, background {kw.get('background', 'replay')}")
+    where = f"Ray actors at {ray_address}" if ray_address else "processes"
+    if multi:
+        log(f"train {run_dir}: {cfg.algo} on {len(kw['agent_pool'])} training vehicles, agents {kw['agents']} per "
+            f"window, {cfg.num_envs} SUMO {where}, {cfg.total_env_steps} agent steps, background "
+            f"{kw.get('background', 'replay')}")
+    else:
+        log(f"train {run_dir}: {cfg.algo} on {len(kw['ego_ids'])} training vehicles, {cfg.num_envs} SUMO "
+            f"{where}, {cfg.total_env_steps} env steps, background {kw.get('background', 'replay')}")
     trainer.train([timing, *callbacks])
     if timing.rows:
         frame = pd.DataFrame(timing.rows)
@@ -149,7 +190,8 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: b
         if old is not None:
             frame = pd.concat([old[old["iteration"] < frame["iteration"].min()], frame])
         write_text(path, frame.to_csv(index=False))
-        log(f"train: mean {frame['env_steps_per_s'].mean():.0f} env steps/s; of the wall time "
+        unit = "agent" if multi else "env"
+        log(f"train: mean {frame['env_steps_per_s'].mean():.0f} {unit} steps/s; of the wall time "
             f"{100 * frame['env_share'].mean():.1f}% in SUMO+features, {100 * frame['sampling_share'].mean():.1f}% "
             f"sampling in all (envs, policy inference, inter-process waits), "
             f"{100 * frame['learning_share'].mean():.1f}% learning, over {len(frame)} iterations")
