@@ -54,6 +54,9 @@ def test_sac_expert_trains_resumes_and_samples_in_the_core_format(tmp_path, caps
     assert "resumed" in out and "steps/s" in out and "mean-action return" in out
     metrics = pd.read_csv(run / "metrics.csv")
     assert metrics["env_steps"].tolist() == [200, 400] and metrics["eval_return"].notna().all()
+    best = load_checkpoint(run / "best.pt")  # the actor of the best evaluation, across the resume
+    assert best["eval_return"] == metrics["eval_return"].max()
+    assert best["env_steps"] == int(metrics.loc[metrics["eval_return"].idxmax(), "env_steps"])
     config = json.loads((run / "config.json").read_text())
     assert config["algo"] == "sac" and config["seed"] == 3 and config["total_env_steps"] == 400
     state = json.loads((run / "sb3" / "state.json").read_text())

@@ -12,6 +12,10 @@ A run directory holds
   :func:`ngsim_gail.core.policies.load_policy` with ``weights_only=True``), so ``ngsim-gail expert
   sample`` and the evaluations work on it unchanged; replaced atomically at every checkpoint and
   evaluation;
+* ``best.pt``: the same, of the actor at the evaluation with the highest mean-action return so far
+  (Stable-Baselines3's ``EvalCallback`` keeps its best model alike); SAC's evaluations swing by a few
+  hundred between neighbouring checkpoints, and an expert is best taken there (with an independent
+  estimate of its return from ``expert sample``, as the selection flatters its own evaluation);
 * ``sb3/``: the SAC state to resume from, in files that load without executing code:
   ``model_N.pt`` (``torch.save`` of plain state dicts, read with ``weights_only=True``: the policy with
   actor, critics and critic target, the three Adam optimisers, the entropy coefficient, the step,
@@ -382,13 +386,22 @@ class SACRun:
     def policy(self) -> TanhGaussianMLPPolicy:
         return core_policy_from_sac(self.model)
 
-    def save_policy(self) -> Path:
-        """The actor in the core's checkpoint format (what ``expert sample`` and ``load_policy`` read)."""
+    def save_policy(self, path: Path | None = None, **extra) -> Path:
+        """The actor in the core's checkpoint format (what ``expert sample`` and ``load_policy`` read),
+        at ``path`` (default ``checkpoint.pt``) with ``extra`` entries."""
         policy = self.policy()
-        return save_checkpoint(self.ckpt_path, {
+        return save_checkpoint(path or self.ckpt_path, {
             "config": self.cfg.to_dict(), "env_steps": self.env_steps, "wall_time_s": self.wall_time,
             "reference": self.reference, "policy_spec": policy.spec(), "policy": policy.state_dict(),
-            "trainer": f"stable-baselines3 {self.sb3_version} SAC"})
+            "trainer": f"stable-baselines3 {self.sb3_version} SAC", **extra})
+
+    def _best_eval_return(self) -> float:
+        """The highest mean-action return in ``metrics.csv`` so far (-inf before the first)."""
+        if not self.metrics_path.is_file():
+            return -math.inf
+        with open(self.metrics_path, newline="") as fh:
+            values = [float(r["eval_return"]) for r in csv.DictReader(fh) if r.get("eval_return")]
+        return max(values, default=-math.inf)
 
     def save_sb3(self) -> None:
         """The resume state under step-named files (``model_N.pt``: :func:`sac_state`;
@@ -423,6 +436,8 @@ class SACRun:
         mean, std = evaluate_policy_return(self.policy(), self.cfg.env_id, self.cfg.env_kwargs,
                                            self.cfg.eval_episodes)
         self.evaluations += 1
+        if mean > self._best_eval_return():
+            self.save_policy(self.run_dir / "best.pt", eval_return=mean, eval_return_std=std)
         ref = self.reference
         span = ref["solved_return"] - ref["random_return"]
         scaled = (mean - ref["random_return"]) / span if span and math.isfinite(span) else float("nan")
