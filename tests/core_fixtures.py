@@ -1,4 +1,5 @@
-"""Shared helpers for the learning-core tests: real CartPole experts, small configs, a NaN-reward env.
+"""Shared helpers for the learning-core tests: real CartPole experts, small configs, a NaN-reward env,
+a small multi-agent env (``Corridor``).
 
 Imported by ``tests/test_core_*.py`` (pytest puts ``tests/`` on ``sys.path``); the NaN env is reachable
 from a trainer as ``core_fixtures:CartPoleNaNReward-v0`` (Gymnasium's ``module:Id``).
@@ -12,10 +13,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+from pettingzoo import ParallelEnv
 
 from ngsim_gail.core.config import Config
 from ngsim_gail.core.expert_data import write_expert_data
-from ngsim_gail.core.rollout import run_episode
+from ngsim_gail.core.rollout import register_parallel_env, run_episode
 
 # Tiny nets: more threads than one per xdist worker only oversubscribe the 2 CI cores.
 torch.set_num_threads(1)
@@ -64,3 +66,62 @@ class CartPoleNaNReward(CartPoleEnv):
 
 if "CartPoleNaNReward-v0" not in gym.registry:
     gym.register("CartPoleNaNReward-v0", entry_point=CartPoleNaNReward, max_episode_steps=500)
+
+
+class Corridor(ParallelEnv):
+    """A small multi-agent env for the core's multi-agent sampler: agent ``i`` of ``n_agents`` enters at
+    step ``i`` (staggered), walks a corridor for ``3 + i`` steps (position += action, 1-D action in
+    [-1, 1]) and then leaves: odd agents ``terminated`` (they fall off its end), even ones ``truncated``.
+    Reward ``1 - (action - target)^2``; observation ``(position, agent index, steps left)``. The episode
+    ends when every agent has left. Reachable as ``core_fixtures:Corridor-v0`` (:func:`register_parallel_env`)."""
+
+    metadata = {"name": "Corridor-v0"}
+
+    def __init__(self, n_agents: int = 4, target: float = 0.5):
+        self.n_agents, self.target = int(n_agents), float(target)
+        self.possible_agents = [f"a{i}" for i in range(self.n_agents)]
+        self._obs_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
+        self._act_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.agents: list[str] = []
+
+    def observation_space(self, agent):
+        return self._obs_space
+
+    def action_space(self, agent):
+        return self._act_space
+
+    def _obs(self, i: int) -> np.ndarray:
+        return np.array([self.pos[i], i, self.left[i]], np.float32)
+
+    def reset(self, seed=None, options=None):
+        self.rng = np.random.default_rng(seed)
+        self.k = 0
+        self.pos = self.rng.normal(0.0, 1.0, self.n_agents)
+        self.left = np.array([3 + i for i in range(self.n_agents)])
+        self.agents = ["a0"]
+        return {"a0": self._obs(0)}, {"a0": {"step": 0}}
+
+    def step(self, actions):
+        assert set(actions) == set(self.agents), (sorted(actions), self.agents)
+        self.k += 1
+        obs, rew, term, trunc, infos = {}, {}, {}, {}, {}
+        for name in self.agents:
+            i = int(name[1:])
+            a = float(np.asarray(actions[name]).reshape(-1)[0])
+            self.pos[i] += a
+            self.left[i] -= 1
+            obs[name], rew[name] = self._obs(i), 1.0 - (a - self.target) ** 2
+            done = self.left[i] == 0
+            term[name], trunc[name] = done and i % 2 == 1, done and i % 2 == 0
+            infos[name] = {"step": self.k, "agent": i}
+        still = [n for n in self.agents if not (term[n] or trunc[n])]
+        new = [f"a{self.k}"] if self.k < self.n_agents else []
+        for name in new:
+            i = int(name[1:])
+            obs[name], rew[name], term[name], trunc[name] = self._obs(i), 0.0, False, False
+            infos[name] = {"step": self.k, "agent": i}
+        self.agents = still + new
+        return obs, rew, term, trunc, infos
+
+
+register_parallel_env("Corridor-v0", "core_fixtures:Corridor")

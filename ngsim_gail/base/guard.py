@@ -94,6 +94,16 @@ positive_float = _number(float, lambda v: 0.0 < v < float("inf"), "a finite numb
 fraction = _number(float, lambda v: 0.0 < v < 1.0, "a number in (0, 1)")
 
 
+def agents_count(text: str) -> int | str:
+    """``--agents``: ``all`` or a positive count."""
+    if text == "all":
+        return text
+    try:
+        return positive_int(text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive number or 'all', got {text!r}") from exc
+
+
 def sizes(text: str) -> tuple[int, ...]:
     """argparse type: comma-separated integers >= 1, e.g. layer sizes ``100,100``."""
     parts = [p.strip() for p in text.split(",")]

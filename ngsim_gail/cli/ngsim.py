@@ -16,19 +16,9 @@ from __future__ import annotations
 
 import argparse
 
-from ngsim_gail.base.guard import file_name, fraction, positive_int, seed, sizes
+from ngsim_gail.base.guard import agents_count, file_name, fraction, positive_int, seed, sizes
 from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
-
-
-def agents_count(text: str) -> int | str:
-    """``--agents``: ``all`` or a positive count."""
-    if text == "all":
-        return text
-    try:
-        return positive_int(text)
-    except argparse.ArgumentTypeError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive number or 'all', got {text!r}") from exc
 
 
 def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:

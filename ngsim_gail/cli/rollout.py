@@ -2,6 +2,12 @@
 
     ngsim-gail rollout --trajectories trajectories-0400-0415.parquet --ego 1234 \\
         --driver expert|sumo|CHECKPOINT --fcd-output runs/rollout/fcd.xml --seed 0
+    ngsim-gail rollout --trajectories trajectories-0400-0415.parquet --agents 50|all \\
+        --driver expert|CHECKPOINT --fcd-output runs/rollout/fcd.xml --seed 0
+
+With ``--agents`` the vehicles of one window (``--t-start``, or drawn with ``--seed``) are all
+driven at once (``NgsimI80Parallel-v0``); the FCD file holds them with vehicle type ``agent`` and
+the background with SUMO's default type.
 
 The FCD format follows the extension (.xml, .csv, .parquet). Next to it, ``<fcd>.rollout.json``
 records the full configuration and the episode's outcome. Existing outputs are kept unless
@@ -14,11 +20,13 @@ import argparse
 import os
 from pathlib import Path
 
-from ngsim_gail.base.guard import positive_int, seed
+from ngsim_gail.base.errors import BadInputError
+from ngsim_gail.base.guard import agents_count, positive_int, seed
 from ngsim_gail.base.outputs import refuse_existing, write_json
 from ngsim_gail.core.checkpoint import CheckpointError
 from ngsim_gail.envs.env import NgsimI80Env
-from ngsim_gail.envs.episode import Driver, drive_episode
+from ngsim_gail.envs.episode import Driver, drive_episode, drive_parallel_episode
+from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
 
 
 def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: bool = True) -> Driver:
@@ -32,7 +40,9 @@ def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: 
     from ngsim_gail.core.policies import load_policy  # torch only when a checkpoint drives
 
     policy = load_policy(checkpoint)
-    n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
+    obs_space, act_space = ((env.observation_space, env.action_space) if isinstance(env, NgsimI80Env) else
+                            (env.observation_space(None), env.action_space(None)))
+    n_obs, n_act = obs_space.shape[0], act_space.shape[0]
     if policy.obs_dim != n_obs or getattr(policy, "act_dim", None) != n_act:
         raise CheckpointError(f"--driver {checkpoint}: the policy maps {policy.obs_dim} observations to "
                               f"{getattr(policy, 'act_dim', '?')} actions; this env has {n_obs} and {n_act}")
@@ -61,11 +71,33 @@ class RolloutRunner:
         self.env.close()  # SUMO finishes the FCD file
 
 
+class ParallelRolloutRunner(RolloutRunner):
+    """:class:`RolloutRunner` for one window of the multi-agent env (``--agents``)."""
+
+    def __init__(self, trajectories: str, horizon: int, driver: str, background: str, fcd_output: str,
+                 deterministic: bool, agents):
+        if driver == "sumo":
+            raise BadInputError("--driver sumo drives one ego; with --agents use 'expert' or a policy checkpoint")
+        env_driver = "expert" if driver == "expert" else "policy"
+        self.env = NgsimI80ParallelEnv(trajectories, agents=agents, horizon=horizon, driver=env_driver,
+                                       background=background, fcd_output=fcd_output)
+        try:
+            self.policy = None if env_driver != "policy" else load_policy_driver(driver, self.env, deterministic)
+        except BaseException:
+            self.env.close()
+            raise
+
+    def __call__(self, seed: int, ego_id: int | None, t_start_s: float | None) -> dict:
+        return drive_parallel_episode(self.env, self.policy, seed, t_start_s=t_start_s)
+
+
 def _cmd_rollout(args: argparse.Namespace) -> int:
     from ngsim_gail.base.errors import RunFailedError
     from ngsim_gail.envs.sumo import remove_partial_fcd
     from ngsim_gail.ngsim.worker import Worker, run_retried
 
+    if args.agents is None and args.ego is None and not args.random:
+        raise BadInputError("give --ego ID, --random or --agents K|all")
     fcd = Path(args.fcd_output)
     record = fcd.with_name(fcd.name + ".rollout.json")
     refuse_existing([fcd, record], args.force)
@@ -73,8 +105,9 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     partial = fcd.with_name(f".{fcd.stem}.rollout-{os.getpid()}{fcd.suffix}")
     summary = None
     try:
-        with Worker(RolloutRunner, str(args.trajectories), args.horizon, args.driver, args.background,
-                    str(partial), not args.stochastic) as worker:
+        runner, extra = (RolloutRunner, ()) if args.agents is None else (ParallelRolloutRunner, (args.agents,))
+        with Worker(runner, str(args.trajectories), args.horizon, args.driver, args.background,
+                    str(partial), not args.stochastic, *extra) as worker:
             summary, deaths = run_retried(worker, args.seed, None if args.random else args.ego, args.t_start,
                                           what=f"the rollout of {args.trajectories}",
                                           after_death=lambda died: remove_partial_fcd(partial.parent, died.pid))
@@ -88,9 +121,15 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
               if k not in ("func", "command_prog")}
     write_json(record, {"config": config, "summary": summary, "fcd_output": str(fcd)})
-    print(f"rollout: ego {summary['ego_id']} from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
-          f"ended by {summary['end']}, {summary['background_vehicles']} background vehicles, "
-          f"final position error {summary['final_position_error_m']:.2f} m -> {fcd}")
+    if args.agents is None:
+        print(f"rollout: ego {summary['ego_id']} from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
+              f"ended by {summary['end']}, {summary['background_vehicles']} background vehicles, "
+              f"final position error {summary['final_position_error_m']:.2f} m -> {fcd}")
+    else:
+        print(f"rollout: {summary['agents']} agents from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
+              f"{summary['agent_steps']} agent steps, ended by {summary['ended_by']}, "
+              f"{summary['background_vehicles']} background vehicles, mean final position error "
+              f"{summary['final_position_error_m']:.2f} m -> {fcd}")
     return 0
 
 
@@ -99,9 +138,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("rollout", help="drive one I-80 scene in SUMO and write its FCD output",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--trajectories", required=True, help="cleaned-trajectory Parquet file")
-    who = p.add_mutually_exclusive_group(required=True)
+    who = p.add_mutually_exclusive_group()
     who.add_argument("--ego", type=int, help="vehicle_id of the ego")
     who.add_argument("--random", action="store_true", help="draw the ego (with --seed) among those that fit")
+    who.add_argument("--agents", type=agents_count, help="drive K (drawn with --seed) or all vehicles of a window "
+                                                         "at once (the multi-agent env)")
     p.add_argument("--driver", required=True,
                    help="'expert' (the recording), 'sumo' (SUMO's own models) or a policy checkpoint path")
     p.add_argument("--fcd-output", required=True, help="FCD file to write (.xml, .csv or .parquet)")

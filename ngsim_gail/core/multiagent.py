@@ -228,7 +228,8 @@ class RayWorkers:
         import ray
 
         self._ray = ray
-        if not ray.is_initialized():
+        self._owns_ray = not ray.is_initialized()  # then close() shuts down what this started
+        if self._owns_ray:
             if address == "local":
                 ray.init(num_cpus=num_envs, include_dashboard=False, log_to_driver=False)
             else:
@@ -253,6 +254,8 @@ class RayWorkers:
     def close(self, terminate: bool = False) -> None:
         for a in self.actors:
             self._ray.kill(a)
+        if self._owns_ray:
+            self._ray.shutdown()
 
 
 def make_agent_workers(env_id: str, num_envs: int, kind: str = "async", env_kwargs: dict | None = None,

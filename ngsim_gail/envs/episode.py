@@ -1,4 +1,4 @@
-"""One episode of the env driven by a function ``obs -> action``, summarised."""
+"""One episode of the env (single ego or many agents) driven by a function ``obs -> action``, summarised."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .env import NgsimI80Env
+from .parallel import NgsimI80ParallelEnv
 
 Driver = Callable[[np.ndarray], np.ndarray]
 """Maps an observation to an action (accel_mps2, turn_rate_radps); any callable can drive."""
@@ -33,3 +34,36 @@ def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: in
             "background_vehicles": env.scene.n_background,
             "final_position_error_m": float(position_error[-1]),
             "mean_position_error_m": float(np.mean(position_error))}
+
+
+def drive_parallel_episode(env: NgsimI80ParallelEnv, driver: Driver | None, seed: int,
+                           t_start_s: float | None = None) -> dict:
+    """Run one episode of the multi-agent env; ``driver`` maps a batch of observations (agents,
+    features) to a batch of actions (None for the expert driver, whose actions the env ignores;
+    actions are clipped to the action space). Returns the summary: agents, start time (s), steps,
+    agent steps, how the agents' episodes ended, the env's event counts, background vehicles and
+    the agents' mean final and mean position error against their recordings (m)."""
+    obs, _ = env.reset(seed=seed, options={"t_start_s": t_start_s} if t_start_s is not None else None)
+    space = env.action_space(env.agents[0]) if env.agents else None
+    steps = agent_steps = 0
+    ended: dict[str, int] = {}
+    errors: dict[str, list[float]] = {}
+    while env.agents:
+        names = list(env.agents)
+        if driver is None:
+            actions = np.zeros((len(names), 2), dtype=np.float32)
+        else:
+            actions = np.clip(np.asarray(driver(np.stack([obs[n] for n in names])), dtype=np.float32),
+                              space.low, space.high)
+        obs, _, terminated, truncated, infos = env.step(dict(zip(names, actions)))
+        steps += 1
+        agent_steps += len(names)
+        for n in names:
+            errors.setdefault(n, []).append(infos[n]["position_error_m"])
+            if terminated[n] or truncated[n]:
+                ended[infos[n]["ended_by"]] = ended.get(infos[n]["ended_by"], 0) + 1
+    scene = env.scene
+    return {"agents": len(scene.agents), "t0_s": round(scene.t0_s, 3), "steps": steps, "agent_steps": agent_steps,
+            "ended_by": ended, "events": dict(env.event_counts), "background_vehicles": scene.n_background,
+            "final_position_error_m": float(np.mean([e[-1] for e in errors.values()])) if errors else float("nan"),
+            "mean_position_error_m": float(np.mean([np.mean(e) for e in errors.values()])) if errors else float("nan")}

@@ -34,7 +34,9 @@ def read_fcd(path: str | Path) -> pd.DataFrame:
 
     Columns: ``time_s``, ``vehicle_id`` (str), ``x_m``, ``y_m`` (front-bumper centre, network
     frame), ``angle_deg`` (SUMO navigational), ``heading_rad`` (CCW from +x), ``speed_mps``,
-    ``lane_id`` (SUMO lane), ``vehicle_type`` and, when SUMO wrote it, ``accel_mps2``.
+    ``lane_id`` (SUMO lane), ``vehicle_type`` (the type the vehicle was added with: ``agent`` for
+    the multi-agent env's agents; SUMO's suffix ``@ID`` of a vehicle's own copy of its type is
+    dropped) and, when SUMO wrote it, ``accel_mps2``.
     """
     path = Path(path)
     if not path.is_file():
@@ -59,6 +61,8 @@ def read_fcd(path: str | Path) -> pd.DataFrame:
     if "accel_mps2" in frame.columns and frame["accel_mps2"].isna().all():
         frame = frame.drop(columns="accel_mps2")
     frame["vehicle_id"] = frame["vehicle_id"].astype(str)
+    if "vehicle_type" in frame.columns:  # a vehicle resized by the env runs on SUMO's own copy "TYPE@ID"
+        frame["vehicle_type"] = frame["vehicle_type"].astype(str).str.split("@").str[0]
     frame["heading_rad"] = net.sumo_angle_to_heading(frame["angle_deg"].to_numpy(float))
     frame = frame.sort_values(["time_s", "vehicle_id"], kind="stable").reset_index(drop=True)
     frame["time_s"] = np.round(frame["time_s"], 3)

@@ -7,7 +7,9 @@ Episode
 its agents (:func:`~ngsim_gail.envs.multiscene.choose_agents`: ``"all"`` vehicles that can be
 agents, ``K`` drawn with the seed, or a list of vehicle ids), reloads SUMO at the window's start and
 inserts the vehicles recorded at its first frame. Agent names are the vehicles' ids as strings, which
-are also their SUMO ids (so FCD rows name them); their SUMO vehicle type is :data:`AGENT_TYPE`.
+are also their SUMO ids (so FCD rows name them); they are added with the SUMO vehicle type
+:data:`AGENT_TYPE` (resized, each runs on SUMO's own copy ``agent@ID``, which
+:func:`~ngsim_gail.envs.fcd.read_fcd` reads as ``agent``).
 
 Each ``step(actions)`` takes one action per live agent (``(accel_mps2, turn_rate_radps)``, the
 single-ego env's kinematic model; with ``driver="expert"`` the agents follow their recordings and
@@ -364,13 +366,16 @@ class NgsimI80ParallelEnv(ParallelEnv):
                 raise SceneError(f"{traj.name}: agent id {absent[0]} is absent from the data")
             starts = [int(traj.first_frame.loc[ids].min())]
         else:
-            # a few tries at a window holding K possible agents
+            # a few tries at a window holding some (K) possible agents
             starts = rng.integers(first, max(first, last - self.horizon) + 1, size=20).tolist()
         for n_try, start in enumerate(starts):
             cands = window_candidates(traj, self.lanes, start, self.horizon, self.agent_pool)
             where = f"{traj.name}, window t=[{traj.time_of(start):.1f}, {traj.time_of(start + self.horizon):.1f}] s"
-            if isinstance(spec, (int, np.integer)) and int(spec) > cands.size and n_try < len(starts) - 1:
+            short = cands.size == 0 or (isinstance(spec, (int, np.integer)) and int(spec) > cands.size)
+            if short and n_try < len(starts) - 1:
                 continue
+            if self.agent_pool is not None:
+                where += f" (agents drawn from the {len(self.agent_pool)} vehicles of agent_pool)"
             return start, choose_agents(cands, spec, rng, where)
         raise AssertionError("unreachable")
 
