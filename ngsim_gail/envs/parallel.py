@@ -65,6 +65,7 @@ ON_EVENT = ("remove", "replay")
 
 PENDING, LIVE, REPLAYED, GONE = range(4)
 """An agent's state: not entered yet, driven, handed back to its recording, out of the simulation."""
+_NONE = np.empty(0, dtype=np.int64)
 
 
 class AgentDriver(ABC):
@@ -252,6 +253,9 @@ class NgsimI80ParallelEnv(ParallelEnv):
         self._pose = np.full((4, n), np.nan)         # x, y, heading, speed (front bumper, m, rad, m/s)
         self._action = np.zeros((n, 2))
         self._segment = np.zeros(n, dtype=np.int64)
+        order = np.argsort(scene.agents.entry, kind="stable")
+        steps, first = np.unique(scene.agents.entry[order], return_index=True)
+        self._entries = dict(zip(steps.tolist(), np.split(order, first[1:])))  # step -> agents entering then
         self._k, self._count = 0, 0
         self._arrived: set[str] = set()
         self._to_remove: list[int] = []
@@ -286,7 +290,7 @@ class NgsimI80ParallelEnv(ParallelEnv):
             entered = self._advance(k)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
-        obs, infos = self._observe(k, np.union1d(live, entered))
+        obs, infos = self._observe(k, np.concatenate([live, entered]) if entered.size else live)
         rewards = {}
         terminated, truncated = {}, {}
         fi = self.feature_index["flags"]
@@ -394,24 +398,29 @@ class NgsimI80ParallelEnv(ParallelEnv):
         self._to_remove = []
         # agents first, as the single ego is added before the background: SUMO draws each
         # vehicle's random parameters in insertion order
-        entered = np.flatnonzero((self._status == PENDING) & (a.entry == k))
+        entered = self._entries.get(k, _NONE)
         for i in entered.tolist():
             self._insert(i, k)
         expected = self._count - removed + self.background.step(scene, k)
-        self._status[entered] = LIVE
-        self._pose[:, entered] = [a.x[entered, k], a.y[entered, k], a.heading[entered, k], a.speed[entered, k]]
-        self._action[entered] = 0.0
+        if entered.size:
+            self._status[entered] = LIVE
+            self._pose[:, entered] = self._poses_at(k, entered)
+            self._action[entered] = 0.0
         replayed = np.flatnonzero(self._status == REPLAYED)
-        done = replayed[a.exit[replayed] < k]        # their recording is over
-        for i in done.tolist():
-            if a.ids[i] not in self._arrived:
-                v.remove(a.ids[i])
-                expected -= 1
-        self._status[done] = GONE
-        replayed = np.flatnonzero(self._status == REPLAYED)
+        if replayed.size:
+            done = replayed[a.exit[replayed] < k]        # their recording is over
+            for i in done.tolist():
+                if a.ids[i] not in self._arrived:
+                    v.remove(a.ids[i])
+                    expected -= 1
+            self._status[done] = GONE
+            replayed = np.flatnonzero(self._status == REPLAYED)
         live = np.flatnonzero(self._status == LIVE)
-        idx = np.concatenate([live, replayed])
-        pose = np.concatenate([self._pose[:, live], self._poses_at(k, replayed)], axis=1)
+        if replayed.size:
+            idx = np.concatenate([live, replayed])
+            pose = np.concatenate([self._pose[:, live], self._poses_at(k, replayed)], axis=1)
+        else:
+            idx, pose = live, self._pose[:, live]
         sumo_x, sumo_y = self.lanes.onto_road(pose[0], pose[1])
         angles = net.heading_to_sumo_angle(pose[2])
         for i, x, y, ang in zip(idx.tolist(), np.atleast_1d(sumo_x).tolist(), np.atleast_1d(sumo_y).tolist(),
@@ -493,44 +502,50 @@ class NgsimI80ParallelEnv(ParallelEnv):
         if idx.size == 0:
             return {}, {}
         bg = self.background.state_many(scene, k)
-        present = np.flatnonzero((self._status == LIVE) | (self._status == REPLAYED) | np.isin(
-            np.arange(len(a)), idx))
-        pose = self._pose[:, present].copy()
-        rep = self._status[present] == REPLAYED
-        pose[:, rep] = self._poses_at(k, present[rep])
-        acx, acy = geometry.box_centres(pose[0], pose[1], pose[2], a.length[present])
-        others = Rectangles(np.concatenate([bg.cx, acx]), np.concatenate([bg.cy, acy]),
-                            np.concatenate([bg.heading, pose[2]]), np.concatenate([bg.length, a.length[present]]),
-                            np.concatenate([bg.width, a.width[present]]),
-                            np.concatenate([bg.vx, pose[3] * np.cos(pose[2])]),
-                            np.concatenate([bg.vy, pose[3] * np.sin(pose[2])]))
-        own = len(bg.cx) + np.searchsorted(present, idx)
+        mask = (self._status == LIVE) | (self._status == REPLAYED)
+        mask[idx] = True
+        present = np.flatnonzero(mask)
+        if present.size == 1:  # the one agent sees the background only (no copy of its arrays)
+            others, own = Rectangles(*bg[:7]), None
+        else:
+            pose = self._pose[:, present]
+            rep = self._status[present] == REPLAYED
+            if rep.any():
+                pose = pose.copy()
+                pose[:, rep] = self._poses_at(k, present[rep])
+            acx, acy = geometry.box_centres(pose[0], pose[1], pose[2], a.length[present])
+            others = Rectangles(np.concatenate([bg.cx, acx]), np.concatenate([bg.cy, acy]),
+                                np.concatenate([bg.heading, pose[2]]), np.concatenate([bg.length, a.length[present]]),
+                                np.concatenate([bg.width, a.width[present]]),
+                                np.concatenate([bg.vx, pose[3] * np.cos(pose[2])]),
+                                np.concatenate([bg.vy, pose[3] * np.sin(pose[2])]))
+            own = len(bg.cx) + np.searchsorted(present, idx)
         gone = np.array([a.ids[i] in self._arrived for i in idx.tolist()], dtype=bool)
         segments = self._segment[idx]
         p = self._pose[:, idx]
         seen = observe(self.lanes, p[0], p[1], p[2], p[3], a.length[idx], a.width[idx], others, own, gone,
                        self.beam_rel, self.max_range_m, self.feature_index, segments)
         self._segment[idx] = segments
-        names = [str(i) for i in bg.ids] + [a.ids[i] for i in present.tolist()]
+        n_bg = len(bg.ids)
         obs, infos = {}, {}
         t = scene.time_of(k)
-        for j, i in enumerate(idx.tolist()):
+        rec_x, rec_y = a.x[idx, k], a.y[idx, k]
+        error = np.hypot(p[0] - rec_x, p[1] - rec_y)
+        columns = zip(idx.tolist(), p[0].tolist(), p[1].tolist(), p[2].tolist(), p[3].tolist(), rec_x.tolist(),
+                      rec_y.tolist(), a.heading[idx, k].tolist(), a.speed[idx, k].tolist(), error.tolist(),
+                      seen.lane_id.tolist(), seen.lane_offset_m.tolist(), seen.leader_gap_m.tolist(),
+                      seen.leader.tolist(), seen.collision.tolist(), seen.offroad.tolist(), seen.reversing.tolist())
+        for j, (i, x, y, h, v, rx, ry, rh, rv, err, lane, off, gap, lead, coll, offroad, rev) in enumerate(columns):
             name = a.ids[i]
             obs[name] = seen.obs[j]
-            rec = (float(a.x[i, k]), float(a.y[i, k]))
-            x, y = float(p[0, j]), float(p[1, j])
-            lead = int(seen.leader[j])
             infos[name] = {
                 "time_s": t, "step": k, "ego_id": int(a.vehicle_ids[i]),
-                "ego_x_m": x, "ego_y_m": y, "ego_heading_rad": float(p[2, j]), "ego_speed_mps": float(p[3, j]),
-                "recorded_x_m": rec[0], "recorded_y_m": rec[1],
-                "recorded_heading_rad": float(a.heading[i, k]), "recorded_speed_mps": float(a.speed[i, k]),
-                "position_error_m": float(np.hypot(x - rec[0], y - rec[1])),
-                "lane_id": int(seen.lane_id[j]), "lane_offset_m": float(seen.lane_offset_m[j]),
-                "leader_gap_m": float(seen.leader_gap_m[j]), "leader_id": int(names[lead]) if lead >= 0 else 0,
+                "ego_x_m": x, "ego_y_m": y, "ego_heading_rad": h, "ego_speed_mps": v,
+                "recorded_x_m": rx, "recorded_y_m": ry, "recorded_heading_rad": rh, "recorded_speed_mps": rv,
+                "position_error_m": err, "lane_id": lane, "lane_offset_m": off, "leader_gap_m": gap,
+                "leader_id": 0 if lead < 0 else int(bg.ids[lead] if lead < n_bg else a.ids[present[lead - n_bg]]),
                 "ego_action": self._action[i].copy(), "expert_action": a.actions[i, k].copy(),
-                "collision": bool(seen.collision[j]), "offroad": bool(seen.offroad[j]),
-                "reversing": bool(seen.reversing[j]), "ended_by": None, "handed_back": False,
+                "collision": coll, "offroad": offroad, "reversing": rev, "ended_by": None, "handed_back": False,
             }
         return obs, infos
 

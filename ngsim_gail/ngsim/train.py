@@ -162,7 +162,12 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: b
     kw = cfg.env_kwargs
     traj = load_trajectories(kw["trajectories"])
     multi = is_parallel_env(cfg.env_id)
-    check_egos(traj, kw["agent_pool"] if multi else kw["ego_ids"], kw.get("horizon", 100))
+    if multi:  # any recorded vehicle may be an agent of the windows in which it can be one
+        absent = sorted(set(kw["agent_pool"]) - set(traj.first_frame.index.tolist()))
+        if absent:
+            raise NgsimInputError(f"{traj.name}: training vehicle id(s) {absent[:5]} absent from the data")
+    else:
+        check_egos(traj, kw["ego_ids"], kw.get("horizon", 100))
     if ray_address:
         check_ray_address(ray_address)
     if expert is not None:
