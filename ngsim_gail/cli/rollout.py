@@ -54,15 +54,17 @@ class RolloutRunner:
     a segmentation fault in SUMO ends the worker, not the command."""
 
     def __init__(self, trajectories: str, horizon: int, driver: str, background: str, fcd_output: str,
-                 deterministic: bool):
+                 deterministic: bool, *env_args):
         env_driver = driver if driver in ("expert", "sumo") else "policy"
-        self.env = NgsimI80Env(trajectories, horizon=horizon, driver=env_driver, background=background,
-                               fcd_output=fcd_output)
+        self.env = self._make_env(trajectories, horizon, env_driver, background, fcd_output, *env_args)
         try:
             self.policy = None if env_driver != "policy" else load_policy_driver(driver, self.env, deterministic)
         except BaseException:
             self.env.close()
             raise
+
+    def _make_env(self, trajectories, horizon, driver, background, fcd_output):
+        return NgsimI80Env(trajectories, horizon=horizon, driver=driver, background=background, fcd_output=fcd_output)
 
     def __call__(self, seed: int, ego_id: int | None, t_start_s: float | None) -> dict:
         return drive_episode(self.env, self.policy, seed, ego_id=ego_id, t_start_s=t_start_s)
@@ -72,20 +74,13 @@ class RolloutRunner:
 
 
 class ParallelRolloutRunner(RolloutRunner):
-    """:class:`RolloutRunner` for one window of the multi-agent env (``--agents``)."""
+    """:class:`RolloutRunner` for one window of the multi-agent env (``--agents``; its extra argument)."""
 
-    def __init__(self, trajectories: str, horizon: int, driver: str, background: str, fcd_output: str,
-                 deterministic: bool, agents):
+    def _make_env(self, trajectories, horizon, driver, background, fcd_output, agents):
         if driver == "sumo":
             raise BadInputError("--driver sumo drives one ego; with --agents use 'expert' or a policy checkpoint")
-        env_driver = "expert" if driver == "expert" else "policy"
-        self.env = NgsimI80ParallelEnv(trajectories, agents=agents, horizon=horizon, driver=env_driver,
-                                       background=background, fcd_output=fcd_output)
-        try:
-            self.policy = None if env_driver != "policy" else load_policy_driver(driver, self.env, deterministic)
-        except BaseException:
-            self.env.close()
-            raise
+        return NgsimI80ParallelEnv(trajectories, agents=agents, horizon=horizon, driver=driver,
+                                   background=background, fcd_output=fcd_output)
 
     def __call__(self, seed: int, ego_id: int | None, t_start_s: float | None) -> dict:
         return drive_parallel_episode(self.env, self.policy, seed, t_start_s=t_start_s)

@@ -41,17 +41,16 @@ from ngsim_gail.base.schema import FRAME_S
 from . import geometry, kinematics
 from .backgrounds import Background, make_background
 from .drivers import EGO, Driver, EgoState, make_driver
-from .features import FEATURE_NAMES, feature_index, feature_names
-from .lanes import lane_map
-from .observation import Rectangles, observation_space, observe
+from .features import FEATURE_NAMES, feature_names
+from .observation import Rectangles, observe
 from .replay import SimulationError, add_routes
-from .scene import MAX_OFFROAD_M, Scene, Trajectories, check_egos, make_scene
-from .sumo import SumoSession
+from .scene import Scene, check_egos, make_scene
+from .setup import I80Setup
 
 __all__ = ["EGO", "FEATURE_NAMES", "NgsimI80Env", "feature_names"]
 
 
-class NgsimI80Env(gym.Env):
+class NgsimI80Env(I80Setup, gym.Env):
     """Gymnasium environment of the ego vehicle in replayed NGSIM I-80 traffic.
 
     Parameters
@@ -109,33 +108,14 @@ class NgsimI80Env(gym.Env):
                  turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
                  terminate_on_flags: bool = True, ego_ids=None):
         self.driver, self.background = make_driver(driver), make_background(background)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if int(horizon) < 1:
-            raise ValueError(f"horizon must be at least 1 step, got {horizon}")
-        self.traj = trajectories if isinstance(trajectories, Trajectories) else Trajectories(trajectories)
-        self.ego_id, self.t_start_s, self.horizon = ego_id, t_start_s, int(horizon)
-        self.n_beams, self.max_range_m = int(n_beams), float(max_range_m)
-        self.fcd_output = None if fcd_output is None else str(fcd_output)
-        self.render_mode = render_mode
-        self.net_file = str(net_file)
-        self.sumo_options = list(sumo_options or [])
-        self.terminate_on_flags = bool(terminate_on_flags)
-        self.lanes = lane_map(self.net_file)
-        self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
-        self.lanes.onto_road(0.0, 0.0)
+        self._setup(trajectories, horizon, n_beams, max_range_m, fcd_output, render_mode, net_file, sumo_options,
+                    accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags)
+        self.ego_id, self.t_start_s = ego_id, t_start_s
         start = None if t_start_s is None else self.traj.frame_at(float(t_start_s))
         self.ego_ids = None if ego_ids is None else np.asarray(
             check_egos(self.traj, self.lanes, ego_ids, self.horizon, start), dtype=np.int64)
-        self.beam_rel = geometry.beam_angles(self.n_beams)
-        self.action_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
-        self._action_bounds = (self.action_space.low.tolist(), self.action_space.high.tolist())
-        self.feature_index = feature_index(self.n_beams)
-        self.observation_space = observation_space(self.feature_index, self.max_range_m)
-        self._sumo = SumoSession()
+        self.action_space, self.observation_space = self._act_space, self._obs_space
         self._scene: Scene | None = None
-        self._ready = False   # an episode is running and may be stepped
-        self._episode = -1
 
     @property
     def scene(self) -> Scene | None:
@@ -153,10 +133,7 @@ class NgsimI80Env(gym.Env):
         scene = make_scene(self.traj, self.lanes, self.horizon, self.np_random, ego_id=ego_id,
                            t_start_s=options.get("t_start_s", self.t_start_s))
         self._scene = scene
-        self._episode += 1
-        fcd = None
-        if self.fcd_output is not None:
-            fcd = self.fcd_output.format(episode=self._episode) if "{episode}" in self.fcd_output else self.fcd_output
+        fcd = self._next_fcd_path()
         # SUMO stamps FCD rows with the time at which a step began, so beginning at t0 labels the
         # insertion step's poses t0: FCD time equals the data's time_s.
         self._sumo.load(scene.t0_s, seed=int(self.np_random.integers(2**31 - 1)),

@@ -49,13 +49,11 @@ from ngsim_gail.base.schema import FRAME_S
 
 from . import geometry, kinematics
 from .backgrounds import Background, make_background
-from .features import feature_index
-from .lanes import lane_map
 from .multiscene import MultiScene, choose_agents, make_multi_scene, window_candidates
-from .observation import Rectangles, observation_space, observe
+from .observation import Rectangles, observe
 from .replay import SimulationError, add_routes
-from .scene import MAX_OFFROAD_M, SceneError, Trajectories
-from .sumo import SumoSession
+from .scene import SceneError
+from .setup import I80Setup
 
 AGENT_TYPE = "agent"
 """SUMO vehicle type of the agents (a copy of SUMO's default type, coloured red)."""
@@ -124,7 +122,7 @@ def check_agents_spec(agents) -> None:
         raise SceneError(f"agents must be at least 1, got {agents}")
 
 
-class NgsimI80ParallelEnv(ParallelEnv):
+class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
     """PettingZoo parallel env of many policy-driven vehicles in replayed NGSIM I-80 traffic.
 
     Parameters
@@ -168,25 +166,12 @@ class NgsimI80ParallelEnv(ParallelEnv):
                  turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
                  terminate_on_flags: bool = True):
         self.driver, self.background = make_agent_driver(driver), make_background(background)
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if int(horizon) < 1:
-            raise ValueError(f"horizon must be at least 1 step, got {horizon}")
         if on_event not in ON_EVENT:
             raise ValueError(f"on_event must be one of {ON_EVENT}, got {on_event!r}")
         check_agents_spec(agents)
-        self.traj = trajectories if isinstance(trajectories, Trajectories) else Trajectories(trajectories)
-        self.agent_spec = agents
-        self.horizon, self.t_start_s, self.on_event = int(horizon), t_start_s, on_event
-        self.n_beams, self.max_range_m = int(n_beams), float(max_range_m)
-        self.fcd_output = None if fcd_output is None else str(fcd_output)
-        self.render_mode = render_mode
-        self.net_file = str(net_file)
-        self.sumo_options = list(sumo_options or [])
-        self.terminate_on_flags = bool(terminate_on_flags)
-        self.lanes = lane_map(self.net_file)
-        self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
-        self.lanes.onto_road(0.0, 0.0)
+        self._setup(trajectories, horizon, n_beams, max_range_m, fcd_output, render_mode, net_file, sumo_options,
+                    accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags)
+        self.agent_spec, self.t_start_s, self.on_event = agents, t_start_s, on_event
         known = self.traj.first_frame.index.to_numpy()
         if agent_pool is None:
             self.agent_pool = None
@@ -201,15 +186,7 @@ class NgsimI80ParallelEnv(ParallelEnv):
         if isinstance(agents, (int, np.integer)) and int(agents) > len(pool):
             raise SceneError(f"{self.traj.name}: agents={int(agents)} is larger than the {len(pool)} vehicles "
                              "that could be agents")
-        self.beam_rel = geometry.beam_angles(self.n_beams)
-        self.feature_index = feature_index(self.n_beams)
-        self._obs_space = observation_space(self.feature_index, self.max_range_m)
-        self._act_space = kinematics.action_space(accel_bounds_mps2, turn_rate_bounds_radps)
-        self._action_bounds = (self._act_space.low.tolist(), self._act_space.high.tolist())
-        self._sumo = SumoSession()
         self._scene: MultiScene | None = None
-        self._ready = False
-        self._episode = -1
         self.agents: list[str] = []
         self.event_counts: dict[str, int] = {}
         self._np_random = None
@@ -239,10 +216,7 @@ class NgsimI80ParallelEnv(ParallelEnv):
         start, ids = self._choose(options, self._np_random)
         scene = make_multi_scene(self.traj, self.lanes, start, self.horizon, ids)
         self._scene = scene
-        self._episode += 1
-        fcd = None
-        if self.fcd_output is not None:
-            fcd = self.fcd_output.format(episode=self._episode) if "{episode}" in self.fcd_output else self.fcd_output
+        fcd = self._next_fcd_path()
         self._sumo.load(scene.t0_s, seed=int(self._np_random.integers(2**31 - 1)), extra=self.sumo_options,
                         fcd_path=fcd, net_file=self.net_file)
         add_routes()
