@@ -21,6 +21,7 @@ from ngsim_gail.cli import main
 from ngsim_gail.envs import AGENT_TYPE, read_fcd
 from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.extract import extract_experts
+from ngsim_gail.ngsim.train import RAIL_PENALTIES
 
 TRAIN = ["--algo", "gail", "--horizon", "40", "--set", "steps_per_iteration=600", "--set", "disc_steps=2",
          "--set", "policy_hidden=[32, 32]", "--set", "value_hidden=[32, 32]", "--set", "discriminator_hidden=[32, 32]"]
@@ -41,11 +42,13 @@ def _train(parquet, expert, out, *extra):
 
 def test_train_with_agents_samples_many_vehicles_per_sumo(study_parquet, expert, tmp_path, capsys):  # noqa: F811
     run = tmp_path / "run"
-    assert _train(study_parquet, expert, run, "--agents", "12", "--steps", "1200", "--num-envs", "2") == 0
+    assert _train(study_parquet, expert, run, "--agents", "12", "--steps", "1200", "--num-envs", "2",
+                  "--rail", "smooth") == 0
     out = capsys.readouterr().out
     assert "agents 12 per window" in out and "agent steps/s over 2 envs" in out
     config = json.loads((run / "config.json").read_text())
     assert config["env_id"] == "ngsim_gail.envs:NgsimI80Parallel-v0" and config["env_kwargs"]["agents"] == 12
+    assert config["reward_penalties"] == RAIL_PENALTIES["smooth"]  # RAIL's penalties, read from the agents' infos
     pool = set(config["env_kwargs"]["agent_pool"])
     assert pool and pool <= set(load_trajectories(study_parquet).first_frame.index)
     metrics = pd.read_csv(run / "metrics.csv")
@@ -54,7 +57,7 @@ def test_train_with_agents_samples_many_vehicles_per_sumo(study_parquet, expert,
     assert (timing["env_steps_per_s"] > 0).all() and timing["env_share"].between(0, 1).all()
     # resumable with a larger budget, as any run
     assert _train(study_parquet, expert, run, "--agents", "12", "--steps", "1800", "--num-envs", "2",
-                  "--resume") == 0
+                  "--rail", "smooth", "--resume") == 0
     assert len(pd.read_csv(run / "metrics.csv")) == 3
 
 

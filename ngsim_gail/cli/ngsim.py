@@ -74,7 +74,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     ids = chosen_egos(args, traj, args.vehicle_set)
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
                        args.background, preset=args.preset, overrides=parse_overrides(args.set),
-                       init_policy=args.init_policy, agents=args.agents)
+                       init_policy=args.init_policy, agents=args.agents, rail=args.rail)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
     trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address)
     unit = "env" if args.agents is None else "agent"
@@ -184,6 +184,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ray-address", help="sample on Ray actors: HOST:PORT, ray://HOST:PORT, auto, or local "
                                          "(a Ray started here); with --agents")
     p.add_argument("--init-policy", help="start from this policy checkpoint (e.g. 'ngsim bc')")
+    p.add_argument("--rail", choices=("binary", "smooth"),
+                   help="RAIL: subtract collision, off-road and hard-brake penalties from the learned reward "
+                        "(binary flags or smoothed ramps; weights in ngsim_gail.ngsim.train.RAIL_PENALTIES, "
+                        "or --set reward_penalties=JSON)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")
     p.add_argument("--resume", action="store_true")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -107,6 +108,10 @@ class Config:
     ≥ 0 everywhere and so could only make termination a bonus."""
     expert_trajectories: int = 18
     """How many trajectories of the expert file are used (the first ones)."""
+    reward_penalties: dict[str, float] = field(default_factory=dict)
+    """Reward augmentation (RAIL, Bhattacharyya et al. 2019): ``{info key: weight}``; each step's
+    reward (learned or the env's) loses ``weight * info[key]`` of that step's own info (a flag, or a
+    value in [0, 1] for a smoothed penalty). Weights finite and >= 0; empty (default): none."""
 
     # --- bookkeeping -----------------------------------------------------------------------------------
     checkpoint_every: int = 10
@@ -150,6 +155,13 @@ class Config:
             raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")
         if self.max_kl <= 0:
             raise ConfigError(f"max_kl must be > 0, got {self.max_kl!r}")
+        if not isinstance(self.reward_penalties, dict):
+            raise ConfigError(f"reward_penalties must be a mapping {{info key: weight}}, got {self.reward_penalties!r}")
+        for key, weight in self.reward_penalties.items():
+            if not isinstance(key, str) or isinstance(weight, bool) or not isinstance(weight, (int, float)) \
+                    or not math.isfinite(weight) or weight < 0:
+                raise ConfigError(f"reward_penalties: the weight of {key!r} must be a finite number >= 0, "
+                                  f"got {weight!r}")
 
     @property
     def reward_transform(self) -> str:

@@ -100,6 +100,18 @@ def state_action_inputs(obs: np.ndarray, actions: np.ndarray, action_space: gym.
     return torch.from_numpy(np.concatenate([obs, acts, np.zeros((len(obs), 1), np.float32)], axis=1))
 
 
+def augmented_rewards(rewards: np.ndarray, rollout: Rollout, penalties: dict[str, float]) -> np.ndarray:
+    """RAIL's reward augmentation: ``rewards`` (T, N) less ``weight * info[key]`` of each step's own
+    info, for each ``key: weight`` of ``penalties``; :class:`ConfigError` for a key the env never reports."""
+    out = np.array(rewards, dtype=np.float64)
+    for key, weight in penalties.items():
+        values = rollout.step_info(key)
+        if np.isnan(values).all():
+            raise ConfigError(f"reward_penalties: the env's infos hold no {key!r}")
+        out -= float(weight) * np.nan_to_num(values, nan=0.0)
+    return out
+
+
 class RewardScaler:
     """r / std(discounted return), the running std kept per run (SB3's VecNormalize reward scaling)."""
 
@@ -400,6 +412,8 @@ class Trainer:
             rewards = self.reward_scaler.scale(ro.env_rewards, ro.terminated | ro.truncated)
         else:
             rewards = ro.env_rewards
+        if cfg.reward_penalties:
+            rewards = augmented_rewards(rewards, ro, cfg.reward_penalties)
         if not np.isfinite(rewards).all():
             raise TrainingDiverged("rewards contain NaN or inf")
 

@@ -42,7 +42,7 @@ from . import geometry, kinematics
 from .backgrounds import Background, make_background
 from .drivers import EGO, Driver, EgoState, make_driver
 from .features import FEATURE_NAMES, feature_names
-from .observation import Rectangles, observe
+from .observation import Rectangles, brake_penalties, observe
 from .replay import SimulationError, add_routes
 from .scene import Scene, check_egos, make_scene
 from .setup import I80Setup
@@ -228,6 +228,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         self._beams = (seen.origins[0], seen.ranges[0])
         lead = int(seen.leader[0])
         rec_x, rec_y = float(scene.ego_x[k]), float(scene.ego_y[k])
+        hard, hard_smooth = brake_penalties(ego.action[0])
         info = {
             "time_s": scene.time_of(k), "step": k, "ego_id": scene.ego_id,
             "ego_x_m": ego.x, "ego_y_m": ego.y, "ego_heading_rad": ego.heading, "ego_speed_mps": ego.speed,
@@ -240,6 +241,8 @@ class NgsimI80Env(I80Setup, gym.Env):
             "expert_action": scene.expert_action(k),
             "collision": bool(seen.collision[0]), "offroad": bool(seen.offroad[0]),
             "reversing": bool(seen.reversing[0]),
+            "hard_brake": bool(hard), "hard_brake_smooth": float(hard_smooth),
+            "offroad_smooth": float(seen.offroad_smooth[0]),
         }
         return obs, info
 

@@ -18,6 +18,22 @@ from gymnasium import spaces
 from . import geometry
 from .lanes import LaneMap
 
+HARD_BRAKE_MPS2 = -3.0
+"""A deceleration beyond this is a hard brake (m/s^2; RAIL's and the field's threshold)."""
+BRAKE_RAMP_START_MPS2 = -2.0
+"""The smoothed hard-brake penalty ramps from 0 here to 1 at :data:`HARD_BRAKE_MPS2` (m/s^2)."""
+EDGE_RAMP_M = 0.5
+"""The smoothed off-road penalty ramps from 0 (the body touches the road's edge) to 1 (a corner this
+far beyond it, m); it is 1 once the vehicle is off-road."""
+
+
+def brake_penalties(accel_mps2):
+    """``(hard_brake, hard_brake_smooth)`` of accelerations (m/s^2): the flag ``a < -3`` and the
+    ramp from 0 at -2 to 1 at -3 m/s^2."""
+    a = np.asarray(accel_mps2, dtype=float)
+    return a < HARD_BRAKE_MPS2, np.clip((BRAKE_RAMP_START_MPS2 - a) / (BRAKE_RAMP_START_MPS2 - HARD_BRAKE_MPS2),
+                                        0.0, 1.0)
+
 
 class Rectangles(NamedTuple):
     """Vehicles as rectangles: centres (m), headings (rad), lengths and widths (m) and velocity
@@ -47,6 +63,9 @@ class Observed:
     collision: np.ndarray
     offroad: np.ndarray
     reversing: np.ndarray
+    offroad_smooth: np.ndarray
+    """In [0, 1]: 0 while the whole body is on the road, ramping to 1 as a corner gets
+    :data:`EDGE_RAMP_M` beyond the road's edge; 1 off-road."""
     origins: np.ndarray
     """(N, 2) beam origins (the agents' centres, m)."""
     ranges: np.ndarray
@@ -91,7 +110,21 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
         obs[:, fi[name].start] = value
     obs[:, fi["beam_range"]] = ranges
     obs[:, fi["beam_range_rate"]] = rates
-    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, origins, ranges)
+    smooth = _offroad_ramp(lanes, ecx, ecy, heading, length, width, rel, left, right, offroad)
+    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, smooth, origins, ranges)
+
+
+def _offroad_ramp(lanes: LaneMap, cx, cy, heading, length, width, rel, left, right, offroad) -> np.ndarray:
+    """The smoothed off-road penalty (:attr:`Observed.offroad_smooth`); the corners are tested only for
+    vehicles whose body reaches over a marking of their lane."""
+    smooth = offroad.astype(float)
+    reach = 0.5 * width * np.abs(np.cos(rel)) + 0.5 * length * np.abs(np.sin(rel))  # lateral half-extent
+    idx = np.flatnonzero(~offroad & (np.minimum(left, right) < reach))
+    if idx.size:
+        corners = geometry.box_corners(cx[idx], cy[idx], heading[idx], length[idx], width[idx]).reshape(-1, 2)
+        beyond = lanes.distance_outside(corners[:, 0], corners[:, 1]).reshape(-1, 4).max(axis=1)
+        smooth[idx] = np.clip(beyond / EDGE_RAMP_M, 0.0, 1.0)
+    return smooth
 
 
 def _collisions(pairs: geometry.Pairs, n: int, heading, length, width, others: Rectangles) -> np.ndarray:

@@ -50,7 +50,7 @@ from ngsim_gail.base.schema import FRAME_S
 from . import geometry, kinematics
 from .backgrounds import Background, make_background
 from .multiscene import MultiScene, choose_agents, make_multi_scene, window_candidates
-from .observation import Rectangles, observe
+from .observation import Rectangles, brake_penalties, observe
 from .replay import SimulationError, add_routes
 from .scene import SceneError
 from .setup import I80Setup
@@ -505,11 +505,14 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         t = scene.time_of(k)
         rec_x, rec_y = a.x[idx, k], a.y[idx, k]
         error = np.hypot(p[0] - rec_x, p[1] - rec_y)
+        hard, hard_smooth = brake_penalties(self._action[idx, 0])
         columns = zip(idx.tolist(), p[0].tolist(), p[1].tolist(), p[2].tolist(), p[3].tolist(), rec_x.tolist(),
                       rec_y.tolist(), a.heading[idx, k].tolist(), a.speed[idx, k].tolist(), error.tolist(),
                       seen.lane_id.tolist(), seen.lane_offset_m.tolist(), seen.leader_gap_m.tolist(),
-                      seen.leader.tolist(), seen.collision.tolist(), seen.offroad.tolist(), seen.reversing.tolist())
-        for j, (i, x, y, h, v, rx, ry, rh, rv, err, lane, off, gap, lead, coll, offroad, rev) in enumerate(columns):
+                      seen.leader.tolist(), seen.collision.tolist(), seen.offroad.tolist(), seen.reversing.tolist(),
+                      hard.tolist(), hard_smooth.tolist(), seen.offroad_smooth.tolist())
+        for j, (i, x, y, h, v, rx, ry, rh, rv, err, lane, off, gap, lead, coll, offroad, rev, hb, hbs,
+                offs) in enumerate(columns):
             name = a.ids[i]
             obs[name] = seen.obs[j]
             infos[name] = {
@@ -519,7 +522,8 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                 "position_error_m": err, "lane_id": lane, "lane_offset_m": off, "leader_gap_m": gap,
                 "leader_id": 0 if lead < 0 else int(bg.ids[lead] if lead < n_bg else a.ids[present[lead - n_bg]]),
                 "ego_action": self._action[i].copy(), "expert_action": a.actions[i, k].copy(),
-                "collision": coll, "offroad": offroad, "reversing": rev, "ended_by": None, "handed_back": False,
+                "collision": coll, "offroad": offroad, "reversing": rev, "hard_brake": hb,
+                "hard_brake_smooth": hbs, "offroad_smooth": offs, "ended_by": None, "handed_back": False,
             }
         return obs, infos
 

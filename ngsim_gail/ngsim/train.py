@@ -36,6 +36,17 @@ from ngsim_gail.core.trainer import Trainer
 from .data import ENV_ID, PARALLEL_ENV_ID, NgsimInputError, check_egos, load_trajectories
 from .extract import load_experts_for_env
 
+RAIL_PENALTIES = {
+    "binary": {"collision": 2.0, "offroad": 1.0, "hard_brake": 0.5},
+    "smooth": {"collision": 2.0, "offroad_smooth": 1.0, "hard_brake_smooth": 0.5},
+}
+"""RAIL's reward augmentation (Bhattacharyya et al. 2019) for ``ngsim train --rail FORM``: the env's info
+keys (docs/env.md) and their weights, subtracted from each step's learned reward. ``binary``: the
+collision, off-road and hard-brake (a < -3 m/s^2) flags; ``smooth``: the same collision flag with
+off-road ramped near the road's edge and braking ramped from -2 to -3 m/s^2. The weights put a
+collision at about three steps of a typical GAIL reward (-log(1 - D) near 0.7); they are a first
+choice, not tuned."""
+
 NGSIM_DEFAULTS = {"gamma": 0.95, "steps_per_iteration": 4000}
 """Kuefler et al.'s NGSIM settings (γ 0.95, TRPO batches of 4000 steps); presets supply the rest."""
 
@@ -115,7 +126,7 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
                  steps: int = 200_000, num_envs: int = 2, horizon: int = 100, background: str = "replay",
                  expert_trajectories: int = 10**6, preset: str | None = None,
                  overrides: dict[str, Any] | None = None, init_policy: str | Path | None = None,
-                 agents: int | str | None = None) -> Config:
+                 agents: int | str | None = None, rail: str | None = None) -> Config:
     """The core config of a training run on I-80: ``preset`` (default per algo) with
     :data:`NGSIM_DEFAULTS`, then ``overrides`` (config fields, typed values).
 
@@ -123,7 +134,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     (``overrides`` win over them). ``agents`` (``K`` or ``"all"``): train on the multi-agent env
     (``NgsimI80Parallel-v0``), ``K`` of the training vehicles of each window (or all of them)
     driven by the shared policy at once; ``steps`` and ``steps_per_iteration`` then count agent
-    steps. ``None``: the single-ego env.
+    steps. ``None``: the single-ego env. ``rail`` (``"binary"`` or ``"smooth"``): RAIL's penalties
+    (:data:`RAIL_PENALTIES`) as the config's ``reward_penalties`` (``overrides`` may set others).
     """
     ids = [int(i) for i in ego_ids]
     if agents is None:
@@ -139,6 +151,10 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
               "vector_env": "async", **NGSIM_DEFAULTS, "expert_trajectories": expert_trajectories}
     if init_policy is not None:
         values.update(init_policy=str(Path(init_policy).resolve()), **BC_START_DEFAULTS)
+    if rail is not None:
+        if rail not in RAIL_PENALTIES:
+            raise NgsimInputError(f"--rail must be one of {sorted(RAIL_PENALTIES)}, got {rail!r}")
+        values["reward_penalties"] = dict(RAIL_PENALTIES[rail])
     return Config.for_algo(algo, preset, **values).replace(**{**(overrides or {}), "env_kwargs": env_kwargs})
 
 
