@@ -36,13 +36,24 @@ def test_recording_scores_zero_against_itself_and_constant_velocity_does_not(eva
     assert cv[0] > 0 and np.all(np.diff([v for v in cv if np.isfinite(v)]) > 0)  # error grows with horizon
     assert r.loc["constant-velocity", "kl_accel_mps2"] > 1.0  # zero acceleration is not human
     assert (r.loc["sumo", "rollouts"], r.loc["replay", "rollouts"]) == (6, 3)
+    # the first row is the human reference, measured by the same code as every model
+    assert table["model"].iloc[0] == "human"
+    for col in [c for c in table.columns if c.startswith(("rwse_", "kl_"))]:
+        assert r.loc["human", col] == pytest.approx(0.0, abs=1e-9) or not np.isfinite(r.loc["human", col]), col
+    for col in ("collision_rate", "offroad_rate", "hard_brake_rate", "lane_changes_per_rollout"):
+        assert r.loc["human", col] == pytest.approx(r.loc["replay", col]), col
+    # lateral position across the road (y): one component of the position error, 0 for the recording
+    for h in ("0.5", "1", "2", "3", "4", "5"):
+        assert r.loc["replay", f"rwse_lateral_{h}s"] == pytest.approx(0.0, abs=1e-9)
+        for m in ("constant-velocity", "sumo"):
+            assert 0.0 <= r.loc[m, f"rwse_lateral_{h}s"] <= r.loc[m, f"rwse_position_{h}s"] + 1e-9, (m, h)
 
 
 def test_outputs_are_written_and_fcd_files_readable(evaluated):
     traj, cfg, out, table = evaluated
     for name in ("metrics.csv", "report.md", "rwse.png", "distributions.png", "config.json"):
         assert (out / name).stat().st_size > 0, name
-    assert pd.read_csv(out / "metrics.csv").shape[0] == 3
+    assert pd.read_csv(out / "metrics.csv").shape[0] == 4  # human + 3 models
     assert "RWSE of position" in (out / "report.md").read_text()
     index = pd.read_csv(out / "fcd" / "sumo" / "rollouts.csv")
     assert len(index) == 6 and set(index["ego_id"]) == set(cfg.ego_ids)

@@ -17,12 +17,12 @@ def test_run_study_writes_report_table_plots_and_fcd(tmp_path):
     paths = run_study(tmp_path, seed=1, config=cfg, progress=False, log=lines.append)
     assert [ln[:5] for ln in lines if ln.startswith("[")] == [f"[{k}/7]" for k in range(1, 8)]
     table = pd.read_csv(paths["metrics"])
-    assert list(table["model"]) == ["wgail-gp", "bc", "constant-velocity", "sumo"]
+    assert list(table["model"]) == ["human", "wgail-gp", "bc", "constant-velocity", "sumo"]
     report = paths["report"].read_text()
     assert "## Target figures" in report and report.count("wgail-gp") >= 4
     assert len(check_targets(table)) == 4
     mean = pd.read_csv(paths["metrics_mean"])  # learned policies again with their mean actions
-    assert list(mean["model"]) == ["wgail-gp", "bc", "constant-velocity"] and (mean["rollouts"] == 2).all()
+    assert list(mean["model"]) == ["human", "wgail-gp", "bc", "constant-velocity"] and (mean["rollouts"] == 2).all()
     assert sum(1 for _ in paths["fcd"].rglob("rollout-*.xml.gz")) == 2 + 2 + 2 + 2 + 2  # human + 4 models
     assert json.loads((tmp_path / "study.json").read_text())["config"]["train_steps"] == 200
     assert (tmp_path / "train" / "timing.csv").is_file() and paths["rwse_plot"].stat().st_size > 0
@@ -48,4 +48,4 @@ def test_run_study_on_ngsim_files(tmp_path):
     assert not (tmp_path / "study" / "data" / raw.name).exists()  # nothing synthesised
     assert paths["trajectories"] == tmp_path / "study" / "data" / "clean" / "trajectories-0400-0415.parquet"
     assert (paths["trajectories"].parent / "report-0400-0415" / "report.md").is_file()  # the quality report too
-    assert len(pd.read_csv(paths["metrics"])) == 4 and "metrics_mean" not in paths
+    assert len(pd.read_csv(paths["metrics"])) == 5 and "metrics_mean" not in paths  # human + 4 models

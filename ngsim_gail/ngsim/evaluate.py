@@ -1,8 +1,12 @@
 """Evaluation of driver models on held-out vehicles with the field's metrics (Kuefler et al. 2017).
 
-For each model, against the human reference (the recording replayed through the same env):
+For each model, against the human reference (the recording replayed through the same env; the
+table's first row, model ``human``, is that reference measured by the same code: RWSE 0 and KL 0 by
+construction, and the recorded drivers' own event rates, e.g. their hard-brake rate):
 
-* RWSE of position, speed and lane offset at 0.5, 1, 2, 3, 4, 5 s (:mod:`.metrics`);
+* RWSE of position, speed and lane offset at 0.5, 1, 2, 3, 4, 5 s (:mod:`.metrics`), and of the
+  lateral position across the road (``y_m``; the lane offset is measured from the current lane's
+  centre, so it jumps by a lane width where a rollout changes lanes and the human did not);
 * collision and off-road rates (share of rollouts in which it happened at any step), off-road
   duration (share of steps off the road), hard-brake rate (share of steps with a < -3 m/s^2),
   lane changes per rollout;
@@ -65,7 +69,8 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
                             np.stack([rs.series["x_m"], rs.series["y_m"]], -1), FRAME_S)
     for name, by_h in (("position", pos),
                        ("speed", M.rwse_by_horizon(ref["speed_mps"], rs.series["speed_mps"], FRAME_S)),
-                       ("lane_offset", M.rwse_by_horizon(ref["lane_offset_m"], rs.series["lane_offset_m"], FRAME_S))):
+                       ("lane_offset", M.rwse_by_horizon(ref["lane_offset_m"], rs.series["lane_offset_m"], FRAME_S)),
+                       ("lateral", M.rwse_by_horizon(ref["y_m"], rs.series["y_m"], FRAME_S))):
         for h, v in by_h.items():
             row[f"rwse_{name}_{h:g}s"] = v
     accel = emergent(rs)["accel_mps2"]
@@ -118,7 +123,7 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
                                                 cfg.background, cfg.seed, fcd, progress=progress,
                                                 terminate_on_events=cfg.terminate_on_events)
         human = sets["human"]
-        table = pd.DataFrame([model_metrics(human, sets[m.name]) for m in models])
+        table = pd.DataFrame([model_metrics(human, human)] + [model_metrics(human, sets[m.name]) for m in models])
         failed = [f for rs in sets.values() for f in rs.failed]
         write_json(stage / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {
             "driver": m.driver_name, "source": m.source, "deterministic": m.deterministic} for m in models},
@@ -165,7 +170,7 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRol
                                  "the rollouts that survived.\n" if cfg.terminate_on_events else
                                  "Rollouts run the whole horizon through collisions and off-road steps, which "
                                  "are counted.\n")]
-    for name, unit in (("position", "m"), ("speed", "m/s"), ("lane_offset", "m")):
+    for name, unit in (("position", "m"), ("speed", "m/s"), ("lane_offset", "m"), ("lateral", "m")):
         cols = [f"rwse_{name}_{h}s" for h in hs]
         parts.append(f"\n## RWSE of {name.replace('_', ' ')} ({unit})\n\n"
                      + markdown_table(table, ["model"] + cols, ["model"] + [f"{h} s" for h in hs]) + "\n")

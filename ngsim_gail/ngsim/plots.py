@@ -13,7 +13,7 @@ import pandas as pd
 
 from . import metrics as M
 
-_UNITS = {"position": "m", "speed": "m/s", "lane_offset": "m"}
+_UNITS = {"position": "m", "speed": "m/s", "lane_offset": "m", "lateral": "m"}
 
 
 def _save(fig, path: Path) -> Path:
@@ -27,14 +27,14 @@ def _save(fig, path: Path) -> Path:
 
 def plot_rwse(table: pd.DataFrame, path: str | Path) -> Path:
     """RWSE against horizon, one line per model, one panel per quantity."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(1, len(_UNITS), figsize=(4.7 * len(_UNITS), 4))
     hs = list(M.HORIZONS_S)
     for ax, name in zip(axes, _UNITS):
         for _, row in table.iterrows():
             ax.plot(hs, [row[f"rwse_{name}_{h:g}s"] for h in hs], marker="o", label=row["model"])
         ax.set_xlabel("horizon (s)")
         ax.set_ylabel(f"RWSE ({_UNITS[name]})")
-        ax.set_title(name.replace("_", " "))
+        ax.set_title("lateral position across the road" if name == "lateral" else name.replace("_", " "))
         ax.grid(alpha=0.3)
     axes[0].legend()
     fig.tight_layout()
