@@ -179,7 +179,8 @@ def test_agents_that_cannot_be_met_are_refused_with_the_value():
 
 @pytest.mark.parametrize("kw, error, message", [
     ({"on_event": "explode"}, ValueError, r"on_event must be one of \('remove', 'replay'\), got 'explode'"),
-    ({"driver": "sumo"}, ValueError, r"driver must be one of \('policy', 'expert'\) or an AgentDriver, got 'sumo'"),
+    ({"driver": "bus"}, ValueError,
+     r"driver must be one of \('policy', 'expert', 'sumo'\) or an AgentDriver, got 'bus'"),
     ({"driver": 3}, ValueError, r"driver must be one of .*, got 3"),
     ({"background": "frozen"}, ValueError, r"background must be one of .*, got 'frozen'"),
     ({"agents": "some"}, SceneError, r"agents must be 'all', a number of agents or a list of vehicle ids, got 'some'"),
@@ -560,3 +561,30 @@ def test_lidar_many_in_a_dense_random_scene_equals_single_scans_bit_for_bit():
     np.testing.assert_array_equal(ranges, r1)
     np.testing.assert_array_equal(rates, q1)
     assert (ranges < 100.0).mean() > 0.5 and (ranges == 0.0).any() and (own < 0).sum() >= 10
+
+
+def test_sumo_drives_the_agents_when_asked_and_they_are_read_back(traffic):
+    """driver="sumo": SUMO's models drive every agent; the env's poses are SUMO's, the actions the realised ones."""
+    env = NgsimI80ParallelEnv(traffic, agents=20, horizon=30, driver="sumo", terminate_on_flags=False)
+    obs, _ = env.reset(seed=2)
+    moved = 0
+    try:
+        prev = {}
+        while env.agents:
+            names = list(env.agents)
+            obs, _, term, trunc, infos = env.step({n: np.zeros(2) for n in names})
+            in_sumo = set(libsumo.vehicle.getIDList())
+            for n in names:
+                i = infos[n]
+                if n in in_sumo and not i["left_network"]:
+                    x, y = libsumo.vehicle.getPosition(n)
+                    assert (i["ego_x_m"], i["ego_y_m"]) == pytest.approx((x, y), abs=1e-9)
+                    assert i["ego_speed_mps"] == pytest.approx(libsumo.vehicle.getSpeed(n), abs=1e-9)
+                if n in prev:
+                    accel = (i["ego_speed_mps"] - prev[n]) / 0.1
+                    assert i["ego_action"][0] == pytest.approx(accel, abs=1e-6)   # the realised acceleration
+                prev[n] = i["ego_speed_mps"]
+                moved += i["position_error_m"] > 0.01
+    finally:
+        env.close()
+    assert moved > 0  # SUMO's drivers do not follow the recordings exactly

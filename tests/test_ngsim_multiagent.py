@@ -123,7 +123,6 @@ def test_train_refuses_bad_agents_and_ray_addresses(study_parquet, expert, tmp_p
 
 @pytest.mark.parametrize("args, message", [
     (["--agents", "100000"], "larger than the"),
-    (["--agents", "3", "--driver", "sumo"], "--driver sumo drives one ego"),
     ([], "give --ego ID, --random or --agents"),
 ])
 def test_rollout_refuses_bad_agents(study_parquet, tmp_path, capsys, args, message):  # noqa: F811

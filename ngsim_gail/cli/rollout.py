@@ -3,7 +3,7 @@
     ngsim-gail rollout --trajectories trajectories-0400-0415.parquet --ego 1234 \\
         --driver expert|sumo|CHECKPOINT --fcd-output runs/rollout/fcd.xml --seed 0
     ngsim-gail rollout --trajectories trajectories-0400-0415.parquet --agents 50|all \\
-        --driver expert|CHECKPOINT --fcd-output runs/rollout/fcd.xml --seed 0
+        --driver expert|sumo|CHECKPOINT --fcd-output runs/rollout/fcd.xml --seed 0
 
 With ``--agents`` the vehicles of one window (``--t-start``, or drawn with ``--seed``) are all
 driven at once (``NgsimI80Parallel-v0``); the FCD file holds them with vehicle type ``agent`` and
@@ -77,8 +77,6 @@ class ParallelRolloutRunner(RolloutRunner):
     """:class:`RolloutRunner` for one window of the multi-agent env (``--agents``; its extra argument)."""
 
     def _make_env(self, trajectories, horizon, driver, background, fcd_output, agents):
-        if driver == "sumo":
-            raise BadInputError("--driver sumo drives one ego; with --agents use 'expert' or a policy checkpoint")
         return NgsimI80ParallelEnv(trajectories, agents=agents, horizon=horizon, driver=driver,
                                    background=background, fcd_output=fcd_output)
 

@@ -67,15 +67,30 @@ _NONE = np.empty(0, dtype=np.int64)
 
 
 class AgentDriver(ABC):
-    """How the agents' next poses are made (one object for all agents of the env)."""
+    """How the agents' next poses are made (one object for all agents of the env). By default the env
+    places each agent in SUMO at the pose :meth:`next_poses` gives (``moveToXY``, SUMO's own models
+    off); a driver with ``places = False`` leaves the agents to SUMO and reads them back instead."""
 
     name: str = ""
+    places: bool = True
+    """Whether the env places the agents at :meth:`next_poses`'s poses (else SUMO drives them)."""
 
     @abstractmethod
     def next_poses(self, scene: MultiScene, idx: np.ndarray, k: int, pose: np.ndarray, actions: np.ndarray):
         """Poses ``(x, y, heading, speed)`` (arrays over ``idx``) at step ``k`` of agents ``idx``
         from their poses ``pose`` (4, len(idx)) at ``k - 1`` and the checked actions (len(idx), 2);
         returns ``(pose, applied actions)``."""
+
+    def insert(self, vid: str) -> None:
+        """Once the agent ``vid`` is added to SUMO: take its driving from SUMO's models."""
+        v = libsumo.vehicle
+        v.setSpeedMode(vid, 0)
+        v.setLaneChangeMode(vid, 0)
+
+    def read_back(self, ids: list[str], pose: np.ndarray):
+        """For a driver that does not place: the agents' poses (4, n) after SUMO's step and the
+        actions they amount to (n, 2), from their poses ``pose`` before it."""
+        raise NotImplementedError
 
 
 class PolicyAgents(AgentDriver):
@@ -99,7 +114,32 @@ class ExpertAgents(AgentDriver):
                 a.actions[idx, k - 1])
 
 
-AGENT_DRIVERS: dict[str, type[AgentDriver]] = {d.name: d for d in (PolicyAgents, ExpertAgents)}
+class SumoAgents(AgentDriver):
+    """SUMO's own car-following and lane-change models drive the agents from their recorded entry;
+    the actions are checked, then ignored, and the realised ones (finite differences of SUMO's speed
+    and heading) are reported: the "SUMO drives everyone" baseline of a multi-agent evaluation."""
+
+    name = "sumo"
+    places = False
+
+    def next_poses(self, scene, idx, k, pose, actions):
+        return pose, actions  # SUMO moves them in the simulation step; read_back reports where
+
+    def insert(self, vid):
+        pass  # its own models stay on; the env's first moveToXY puts it onto its route's lane
+
+    def read_back(self, ids, pose):
+        v = libsumo.vehicle
+        out = np.empty((4, len(ids)))
+        for j, vid in enumerate(ids):
+            (out[0, j], out[1, j]), out[3, j] = v.getPosition(vid), v.getSpeed(vid)
+            out[2, j] = net.sumo_angle_to_heading(v.getAngle(vid))
+        dh = out[2] - pose[2]
+        actions = np.stack([(out[3] - pose[3]) / FRAME_S, np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S], axis=1)
+        return out, actions
+
+
+AGENT_DRIVERS: dict[str, type[AgentDriver]] = {d.name: d for d in (PolicyAgents, ExpertAgents, SumoAgents)}
 
 
 def make_agent_driver(driver: str | AgentDriver) -> AgentDriver:
@@ -142,8 +182,9 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         Vehicle ids that may be agents (e.g. the training vehicles); the others stay background.
         ``None``: every vehicle. ``possible_agents`` are these ids as strings.
     driver:
-        ``"policy"`` or ``"expert"`` (the recordings: expert data for many vehicles in one pass),
-        or an :class:`AgentDriver`.
+        ``"policy"``, ``"expert"`` (the recordings: expert data for many vehicles in one pass),
+        ``"sumo"`` (SUMO's own models drive the agents from their recorded entry), or an
+        :class:`AgentDriver`.
     background:
         ``"replay"`` or ``"reactive"``, as for ``NgsimI80-v0``, or a
         :class:`~ngsim_gail.envs.backgrounds.Background`.
@@ -262,6 +303,12 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         self._k = k
         try:
             entered = self._advance(k)
+            if not self.driver.places:  # SUMO drove them: where are they now
+                ids = scene.agents.ids
+                there = [i for i in live.tolist() if ids[i] not in self._arrived]
+                if there:
+                    self._pose[:, there], self._action[there] = self.driver.read_back(
+                        [ids[i] for i in there], self._pose[:, there])
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
         obs, infos = self._observe(k, np.concatenate([live, entered]) if entered.size else live)
@@ -389,7 +436,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                     expected -= 1
             self._status[done] = GONE
             replayed = np.flatnonzero(self._status == REPLAYED)
-        live = np.flatnonzero(self._status == LIVE)
+        live = np.flatnonzero(self._status == LIVE) if self.driver.places else entered
         if replayed.size:
             idx = np.concatenate([live, replayed])
             pose = np.concatenate([self._pose[:, live], self._poses_at(k, replayed)], axis=1)
@@ -397,10 +444,12 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
             idx, pose = live, self._pose[:, live]
         sumo_x, sumo_y = self.lanes.onto_road(pose[0], pose[1])
         angles = net.heading_to_sumo_angle(pose[2])
-        for i, x, y, ang in zip(idx.tolist(), np.atleast_1d(sumo_x).tolist(), np.atleast_1d(sumo_y).tolist(),
-                                np.atleast_1d(angles).tolist()):
+        # SUMO-driven entrants are put once onto their route's lane (keepRoute 1), the rest placed exactly
+        keep = np.where(np.isin(idx, entered) & (not self.driver.places), 1, 2)
+        for i, x, y, ang, kr in zip(idx.tolist(), np.atleast_1d(sumo_x).tolist(), np.atleast_1d(sumo_y).tolist(),
+                                    np.atleast_1d(angles).tolist(), keep.tolist()):
             if a.ids[i] not in self._arrived:
-                v.moveToXY(a.ids[i], "", -1, x, y, ang, 2)
+                v.moveToXY(a.ids[i], "", -1, x, y, ang, kr)
         expected += entered.size
         libsumo.simulationStep()
         sim = libsumo.simulation
@@ -427,8 +476,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
               departSpeed=f"{max(float(a.speed[i, k]), 0.0):.3f}")
         v.setLength(vid, float(a.length[i]))
         v.setWidth(vid, float(a.width[i]))
-        v.setSpeedMode(vid, 0)
-        v.setLaneChangeMode(vid, 0)
+        self.driver.insert(vid)
 
     def _poses_at(self, k: int, idx: np.ndarray) -> np.ndarray:
         """Recorded poses (4, len(idx)) of agents ``idx`` at step ``k``."""
@@ -442,6 +490,9 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         info["ended_by"] = cause
         if self.on_event == "replay" and self._k < a.exit[i] and not gone:
             self._status[i] = REPLAYED
+            if not self.driver.places:  # from now on placed at its recording, SUMO's models off
+                libsumo.vehicle.setSpeedMode(a.ids[i], 0)
+                libsumo.vehicle.setLaneChangeMode(a.ids[i], 0)
             self.event_counts["handed_back"] += 1
             info["handed_back"] = True
         else:
@@ -523,7 +574,8 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                 "leader_id": 0 if lead < 0 else int(bg.ids[lead] if lead < n_bg else a.ids[present[lead - n_bg]]),
                 "ego_action": self._action[i].copy(), "expert_action": a.actions[i, k].copy(),
                 "collision": coll, "offroad": offroad, "reversing": rev, "hard_brake": hb,
-                "hard_brake_smooth": hbs, "offroad_smooth": offs, "ended_by": None, "handed_back": False,
+                "hard_brake_smooth": hbs, "offroad_smooth": offs, "left_network": bool(gone[j]), "ended_by": None,
+                "handed_back": False,
             }
         return obs, infos
 
