@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 
-from ngsim_gail.base.guard import agents_count, file_name, fraction, positive_int, seed, sizes
+from ngsim_gail.base.guard import agents_count, file_name, fraction, positive_float, positive_int, seed, sizes
 from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
@@ -102,6 +102,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
     from ngsim_gail.ngsim.rollouts import Model
 
+    if args.multi_agent:
+        return _evaluate_multi(args)
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
     models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic)
@@ -116,6 +118,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     cols = ["model", "rwse_position_5s", "offroad_rate", "collision_rate", "kl_speed_mps", "kl_accel_mps2"]
     print(table[cols].to_string(index=False))
     print(f"evaluate: {args.out}/report.md, metrics.csv, rwse.png, distributions.png, fcd/")
+    return 0
+
+
+def _evaluate_multi(args: argparse.Namespace) -> int:
+    from ngsim_gail.ngsim.evaluate_multi import MultiEvalConfig, MultiModel, evaluate_multi
+
+    load_trajectories(args.trajectories)  # bad files are refused here, before SUMO starts
+    specs = list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else [])
+    _policy_models(specs, args.deterministic)  # each checkpoint checked against the env (exit 2)
+    models = []
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        models.append(MultiModel(name, "policy", path, args.deterministic) if sep else
+                      MultiModel("policy", "policy", spec, args.deterministic))
+    models.append(MultiModel("sumo", "sumo"))
+    cfg = MultiEvalConfig(str(args.trajectories), args.windows, args.duration, args.seed, args.background)
+    table = evaluate_multi(args.trajectories, models, cfg, args.out, force=args.force)
+    cols = ["model", "agents", "collision_per_agent_step", "offroad_per_agent_step", "hard_brake_per_agent_step",
+            "rwse_position_20s"]
+    print(table[cols].to_string(index=False))
+    print(f"evaluate --multi-agent: {args.out}/report.md, metrics.csv, time_space.png")
     return 0
 
 
@@ -200,6 +223,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rollouts", type=positive_int, default=20, help="rollouts per vehicle (default 20)")
     p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampling")
     p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
+    p.add_argument("--multi-agent", action="store_true",
+                   help="drive every vehicle of --windows windows by each model at once (the multi-agent env)")
+    p.add_argument("--windows", type=positive_int, default=3, help="with --multi-agent: windows (default 3)")
+    p.add_argument("--duration", type=positive_float, default=20.0,
+                   help="with --multi-agent: seconds per window (default 20)")
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(func=_cmd_evaluate)
 
