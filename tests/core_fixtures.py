@@ -95,6 +95,8 @@ class Corridor(ParallelEnv):
 
     def reset(self, seed=None, options=None):
         self.rng = np.random.default_rng(seed)
+        if options and "n_agents" in options:  # how a curriculum changes the env between episodes
+            self.n_agents = int(options["n_agents"])
         self.k = 0
         self.pos = self.rng.normal(0.0, 1.0, self.n_agents)
         self.left = np.array([3 + i for i in range(self.n_agents)])

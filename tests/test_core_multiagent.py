@@ -122,3 +122,17 @@ def test_expert_data_of_the_single_agent_twin_fits_the_multi_agent_env():
 
     assert same_env("ngsim_gail.envs:NgsimI80Parallel-v0", "ngsim_gail.envs:NgsimI80-v0")
     assert same_env("NgsimI80Parallel-v0", "NgsimI80-v0") and not same_env("NgsimI80Parallel-v0", "Hopper-v5")
+
+
+def test_reset_options_reach_every_envs_next_episodes():
+    sampler = AgentSampler(make_agent_workers(ENV, 2, "async", {"n_agents": 5}))
+    sampler.reset(3)
+    sampler.collect(_policy(), 10)
+    sampler.set_reset_options({"n_agents": 2})   # e.g. a curriculum's next stage
+    ro = sampler.collect(_policy(), 60)           # the running episodes end, the next ones have 2 agents
+    agents = ro.obs[:, 0, 1]
+    late = ro.stream_ids > ro.stream_ids[0] + 12   # streams begun well after the change
+    assert late.any() and set(agents[late].tolist()) <= {0.0, 1.0}
+    sampler.reset(3)                              # a fresh start keeps the options
+    assert set(sampler.collect(_policy(), 20).obs[:, 0, 1].tolist()) <= {0.0, 1.0}
+    sampler.close()

@@ -61,6 +61,19 @@ def test_train_with_agents_samples_many_vehicles_per_sumo(study_parquet, expert,
     assert len(pd.read_csv(run / "metrics.csv")) == 3
 
 
+def test_a_curriculum_of_agent_counts_runs_stage_by_stage_and_is_kept(study_parquet, expert, tmp_path,  # noqa: F811
+                                                                        capsys):
+    run = tmp_path / "cur"
+    assert _train(study_parquet, expert, run, "--agents", "4,12", "--steps", "2400", "--num-envs", "1") == 0
+    out = capsys.readouterr().out
+    assert "curriculum: agents 4 per window from 0 agent steps on" in out
+    assert "curriculum: agents 12 per window from" in out
+    assert json.loads((run / "curriculum.json").read_text()) == {"agents": [4, 12]}
+    assert _train(study_parquet, expert, run, "--agents", "4,all", "--steps", "3000", "--num-envs", "1",
+                  "--resume") == 2
+    assert "the run's curriculum is [4, 12]" in capsys.readouterr().err
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -110,6 +123,7 @@ def test_rollout_with_agents_writes_one_fcd_with_the_agents_marked(study_parquet
 
 @pytest.mark.parametrize("args, message", [
     (["--agents", "0"], "expected a positive number or 'all'"),
+    (["--agents", "4,100000"], "larger than the"),
     (["--agents", "many"], "expected a positive number or 'all'"),
     (["--agents", "100000"], "larger than the"),
     (["--agents", "4", "--ray-address", "127.0.0.1:1"], "no Ray head answers"),

@@ -21,6 +21,11 @@ from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
 
+def agents_stages(text: str) -> list:
+    """``--agents`` of ``ngsim train``: ``K``, ``all`` or a curriculum ``K1,K2,...,all``."""
+    return [agents_count(part.strip()) for part in text.split(",")]
+
+
 def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
     """Ego ids from ``--egos`` or from the seeded split (``--vehicle-set``, ``--max-vehicles``)."""
     if getattr(args, "egos", None):
@@ -72,11 +77,14 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
+    stages = args.agents if isinstance(args.agents, list) and len(args.agents) > 1 else None
+    agents = args.agents[0] if isinstance(args.agents, list) and stages is None else args.agents
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
                        args.background, preset=args.preset, overrides=parse_overrides(args.set),
-                       init_policy=args.init_policy, agents=args.agents, rail=args.rail)
+                       init_policy=args.init_policy, agents=agents, rail=args.rail)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
-    trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address)
+    trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address,
+                    curriculum=stages)
     unit = "env" if args.agents is None else "agent"
     print(f"train: done, {trainer.env_steps} {unit} steps in {trainer.iteration} iterations; checkpoint "
           f"{trainer.ckpt_path}, timing {out}/timing.csv")
@@ -201,9 +209,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=positive_int, default=200_000, help="total env steps (default 200000)")
     p.add_argument("--num-envs", "--workers", dest="num_envs", type=positive_int, default=2,
                    help="parallel SUMO processes, or Ray actors with --ray-address (default 2)")
-    p.add_argument("--agents", type=agents_count, default=None,
+    p.add_argument("--agents", type=agents_stages, default=None,
                    help="K or 'all': drive K (or all) training vehicles of each window at once by the shared "
-                        "policy (the multi-agent env; --steps counts agent steps); default: one ego per env")
+                        "policy (the multi-agent env; --steps counts agent steps); a list such as 10,50,all "
+                        "is a curriculum, one stage per equal share of --steps; default: one ego per env")
     p.add_argument("--ray-address", help="sample on Ray actors: HOST:PORT, ray://HOST:PORT, auto, or local "
                                          "(a Ray started here); with --agents")
     p.add_argument("--init-policy", help="start from this policy checkpoint (e.g. 'ngsim bc')")

@@ -85,22 +85,29 @@ class EnvRunner:
         self.env_time_s = 0.0
         self._seed = 0
         self._episode = 0
+        self.options: dict = {}
+        """Options of the env's resets from now on (e.g. a curriculum's agent count)."""
 
     def spaces(self):
         return self.observation_space, self.action_space
 
+    def set_options(self, options: dict) -> None:
+        self.options = dict(options)
+
     def _reset(self) -> tuple[list[str], np.ndarray]:
         seed = int(np.random.SeedSequence([self._seed, self._episode]).generate_state(1)[0])
         self._episode += 1
-        obs, _ = self.env.reset(seed=seed)
+        obs, _ = self.env.reset(seed=seed, options=dict(self.options) or None)
         live = list(self.env.agents)
         if not live:
             raise RuntimeError("the multi-agent env has no agent after reset")
         return live, _stack(obs, live, self.obs_dim)
 
-    def reset(self, seed: int) -> Packet:
+    def reset(self, seed: int, options: dict | None = None) -> Packet:
         t0 = time.perf_counter()
         self._seed, self._episode = int(seed), 0
+        if options is not None:
+            self.options = dict(options)
         live, live_obs = self._reset()
         self.env_time_s += time.perf_counter() - t0
         e = np.empty(0)
@@ -318,9 +325,19 @@ class AgentSampler:
         self._fresh = False
         self._env_time = np.zeros(self.num_envs)
 
+    reset_options: dict = {}
+    """Options every env's reset gets (:meth:`set_reset_options`)."""
+
+    def set_reset_options(self, options: dict) -> None:
+        """Options for every env's resets from now on (an episode running keeps its own): how a
+        callback changes what the envs sample, e.g. a curriculum of agent counts."""
+        self.reset_options = dict(options)
+        if self.obs is not None:
+            self.workers.call("set_options", [(self.reset_options,)] * self.num_envs)
+
     def reset(self, seed: int) -> None:
         seeds = np.random.SeedSequence(int(seed)).generate_state(self.num_envs)
-        packets = self.workers.call("reset", [(int(s),) for s in seeds])
+        packets = self.workers.call("reset", [(int(s), self.reset_options) for s in seeds])
         self.obs = [(p.live, p.live_obs) for p in packets]
         self._streams.clear()
         self._returns.clear()

@@ -239,8 +239,10 @@ class Trainer:
     def _build_envs(self) -> None:
         cfg = self.cfg
         if is_parallel_env(cfg.env_id):  # multi-agent: every live agent of every env acts each step
+            options = getattr(getattr(self, "sampler", None), "reset_options", {})  # kept over a rebuild
             self.envs = make_agent_workers(cfg.env_id, cfg.num_envs, cfg.vector_env, cfg.env_kwargs, self.ray_address)
             self.sampler = AgentSampler(self.envs)
+            self.sampler.reset_options = dict(options)
         else:
             self.envs = make_vector_env(cfg.env_id, cfg.num_envs, cfg.vector_env, cfg.env_kwargs)
             self.sampler = Sampler(self.envs)

@@ -18,6 +18,7 @@ own checkpoint instead. Started from BC, the run uses :data:`BC_START_DEFAULTS`.
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -122,6 +123,36 @@ class PositionErrors(Callback):
                           "mean_episode_steps": float(np.mean(lengths)) if lengths else float("nan")})
 
 
+class AgentCurriculum(Callback):
+    """PS-GAIL's curriculum of agent counts: stage ``i`` of ``stages`` (counts or ``"all"``) runs from
+    ``i / len(stages)`` of the step budget on; each stage's count goes to every env's next resets
+    (an episode running keeps its agents). Set at the start (a resumed run included) and after each
+    iteration, so a resumed run samples what an uninterrupted one does."""
+
+    def __init__(self, stages: list):
+        self.stages = list(stages)
+        self.current = None
+
+    def stage_at(self, env_steps: int, total: int):
+        return self.stages[min(len(self.stages) - 1, int(len(self.stages) * env_steps // max(total, 1)))]
+
+    def _apply(self, trainer: Trainer) -> str | None:
+        agents = self.stage_at(trainer.env_steps, trainer.cfg.total_env_steps)
+        if agents == self.current:
+            return None
+        self.current = agents
+        trainer.sampler.set_reset_options({"agents": agents})
+        return f"curriculum: agents {agents} per window from {trainer.env_steps} agent steps on"
+
+    def on_training_start(self, trainer: Trainer) -> None:
+        note = self._apply(trainer)
+        if note:
+            trainer.log(note)
+
+    def on_iteration(self, trainer: Trainer, rollout: Rollout, row: dict[str, float]) -> str | None:
+        return self._apply(trainer)
+
+
 def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: int = 0,
                  steps: int = 200_000, num_envs: int = 2, horizon: int = 100, background: str = "replay",
                  expert_trajectories: int = 10**6, preset: str | None = None,
@@ -134,7 +165,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     (``overrides`` win over them). ``agents`` (``K`` or ``"all"``): train on the multi-agent env
     (``NgsimI80Parallel-v0``), ``K`` of the training vehicles of each window (or all of them)
     driven by the shared policy at once; ``steps`` and ``steps_per_iteration`` then count agent
-    steps. ``None``: the single-ego env. ``rail`` (``"binary"`` or ``"smooth"``): RAIL's penalties
+    steps; a list of them is a curriculum (:class:`AgentCurriculum`, given to :func:`train`) whose
+    first stage starts the envs. ``None``: the single-ego env. ``rail`` (``"binary"`` or ``"smooth"``): RAIL's penalties
     (:data:`RAIL_PENALTIES`) as the config's ``reward_penalties`` (``overrides`` may set others).
     """
     ids = [int(i) for i in ego_ids]
@@ -145,7 +177,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     else:
         check_agents(agents, ids)
         env_id = PARALLEL_ENV_ID
-        env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "agents": agents, "agent_pool": ids,
+        first = agents[0] if isinstance(agents, list) else agents  # a curriculum starts the envs at its first stage
+        env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "agents": first, "agent_pool": ids,
                       "horizon": int(horizon), "background": background}
     values = {"env_id": env_id, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
               "vector_env": "async", **NGSIM_DEFAULTS, "expert_trajectories": expert_trajectories}
@@ -159,23 +192,33 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
 
 
 def check_agents(agents, pool: list[int]) -> None:
-    """:class:`NgsimInputError` unless ``agents`` is ``"all"`` or a count of at most ``len(pool)``."""
-    if agents == "all":
-        return
-    if isinstance(agents, bool) or not isinstance(agents, int) or agents < 1:
-        raise NgsimInputError(f"--agents must be a positive number or 'all', got {agents!r}")
-    if agents > len(pool):
-        raise NgsimInputError(f"--agents {agents} is larger than the {len(pool)} training vehicles that can be "
-                              "agents")
+    """:class:`NgsimInputError` unless ``agents`` (or each stage of a curriculum, a list) is ``"all"`` or
+    a count of at most ``len(pool)``."""
+    for stage in (agents if isinstance(agents, list) else [agents]):
+        if stage == "all":
+            continue
+        if isinstance(stage, bool) or not isinstance(stage, int) or stage < 1:
+            raise NgsimInputError(f"--agents must be positive numbers or 'all', got {stage!r}")
+        if stage > len(pool):
+            raise NgsimInputError(f"--agents {stage} is larger than the {len(pool)} training vehicles that can be "
+                                  "agents")
 
 
 def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: bool = False,
           force: bool = False, log: Callable[[str], None] = print, callbacks: Iterable[Callback] = (),
-          ray_address: str | None = None) -> Trainer:
+          ray_address: str | None = None, curriculum: list | None = None) -> Trainer:
     """Run ``cfg`` to its step budget in ``run_dir`` (resumable) with :class:`Timing` and ``callbacks``;
     returns the finished trainer. ``ray_address``: sample on Ray actors there (``local``: a Ray
-    started here), one per env, each with its own SUMO."""
+    started here), one per env, each with its own SUMO. ``curriculum``: agent counts by stage
+    (:class:`AgentCurriculum`), recorded in ``curriculum.json``; a resume must give the same."""
     kw = cfg.env_kwargs
+    if curriculum is not None:
+        check_agents(list(curriculum), kw.get("agent_pool", []))
+        saved = Path(run_dir) / "curriculum.json"
+        if resume and saved.is_file() and json.loads(saved.read_text())["agents"] != list(curriculum):
+            raise NgsimInputError(f"{saved}: the run's curriculum is {json.loads(saved.read_text())['agents']}, "
+                                  f"not {list(curriculum)}")
+        callbacks = [AgentCurriculum(list(curriculum)), *callbacks]
     traj = load_trajectories(kw["trajectories"])
     multi = is_parallel_env(cfg.env_id)
     if multi:  # any recorded vehicle may be an agent of the windows in which it can be one
@@ -203,6 +246,8 @@ def train(cfg: Config, run_dir: str | Path, expert: str | Path | None, resume: b
     else:
         log(f"train {run_dir}: {cfg.algo} on {len(kw['ego_ids'])} training vehicles, {cfg.num_envs} SUMO "
             f"{where}, {cfg.total_env_steps} env steps, background {kw.get('background', 'replay')}")
+    if curriculum is not None:
+        write_text(Path(run_dir) / "curriculum.json", json.dumps({"agents": list(curriculum)}) + "\n")
     trainer.train([timing, *callbacks])
     if timing.rows:
         frame = pd.DataFrame(timing.rows)
