@@ -147,7 +147,8 @@ def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypat
     # the embedded default, shortened to one minute of traffic and a toy study
     toy_study = StudyConfig(max_train_vehicles=3, max_test_vehicles=1, rollouts=1, bc_epochs=1,
                             policy_hidden=(16,), train_steps=100, steps_per_iteration=100, num_envs=1,
-                            write_fcd=True, mean_action_table=False)
+                            write_fcd=True, mean_action_table=False, multi_agent_windows=1,
+                            multi_agent_duration_s=5.0)
     monkeypatch.setattr(demo_cli, "DemoConfig", functools.partial(
         demo_cli.DemoConfig, synth=SynthConfig(duration_s=60.0, warmup_s=30.0), study=toy_study))
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--seed", "2", "--quiet"]) == 0
@@ -155,7 +156,9 @@ def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypat
     assert "sumo loaded the routes" in out and "report" in out
     assert "[4/4] study" in out and "study done" in out
     table = pd.read_csv(tmp_path / "demo" / "study" / "eval" / "metrics.csv")
-    assert set(table["model"]) == {"wgail-gp", "bc", "constant-velocity", "sumo"}
+    assert set(table["model"]) == {"human", "wgail-gp", "bc", "constant-velocity", "sumo"}
+    multi = pd.read_csv(tmp_path / "demo" / "study" / "eval-multi" / "metrics.csv")  # everyone driven at once
+    assert set(multi["model"]) == {"human", "wgail-gp", "bc", "sumo"}
     assert any((tmp_path / "demo" / "study" / "eval" / "fcd").rglob("rollout-*.xml.gz"))
     cfg = json.loads((tmp_path / "demo" / "demo-config.json").read_text())
     assert cfg["seed"] == 2 and cfg["synth"]["seed"] == 2

@@ -8,7 +8,9 @@
 3. extract expert (observation, action) pairs of the training vehicles;
 4. fit the behavioural-cloning baseline on them;
 5. train WGAIL-GP on the training vehicles (started from the BC policy), briefly when ``quick``;
-6. evaluate WGAIL-GP, BC, constant velocity and SUMO's own models on the held-out vehicles;
+6. evaluate WGAIL-GP, BC, constant velocity and SUMO's own models on the held-out vehicles, and
+   (``multi_agent_windows``) WGAIL-GP, BC and SUMO driving every vehicle of a few windows at once
+   (:mod:`.evaluate_multi`, ``eval-multi/``);
 7. write ``REPORT.md`` (every model's numbers and whether the target figures were reached),
    plots, FCD files, and ``study.json`` (the full configuration).
 """
@@ -28,6 +30,7 @@ from ngsim_gail.base.outputs import multi_stage_run, refuse_existing, remove_kil
 from .baselines import BCConfig, PolicyActor, constant_velocity, load_env_policy, train_bc
 from .data import NgsimInputError, load_trajectories, split_vehicles
 from .evaluate import EvalConfig, evaluate, markdown_table
+from .evaluate_multi import MultiEvalConfig, MultiModel, evaluate_multi
 from .extract import extract_experts
 from .rollouts import Model
 from .train import ngsim_config, train
@@ -55,6 +58,10 @@ class StudyConfig:
     """Also evaluate the learned policies with their mean action (one rollout per vehicle, as they
     are then deterministic); the main table samples their actions, as Kuefler et al. do."""
     write_fcd: bool = True
+    multi_agent_windows: int = 3
+    """Windows of the multi-agent evaluation (``eval-multi/``: every vehicle driven by each model at
+    once; 0 leaves it out)."""
+    multi_agent_duration_s: float = 20.0
 
     @classmethod
     def quick(cls) -> StudyConfig:
@@ -130,14 +137,14 @@ def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool 
     remove_killed_run(out, STUDY_OUTPUTS)
     refuse_existing([out / "study.json"], force, "it holds a study; pass --force to run it again")
     if force:
-        for sub in ("eval", "eval-mean", "train"):
+        for sub in ("eval", "eval-mean", "eval-multi", "train"):
             shutil.rmtree(out / sub, ignore_errors=True)
     with multi_stage_run(out, STUDY_OUTPUTS):  # a failed or killed study leaves nothing behind
         return _run_study(out, cfg, seed, ngsim_files, force, progress, log, cleaned)
 
 
 STUDY_OUTPUTS = ("data", "split.json", "experts.npz", "experts.npz.json", "bc.pt", "train", "eval", "eval-mean",
-                 "REPORT.md", "study.json")
+                 "eval-multi", "REPORT.md", "study.json")
 """What a study writes into its folder."""
 
 
@@ -197,12 +204,22 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
         table_mean = evaluate(traj, learned(True) + [cv], replace(ecfg, write_fcd=False), out / "eval-mean",
                               force=True, progress=progress,
                               extra_config={"study": asdict(cfg), "seed": seed, "actions": "mean"})
+    table_multi = None
+    if cfg.multi_agent_windows:
+        log(f"    and every vehicle driven at once: {cfg.multi_agent_windows} windows of "
+            f"{cfg.multi_agent_duration_s:g} s (eval-multi/)")
+        mcfg = MultiEvalConfig(str(clean_path), cfg.multi_agent_windows, cfg.multi_agent_duration_s, seed,
+                               cfg.background)
+        table_multi = evaluate_multi(clean_path, [MultiModel(name, "policy", str(path)) for name, (path, _)
+                                                  in policies.items()] + [MultiModel("sumo", "sumo")],
+                                     mcfg, out / "eval-multi", force=True, progress=progress,
+                                     log=lambda line: log("    " + line))
     _stage(log, 7, n, "report", t0)
     targets = check_targets(table)
     targets_mean = check_targets(table_mean) if table_mean is not None else []
     timing = pd.read_csv(out / "train" / "timing.csv")
     report = _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing,
-                     time.perf_counter() - t0, table_mean, targets_mean)
+                     time.perf_counter() - t0, table_mean, targets_mean, table_multi)
     paths = {"report": out / "REPORT.md", "metrics": out / "eval" / "metrics.csv",
              "eval_report": out / "eval" / "report.md", "rwse_plot": out / "eval" / "rwse.png",
              "distributions_plot": out / "eval" / "distributions.png", "fcd": out / "eval" / "fcd",
@@ -210,6 +227,9 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
              "routes": routes_path}
     if table_mean is not None:
         paths["metrics_mean"] = out / "eval-mean" / "metrics.csv"
+    if table_multi is not None:
+        paths["metrics_multi"] = out / "eval-multi" / "metrics.csv"
+        paths["time_space_plot"] = out / "eval-multi" / "time_space.png"
     write_text(paths["report"], report)
     write_json(out / "study.json", {"config": asdict(cfg), "seed": seed,
                                     "ngsim_files": list(map(str, ngsim_files or [])),
@@ -224,7 +244,7 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
 
 
 def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing, wall_s,
-            table_mean=None, targets_mean=()) -> str:
+            table_mean=None, targets_mean=(), table_multi=None) -> str:
     cols = ["model", "rwse_position_1s", "rwse_position_3s", "rwse_position_5s", "rwse_speed_5s",
             "rwse_lane_offset_5s", "collision_rate", "offroad_rate", "offroad_duration", "hard_brake_rate",
             "kl_speed_mps", "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps", "kl_inv_ttc_per_s"]
@@ -248,6 +268,13 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         lines += [f"- {'reached' if ok else '**not reached**'}: {s} ({nums})" for s, ok, nums in targets_mean]
         lines += ["\n## Results with mean actions (one rollout per vehicle)\n", markdown_table(table_mean, cols),
                   "\nTable: `eval-mean/metrics.csv`.\n"]
+    if table_multi is not None:
+        mcols = ["model", "agents", "collision_per_agent_step", "offroad_per_agent_step", "hard_brake_per_agent_step",
+                 "rwse_position_5s", "rwse_position_10s", "rwse_position_20s", "kl_speed_mps", "kl_accel_mps2"]
+        lines += [f"\n## Every vehicle driven at once ({cfg.multi_agent_windows} windows of "
+                  f"{cfg.multi_agent_duration_s:g} s, sampled actions)\n", markdown_table(table_multi, mcols),
+                  "\nEvents per agent step; RWSE by agent age. Table and report: `eval-multi/`; time-space "
+                  "diagram: `eval-multi/time_space.png`.\n"]
     lines += [
               "Full table: `eval/metrics.csv`; every horizon: `eval/report.md`; plots: `eval/rwse.png`, "
               "`eval/distributions.png`; FCD of every rollout: `eval/fcd/<model>/`.\n"]
