@@ -17,12 +17,12 @@ import sumo_networks as net
 from ngsim_gail.base.schema import FRAME_S
 
 from . import kinematics
+from .replay import AGENT_TYPE
 from .scene import Scene
 
 EGO = "ego"
 """SUMO id of the ego vehicle."""
 
-EGO_COLOUR = (230, 57, 53, 255)
 
 
 @dataclass(frozen=True)
@@ -49,10 +49,9 @@ def add_ego(scene: Scene) -> tuple[float, float, float]:
     v = libsumo.vehicle
     x, y = float(scene.ego_x[0]), float(scene.ego_y[0])
     route = f"from_{net.edge_at(x, int(scene.ego_lane[0]))}"
-    v.add(EGO, route, depart="now", departSpeed=f"{max(scene.ego_speed[0], 0.0):.3f}")
+    v.add(EGO, route, typeID=AGENT_TYPE, depart="now", departSpeed=f"{max(scene.ego_speed[0], 0.0):.3f}")
     v.setLength(EGO, scene.ego_length)
     v.setWidth(EGO, scene.ego_width)
-    v.setColor(EGO, EGO_COLOUR)
     return x, y, float(net.heading_to_sumo_angle(scene.ego_heading[0]))
 
 

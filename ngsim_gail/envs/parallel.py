@@ -51,13 +51,10 @@ from . import geometry, kinematics
 from .backgrounds import Background, make_background
 from .multiscene import MultiScene, choose_agents, make_multi_scene, window_candidates
 from .observation import Rectangles, brake_penalties, observe
-from .replay import SimulationError, add_routes
+from .replay import AGENT_TYPE, SimulationError, add_routes
 from .scene import SceneError
 from .setup import I80Setup
 
-AGENT_TYPE = "agent"
-"""SUMO vehicle type of the agents (a copy of SUMO's default type, coloured red)."""
-AGENT_COLOUR = (230, 57, 53, 255)
 ON_EVENT = ("remove", "replay")
 """What happens to an agent whose episode ends on a collision, off-road or reversing flag."""
 
@@ -261,8 +258,6 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         self._sumo.load(scene.t0_s, seed=int(self._np_random.integers(2**31 - 1)), extra=self.sumo_options,
                         fcd_path=fcd, net_file=self.net_file)
         add_routes()
-        libsumo.vehicletype.copy("DEFAULT_VEHTYPE", AGENT_TYPE)
-        libsumo.vehicletype.setColor(AGENT_TYPE, AGENT_COLOUR)
         n = len(scene.agents)
         self._status = np.full(n, PENDING)
         self._pose = np.full((4, n), np.nan)         # x, y, heading, speed (front bumper, m, rad, m/s)

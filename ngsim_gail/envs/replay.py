@@ -34,10 +34,19 @@ def route_from(edge: str) -> list[str]:
     return route[route.index(edge):]
 
 
+AGENT_TYPE = "agent"
+"""SUMO vehicle type of the driven vehicles (the single ego, the multi-agent env's agents): a copy of
+SUMO's default type, coloured red, so FCD rows tell them from the replayed traffic."""
+AGENT_COLOUR = (230, 57, 53, 255)
+
+
 def add_routes() -> None:
-    """Define ``from_<edge>`` routes for every edge (after each SUMO load)."""
+    """Define ``from_<edge>`` routes for every edge and the :data:`AGENT_TYPE` vehicle type (after
+    each SUMO load)."""
     for edge in (net.EDGE_RAMP, net.EDGE_UP, net.EDGE_MERGE, net.EDGE_MAIN, net.EDGE_DOWN):
         libsumo.route.add(f"from_{edge}", route_from(edge))
+    libsumo.vehicletype.copy("DEFAULT_VEHTYPE", AGENT_TYPE)
+    libsumo.vehicletype.setColor(AGENT_TYPE, AGENT_COLOUR)
 
 
 def _failed(scene: Scene, k: int, vid: str, exc: Exception) -> SimulationError:
