@@ -30,6 +30,10 @@ far beyond it, m); it is 1 once the vehicle is off-road."""
 def brake_penalties(accel_mps2):
     """``(hard_brake, hard_brake_smooth)`` of accelerations (m/s^2): the flag ``a < -3`` and the
     ramp from 0 at -2 to 1 at -3 m/s^2."""
+    if np.ndim(accel_mps2) == 0:  # the single ego, every step: plain floats
+        a = float(accel_mps2)
+        ramp = (BRAKE_RAMP_START_MPS2 - a) / (BRAKE_RAMP_START_MPS2 - HARD_BRAKE_MPS2)
+        return a < HARD_BRAKE_MPS2, min(max(ramp, 0.0), 1.0)
     a = np.asarray(accel_mps2, dtype=float)
     return a < HARD_BRAKE_MPS2, np.clip((BRAKE_RAMP_START_MPS2 - a) / (BRAKE_RAMP_START_MPS2 - HARD_BRAKE_MPS2),
                                         0.0, 1.0)
