@@ -106,7 +106,13 @@ def _policy_models(specs: list[str], deterministic: bool):
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
+    import torch
+
     from ngsim_gail.ngsim.baselines import constant_velocity
+
+    # one sample at a time through a small net: a second thread only waits for the first, and on a
+    # busy machine makes each policy call 20-40x slower (measured: 22 ms against 0.6 ms)
+    torch.set_num_threads(1)
     from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
     from ngsim_gail.ngsim.rollouts import Model
 

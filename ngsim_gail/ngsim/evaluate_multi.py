@@ -101,6 +101,7 @@ class MultiRunner:
 
         env = self._env(model.driver)
         policy = None if model.checkpoint is None else load_policy(model.checkpoint)
+        torch.set_num_threads(1)  # small batches through a small net: more threads only contend
         torch.manual_seed(seed)
         obs, infos = env.reset(seed=seed, options={"t_start_s": t_start_s})
         ids = env.scene.agents.ids
