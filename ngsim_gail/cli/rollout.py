@@ -37,8 +37,11 @@ def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: 
     ``weights_only=True``), which rebuilds the policy from its ``policy_spec`` and ``policy``
     state dict, observation standardisation included.
     """
+    import torch
+
     from ngsim_gail.core.policies import load_policy  # torch only when a checkpoint drives
 
+    torch.set_num_threads(1)  # one observation (or one step's agents) at a time: more threads only contend
     policy = load_policy(checkpoint)
     obs_space, act_space = ((env.observation_space, env.action_space) if isinstance(env, NgsimI80Env) else
                             (env.observation_space(None), env.action_space(None)))
