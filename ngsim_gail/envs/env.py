@@ -155,13 +155,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         return obs, info
 
     def step(self, action):
-        if not self._ready:
-            raise RuntimeError("call reset() before step() (after an episode ended or an error)")
-        if not self._sumo.running:
-            self._ready = False
-            raise RuntimeError("another env in this process took over libsumo (one simulation per "
-                               "process); call reset() to take it back, or run envs in separate "
-                               "processes (gymnasium AsyncVectorEnv)")
+        self._check_steppable()
         scene, k = self._scene, self._k + 1
         act = self._checked_action(action, scene.time_of(self._k))
         self._ready = False  # until this step has fully succeeded

@@ -283,12 +283,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         return obs, infos
 
     def step(self, actions):
-        if not self._ready:
-            raise RuntimeError("call reset() before step() (after an episode ended or an error)")
-        if not self._sumo.running:
-            self._ready = False
-            raise RuntimeError("another env in this process took over libsumo (one simulation per process); "
-                               "call reset() to take it back, or run envs in separate processes")
+        self._check_steppable()
         scene = self._scene
         live = np.flatnonzero(self._status == LIVE)
         acts = self._checked_actions(actions, live)

@@ -47,3 +47,13 @@ class I80Setup:
         if self.fcd_output is None:
             return None
         return self.fcd_output.format(episode=self._episode) if "{episode}" in self.fcd_output else self.fcd_output
+
+    def _check_steppable(self) -> None:
+        """RuntimeError unless an episode is running and this env still holds the process's libsumo."""
+        if not self._ready:
+            raise RuntimeError("call reset() before step() (after an episode ended or an error)")
+        if not self._sumo.running:
+            self._ready = False
+            raise RuntimeError("another env in this process took over libsumo (one simulation per process); "
+                               "call reset() to take it back, or run envs in separate processes (gymnasium "
+                               "AsyncVectorEnv, or the core's multi-agent workers)")
