@@ -189,25 +189,12 @@ class NgsimI80Env(I80Setup, gym.Env):
         scene = self._scene
         t = scene.time_of(k)
         expected = self._count + int(ego_added) + self.background.step(scene, k)
-        try:
-            libsumo.simulationStep()
-        except libsumo.TraCIException as exc:
-            raise SimulationError(f"scene {scene.name}: SUMO failed in the step to t={t:.1f} s: {exc}") from exc
-        sim = libsumo.simulation
-        if sim.getStartingTeleportNumber():
-            raise SimulationError(f"scene {scene.name}: SUMO teleported {list(sim.getStartingTeleportIDList())} "
-                                  f"at t={t:.1f} s")
-        arrived = sim.getArrivedNumber()
-        if arrived:
-            self._arrived.update(sim.getArrivedIDList())
-        expected -= arrived
-        v = libsumo.vehicle
-        self._count = v.getIDCount()
-        if self._count != expected:
+        missing = self._step_sumo(scene, t, expected)
+        if missing:
             should = self.background.expected_ids(scene, k, self._arrived) | ({EGO} - self._arrived)
-            missing = sorted(should - set(v.getIDList())) or ["?"]
-            raise SimulationError(f"scene {scene.name}: {expected - self._count} vehicle(s) missing from SUMO "
-                                  f"at t={t:.1f} s (first: {missing[0]}); SUMO did not insert or dropped them")
+            first = sorted(should - set(libsumo.vehicle.getIDList())) or ["?"]
+            raise SimulationError(f"scene {scene.name}: {missing} vehicle(s) missing from SUMO at t={t:.1f} s "
+                                  f"(first: {first[0]}); SUMO did not insert or dropped them")
 
     # ------------------------------------------------------------------ features
     def _observe(self, k: int):

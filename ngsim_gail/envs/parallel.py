@@ -441,20 +441,11 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
             if a.ids[i] not in self._arrived:
                 v.moveToXY(a.ids[i], "", -1, x, y, ang, kr)
         expected += entered.size
-        libsumo.simulationStep()
-        sim = libsumo.simulation
         t = scene.time_of(k)
-        if sim.getStartingTeleportNumber():
-            raise SimulationError(f"scene {scene.name}: SUMO teleported {list(sim.getStartingTeleportIDList())} "
-                                  f"at t={t:.1f} s")
-        arrived = sim.getArrivedNumber()
-        if arrived:
-            self._arrived.update(sim.getArrivedIDList())
-        expected -= arrived
-        self._count = v.getIDCount()
-        if self._count != expected:
-            raise SimulationError(f"scene {scene.name}: {expected - self._count} vehicle(s) missing from SUMO at "
-                                  f"t={t:.1f} s; SUMO did not insert or dropped them")
+        missing = self._step_sumo(scene, t, expected)
+        if missing:
+            raise SimulationError(f"scene {scene.name}: {missing} vehicle(s) missing from SUMO at t={t:.1f} s; "
+                                  "SUMO did not insert or dropped them")
         return entered
 
     def _insert(self, i: int, k: int) -> None:

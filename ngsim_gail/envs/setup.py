@@ -3,10 +3,13 @@ lane map, the beams, the spaces, the SUMO session and the per-episode FCD path."
 
 from __future__ import annotations
 
+import libsumo
+
 from . import geometry, kinematics
 from .features import feature_index
 from .lanes import lane_map
 from .observation import observation_space
+from .replay import SimulationError
 from .scene import MAX_OFFROAD_M, Trajectories
 from .sumo import SumoSession
 
@@ -57,3 +60,21 @@ class I80Setup:
             raise RuntimeError("another env in this process took over libsumo (one simulation per process); "
                                "call reset() to take it back, or run envs in separate processes (gymnasium "
                                "AsyncVectorEnv, or the core's multi-agent workers)")
+
+    def _step_sumo(self, scene, t: float, expected: int) -> int:
+        """Step SUMO to data time ``t`` (s) and check it: no teleport, and ``expected`` vehicles less
+        those that arrived (left the network, added to ``self._arrived``). Stores SUMO's vehicle count
+        in ``self._count`` and returns how many vehicles are missing (0 when all is well)."""
+        try:
+            libsumo.simulationStep()
+        except libsumo.TraCIException as exc:
+            raise SimulationError(f"scene {scene.name}: SUMO failed in the step to t={t:.1f} s: {exc}") from exc
+        sim = libsumo.simulation
+        if sim.getStartingTeleportNumber():
+            raise SimulationError(f"scene {scene.name}: SUMO teleported {list(sim.getStartingTeleportIDList())} "
+                                  f"at t={t:.1f} s")
+        arrived = sim.getArrivedNumber()
+        if arrived:
+            self._arrived.update(sim.getArrivedIDList())
+        self._count = libsumo.vehicle.getIDCount()
+        return expected - arrived - self._count
