@@ -140,12 +140,9 @@ def _evaluate_multi(args: argparse.Namespace) -> int:
 
     load_trajectories(args.trajectories)  # bad files are refused here, before SUMO starts
     specs = list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else [])
-    _policy_models(specs, args.deterministic)  # each checkpoint checked against the env (exit 2)
-    models = []
-    for spec in specs:
-        name, sep, path = spec.partition("=")
-        models.append(MultiModel(name, "policy", path, args.deterministic) if sep else
-                      MultiModel("policy", "policy", spec, args.deterministic))
+    # each checkpoint checked against the env here (exit 2), then loaded again in SUMO's worker
+    models = [MultiModel(m.name, "policy", m.source, args.deterministic)
+              for m in _policy_models(specs, args.deterministic)]
     models.append(MultiModel("sumo", "sumo"))
     cfg = MultiEvalConfig(str(args.trajectories), args.windows, args.duration, args.seed, args.background)
     table = evaluate_multi(args.trajectories, models, cfg, args.out, force=args.force)

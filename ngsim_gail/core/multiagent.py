@@ -324,9 +324,8 @@ class AgentSampler:
         self._next_stream = 0
         self._fresh = False
         self._env_time = np.zeros(self.num_envs)
-
-    reset_options: dict = {}
-    """Options every env's reset gets (:meth:`set_reset_options`)."""
+        self.reset_options: dict = {}
+        """Options every env's reset gets (:meth:`set_reset_options`)."""
 
     def set_reset_options(self, options: dict) -> None:
         """Options for every env's resets from now on (an episode running keeps its own): how a

@@ -18,7 +18,7 @@ import numpy as np
 import sumo_networks as net
 
 from . import geometry
-from .drivers import EGO
+from .drivers import EGO, make_strategy
 from .replay import reactive_step, replay_step
 from .scene import Scene
 
@@ -159,8 +159,4 @@ BACKGROUNDS: dict[str, type[Background]] = {b.name: b for b in (ReplayBackground
 
 def make_background(background: str | Background) -> Background:
     """``background`` itself, or a new instance of the class :data:`BACKGROUNDS` names."""
-    if isinstance(background, Background):
-        return background
-    if isinstance(background, str) and background in BACKGROUNDS:
-        return BACKGROUNDS[background]()
-    raise ValueError(f"background must be one of {tuple(BACKGROUNDS)} or a Background, got {background!r}")
+    return make_strategy(background, BACKGROUNDS, Background, "background")

@@ -130,8 +130,7 @@ class SumoDriver(Driver):
         speed = v.getSpeed(EGO)
         action = ego.action
         if k > 0:
-            dh = heading - ego.heading
-            action = np.array([(speed - ego.speed) / FRAME_S, np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S])
+            action = np.concatenate(kinematics.realised_actions([ego.speed, speed], [ego.heading, heading], FRAME_S))
         return EgoState(x, y, heading, speed, action)
 
 
@@ -139,10 +138,17 @@ DRIVERS: dict[str, type[Driver]] = {d.name: d for d in (PolicyDriver, ExpertDriv
 """The env's ``driver`` strings and their classes."""
 
 
+def make_strategy(value, registry: dict[str, type], base: type, option: str):
+    """``value`` itself when it is a ``base``, else a new instance of the class ``registry`` names;
+    ValueError naming the env parameter ``option`` otherwise (the envs' drivers and backgrounds)."""
+    if isinstance(value, base):
+        return value
+    if isinstance(value, str) and value in registry:
+        return registry[value]()
+    article = "an" if base.__name__[0] in "AEIOU" else "a"
+    raise ValueError(f"{option} must be one of {tuple(registry)} or {article} {base.__name__}, got {value!r}")
+
+
 def make_driver(driver: str | Driver) -> Driver:
     """``driver`` itself, or a new instance of the class :data:`DRIVERS` names."""
-    if isinstance(driver, Driver):
-        return driver
-    if isinstance(driver, str) and driver in DRIVERS:
-        return DRIVERS[driver]()
-    raise ValueError(f"driver must be one of {tuple(DRIVERS)} or a Driver, got {driver!r}")
+    return make_strategy(driver, DRIVERS, Driver, "driver")

@@ -37,13 +37,17 @@ def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: in
 
 
 def drive_parallel_episode(env: NgsimI80ParallelEnv, driver: Driver | None, seed: int,
-                           t_start_s: float | None = None) -> dict:
+                           t_start_s: float | None = None,
+                           on_infos: Callable[[dict], None] | None = None) -> dict:
     """Run one episode of the multi-agent env; ``driver`` maps a batch of observations (agents,
-    features) to a batch of actions (None for the expert driver, whose actions the env ignores;
-    actions are clipped to the action space). Returns the summary: agents, start time (s), steps,
-    agent steps, how the agents' episodes ended, the env's event counts, background vehicles and
-    the agents' mean final and mean position error against their recordings (m)."""
-    obs, _ = env.reset(seed=seed, options={"t_start_s": t_start_s} if t_start_s is not None else None)
+    features) to a batch of actions (None for the expert and SUMO drivers, whose actions the env
+    ignores; actions are clipped to the action space); ``on_infos`` gets the infos of the reset and
+    of every step. Returns the summary: agents, start time (s), steps, agent steps, how the agents'
+    episodes ended, the env's event counts, background vehicles and the agents' mean final and mean
+    position error against their recordings (m)."""
+    obs, infos = env.reset(seed=seed, options={"t_start_s": t_start_s} if t_start_s is not None else None)
+    if on_infos is not None:
+        on_infos(infos)
     space = env.action_space(env.agents[0]) if env.agents else None
     steps = agent_steps = 0
     ended: dict[str, int] = {}
@@ -56,6 +60,8 @@ def drive_parallel_episode(env: NgsimI80ParallelEnv, driver: Driver | None, seed
             actions = np.clip(np.asarray(driver(np.stack([obs[n] for n in names])), dtype=np.float32),
                               space.low, space.high)
         obs, _, terminated, truncated, infos = env.step(dict(zip(names, actions)))
+        if on_infos is not None:
+            on_infos(infos)
         steps += 1
         agent_steps += len(names)
         for n in names:

@@ -46,6 +46,15 @@ def integrate(x_m, y_m, heading_rad, speed_mps, accel_mps2, turn_rate_radps, dt_
     return (x_m + speed * np.cos(heading) * dt_s, y_m + speed * np.sin(heading) * dt_s, heading, speed)
 
 
+def realised_actions(speed_mps, heading_rad, dt_s: float):
+    """``(accel_mps2, turn_rate_radps)`` between consecutive entries along the last axis of speeds
+    and headings ``dt_s`` apart: the inverse of :func:`integrate` (finite differences, each heading
+    change wrapped to (-pi, pi]). How the recordings' actions and the realised actions of SUMO's
+    drivers are measured."""
+    dh = np.diff(heading_rad, axis=-1)
+    return np.diff(speed_mps, axis=-1) / dt_s, np.arctan2(np.sin(dh), np.cos(dh)) / dt_s
+
+
 def checked_action(action, bounds: tuple[list[float], list[float]], where: str) -> np.ndarray:
     """``action`` as a float array ``(accel_mps2, turn_rate_radps)``, or ValueError (its text
     starts with ``where``) for a wrong shape, a value that is not finite, or one outside

@@ -17,6 +17,7 @@ import numpy as np
 
 from ngsim_gail.base.schema import FRAME_S
 
+from .kinematics import realised_actions
 from .lanes import LaneMap
 from .scene import SceneError, Tracks, Trajectories, background_tracks
 
@@ -48,9 +49,7 @@ class AgentTracks:
         """(agents, steps, 2): the recording's action ``(accel_mps2, turn_rate_radps)`` from each
         step to the next (NaN where the agent is not recorded at both)."""
         out = np.full((*self.x.shape, 2), np.nan)
-        dh = np.diff(self.heading, axis=1)
-        out[:, :-1, 0] = np.diff(self.speed, axis=1) / FRAME_S
-        out[:, :-1, 1] = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
+        out[:, :-1, 0], out[:, :-1, 1] = realised_actions(self.speed, self.heading, FRAME_S)
         return out
 
 
@@ -101,21 +100,30 @@ def _last_frames(vid: np.ndarray, frame: np.ndarray, ids: np.ndarray) -> np.ndar
     return f[ends][np.searchsorted(v[ends], ids)]
 
 
+def check_agents_spec(agents) -> None:
+    """:class:`SceneError` (a ValueError) unless ``agents`` is ``"all"``, a positive int or a list of
+    vehicle ids."""
+    if isinstance(agents, str):
+        if agents != "all":
+            raise SceneError(f"agents must be 'all', a number of agents or a list of vehicle ids, got {agents!r}")
+    elif isinstance(agents, bool) or not isinstance(agents, (int, np.integer, list, tuple, np.ndarray)):
+        raise SceneError(f"agents must be 'all', a number of agents or a list of vehicle ids, got {agents!r}")
+    elif isinstance(agents, (int, np.integer)) and agents < 1:
+        raise SceneError(f"agents must be at least 1, got {agents}")
+
+
 def choose_agents(candidates: np.ndarray, agents, rng: np.random.Generator, where: str) -> np.ndarray:
     """The agents' vehicle ids: every candidate (``"all"``), ``K`` of them drawn with ``rng`` (an
     int), or the given ids (each must be a candidate). :class:`SceneError` names the value that
     cannot be met; ``where`` names the window in it."""
+    check_agents_spec(agents)
     if isinstance(agents, str):
-        if agents != "all":
-            raise SceneError(f"agents must be 'all', a number of agents or a list of vehicle ids, got {agents!r}")
         if candidates.size == 0:
             raise SceneError(f"{where}: no vehicle can be an agent (none is recorded without gaps from a "
                              "position on the road)")
         return candidates
-    if isinstance(agents, (int, np.integer)) and not isinstance(agents, bool):
+    if isinstance(agents, (int, np.integer)):
         k = int(agents)
-        if k < 1:
-            raise SceneError(f"agents must be at least 1, got {k}")
         if k > candidates.size:
             raise SceneError(f"{where}: agents={k} is larger than the {candidates.size} vehicles that can be "
                              f"agents there")
@@ -125,7 +133,8 @@ def choose_agents(candidates: np.ndarray, agents, rng: np.random.Generator, wher
         raise SceneError("agents: the list of vehicle ids is empty")
     if np.unique(ids).size != ids.size:
         raise SceneError(f"agents: vehicle ids {sorted(ids.tolist())} hold duplicates")
-    absent = [int(i) for i in ids if i not in set(candidates.tolist())]
+    can = set(candidates.tolist())
+    absent = [int(i) for i in ids if i not in can]
     if absent:
         raise SceneError(f"{where}: agent id {absent[0]} is absent from the window (or is not recorded there "
                          f"without gaps from a position on the road); {candidates.size} vehicles can be agents")

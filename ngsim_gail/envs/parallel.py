@@ -49,7 +49,8 @@ from ngsim_gail.base.schema import FRAME_S
 
 from . import geometry, kinematics
 from .backgrounds import Background, make_background
-from .multiscene import MultiScene, choose_agents, make_multi_scene, window_candidates
+from .drivers import make_strategy
+from .multiscene import MultiScene, check_agents_spec, choose_agents, make_multi_scene, window_candidates
 from .observation import Rectangles, brake_penalties, observe
 from .replay import AGENT_TYPE, SimulationError, add_routes
 from .scene import SceneError
@@ -131,9 +132,9 @@ class SumoAgents(AgentDriver):
         for j, vid in enumerate(ids):
             (out[0, j], out[1, j]), out[3, j] = v.getPosition(vid), v.getSpeed(vid)
             out[2, j] = net.sumo_angle_to_heading(v.getAngle(vid))
-        dh = out[2] - pose[2]
-        actions = np.stack([(out[3] - pose[3]) / FRAME_S, np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S], axis=1)
-        return out, actions
+        accel, turn = kinematics.realised_actions(np.stack([pose[3], out[3]], axis=-1),
+                                                  np.stack([pose[2], out[2]], axis=-1), FRAME_S)
+        return out, np.concatenate([accel, turn], axis=1)
 
 
 AGENT_DRIVERS: dict[str, type[AgentDriver]] = {d.name: d for d in (PolicyAgents, ExpertAgents, SumoAgents)}
@@ -141,22 +142,7 @@ AGENT_DRIVERS: dict[str, type[AgentDriver]] = {d.name: d for d in (PolicyAgents,
 
 def make_agent_driver(driver: str | AgentDriver) -> AgentDriver:
     """``driver`` itself, or a new instance of the class :data:`AGENT_DRIVERS` names."""
-    if isinstance(driver, AgentDriver):
-        return driver
-    if isinstance(driver, str) and driver in AGENT_DRIVERS:
-        return AGENT_DRIVERS[driver]()
-    raise ValueError(f"driver must be one of {tuple(AGENT_DRIVERS)} or an AgentDriver, got {driver!r}")
-
-
-def check_agents_spec(agents) -> None:
-    """ValueError unless ``agents`` is ``"all"``, a positive int or a list of vehicle ids."""
-    if isinstance(agents, str):
-        if agents != "all":
-            raise SceneError(f"agents must be 'all', a number of agents or a list of vehicle ids, got {agents!r}")
-    elif isinstance(agents, bool) or not isinstance(agents, (int, np.integer, list, tuple, np.ndarray)):
-        raise SceneError(f"agents must be 'all', a number of agents or a list of vehicle ids, got {agents!r}")
-    elif isinstance(agents, (int, np.integer)) and agents < 1:
-        raise SceneError(f"agents must be at least 1, got {agents}")
+    return make_strategy(driver, AGENT_DRIVERS, AgentDriver, "driver")
 
 
 class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
@@ -270,11 +256,8 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         self._arrived: set[str] = set()
         self._to_remove: list[int] = []
         self.event_counts = {"collision": 0, "offroad": 0, "reversing": 0, "handed_back": 0, "removed": 0}
-        try:
-            self.background.start_many(scene)
-            entered = self._advance(0)
-        except libsumo.TraCIException as exc:
-            raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.t0_s:.1f} s: {exc}") from exc
+        self.background.start_many(scene)
+        entered = self._advance(0)
         obs, infos = self._observe(0, entered)
         if not entered.size:
             obs, infos = self._skip_to_next_entry()
@@ -291,16 +274,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         k = self._k + 1
         self._pose[:, live], self._action[live] = self.driver.next_poses(scene, live, k, self._pose[:, live], acts)
         self._k = k
-        try:
-            entered = self._advance(k)
-            if not self.driver.places:  # SUMO drove them: where are they now
-                ids = scene.agents.ids
-                there = [i for i in live.tolist() if ids[i] not in self._arrived]
-                if there:
-                    self._pose[:, there], self._action[there] = self.driver.read_back(
-                        [ids[i] for i in there], self._pose[:, there])
-        except libsumo.TraCIException as exc:
-            raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
+        entered = self._advance(k)
         obs, infos = self._observe(k, np.concatenate([live, entered]) if entered.size else live)
         rewards = {}
         terminated, truncated = {}, {}
@@ -397,7 +371,15 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
     # ------------------------------------------------------------------ SUMO side
     def _advance(self, k: int) -> np.ndarray:
         """Remove the vehicles due out, move the background, insert the agents entering at step
-        ``k``, place every agent, step SUMO and check its vehicle count; returns the entrants."""
+        ``k``, place every agent, step SUMO and check its vehicle count, then read back the agents
+        SUMO drove; returns the entrants. A failure of SUMO is a :class:`SimulationError`."""
+        try:
+            return self._advance_sumo(k)
+        except libsumo.TraCIException as exc:
+            raise SimulationError(f"scene {self._scene.name}: SUMO failed at t={self._scene.time_of(k):.1f} s: "
+                                  f"{exc}") from exc
+
+    def _advance_sumo(self, k: int) -> np.ndarray:
         scene = self._scene
         a = scene.agents
         v = libsumo.vehicle
@@ -446,6 +428,13 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         if missing:
             raise SimulationError(f"scene {scene.name}: {missing} vehicle(s) missing from SUMO at t={t:.1f} s; "
                                   "SUMO did not insert or dropped them")
+        if not self.driver.places:  # SUMO drove the agents live before this step: where are they now
+            new = set(entered.tolist())
+            there = [i for i in np.flatnonzero(self._status == LIVE).tolist()
+                     if i not in new and a.ids[i] not in self._arrived]
+            if there:
+                self._pose[:, there], self._action[there] = self.driver.read_back([a.ids[i] for i in there],
+                                                                                  self._pose[:, there])
         return entered
 
     def _insert(self, i: int, k: int) -> None:
@@ -489,11 +478,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
             if not pending.any() or self._k >= self.horizon:
                 return {}, {}
             self._k += 1
-            try:
-                entered = self._advance(self._k)
-            except libsumo.TraCIException as exc:
-                raise SimulationError(f"scene {self._scene.name}: SUMO failed at "
-                                      f"t={self._scene.time_of(self._k):.1f} s: {exc}") from exc
+            entered = self._advance(self._k)
             if entered.size:
                 return self._observe(self._k, entered)
         raise AssertionError("unreachable")

@@ -22,6 +22,7 @@ from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.base.schema import FRAME_S
 
 from .geometry import box_centres
+from .kinematics import realised_actions
 from .lanes import LaneMap
 
 REQUIRED_COLUMNS = ("vehicle_id", "frame", "time_s", "x_m", "y_m", "heading_rad", "speed_mps",
@@ -287,9 +288,7 @@ class Scene:
 
     @cached_property
     def _expert_actions(self) -> np.ndarray:
-        accel = np.diff(self.ego_speed) / FRAME_S
-        dh = np.diff(self.ego_heading)
-        turn = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
+        accel, turn = realised_actions(self.ego_speed, self.ego_heading, FRAME_S)
         return np.stack([accel, turn], axis=1)
 
     def expert_action(self, step: int) -> np.ndarray:

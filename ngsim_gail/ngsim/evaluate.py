@@ -41,6 +41,7 @@ import pandas as pd
 
 from ngsim_gail.base.outputs import refuse_existing, staged_dir, write_json, write_text
 from ngsim_gail.base.schema import FRAME_S
+from ngsim_gail.envs.kinematics import realised_actions
 
 from . import metrics as M
 from .data import NgsimInputError
@@ -49,14 +50,18 @@ from .rollouts import FailedRollout, Model, Rollouts, RolloutSet
 EVAL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps", "inv_ttc_per_s")
 
 
+def driving_quantities(speed_mps: np.ndarray, heading_rad: np.ndarray) -> dict[str, np.ndarray]:
+    """Speed, and acceleration, jerk and turn rate as finite differences along the last axis (time)
+    of the driven speed and heading: the same for every model, SUMO's included."""
+    accel, turn = realised_actions(speed_mps, heading_rad, FRAME_S)
+    return {"speed_mps": speed_mps, "accel_mps2": accel, "jerk_mps3": np.diff(accel, axis=-1) / FRAME_S,
+            "turn_rate_radps": turn}
+
+
 def emergent(rs: RolloutSet) -> dict[str, np.ndarray]:
     """Per-step samples of the emergent quantities, (vehicles, rollouts, steps) each."""
-    speed = rs.series["speed_mps"]
-    accel = np.diff(speed, axis=-1) / FRAME_S
-    dh = np.diff(rs.series["heading_rad"], axis=-1)
-    turn = np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S
-    return {"speed_mps": speed, "accel_mps2": accel, "jerk_mps3": np.diff(accel, axis=-1) / FRAME_S,
-            "turn_rate_radps": turn, "inv_ttc_per_s": rs.series["inv_ttc_per_s"]}
+    return {**driving_quantities(rs.series["speed_mps"], rs.series["heading_rad"]),
+            "inv_ttc_per_s": rs.series["inv_ttc_per_s"]}
 
 
 def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:

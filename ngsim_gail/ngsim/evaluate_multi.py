@@ -42,6 +42,7 @@ from ngsim_gail.base.schema import FRAME_S
 
 from . import metrics as M
 from .data import NgsimInputError
+from .evaluate import driving_quantities, markdown_table
 from .worker import Worker, run_retried
 
 MULTI_HORIZONS_S = (5.0, 10.0, 20.0)
@@ -98,36 +99,28 @@ class MultiRunner:
         import torch
 
         from ngsim_gail.core.policies import load_policy
+        from ngsim_gail.envs.episode import drive_parallel_episode
 
         env = self._env(model.driver)
         policy = None if model.checkpoint is None else load_policy(model.checkpoint)
         torch.set_num_threads(1)  # small batches through a small net: more threads only contend
         torch.manual_seed(seed)
-        obs, infos = env.reset(seed=seed, options={"t_start_s": t_start_s})
-        ids = env.scene.agents.ids
-        row = {n: j for j, n in enumerate(ids)}
         keys = ("ego_x_m", "ego_y_m", "ego_speed_mps", "ego_heading_rad", "position_error_m", "collision",
                 "offroad", "left_network")
-        series = {k: np.full((len(ids), self.horizon + 1), np.nan) for k in keys}
-        entry = env.scene.agents.entry
+        series: dict[str, np.ndarray] = {}
+        row: dict[str, int] = {}
 
-        def record(infos_):
-            for n, info in infos_.items():
+        def record(infos: dict) -> None:
+            if not series:  # the reset's infos: the scene and its agents are known now
+                row.update({n: j for j, n in enumerate(env.scene.agents.ids)})
+                series.update({k: np.full((len(row), self.horizon + 1), np.nan) for k in keys})
+            for n, info in infos.items():
                 for k in keys:
                     series[k][row[n], int(info["step"])] = float(info[k])
 
-        record(infos)
-        space = env.action_space(None)
-        while env.agents:
-            names = list(env.agents)
-            if policy is None:
-                actions = np.zeros((len(names), 2))
-            else:
-                actions = np.clip(policy.act(np.stack([obs[n] for n in names]), model.deterministic),
-                                  space.low, space.high)
-            obs, _, _, _, infos = env.step(dict(zip(names, actions)))
-            record(infos)
-        series["entry"] = entry.astype(float)
+        act = None if policy is None else (lambda batch: policy.act(batch, model.deterministic))
+        drive_parallel_episode(env, act, seed, t_start_s, on_infos=record)
+        series["entry"] = env.scene.agents.entry.astype(float)
         return series
 
     def close(self) -> None:
@@ -157,14 +150,6 @@ def _by_age(values: np.ndarray, entry: np.ndarray) -> np.ndarray:
     return out
 
 
-def _quantities(speed: np.ndarray, heading: np.ndarray) -> dict[str, np.ndarray]:
-    """Speed, and acceleration, jerk and turn rate as finite differences along each agent's series."""
-    accel = np.diff(speed, axis=1) / FRAME_S
-    dh = np.diff(heading, axis=1)
-    return {"speed_mps": speed, "accel_mps2": accel, "jerk_mps3": np.diff(accel, axis=1) / FRAME_S,
-            "turn_rate_radps": np.arctan2(np.sin(dh), np.cos(dh)) / FRAME_S}
-
-
 def _aged(runs: list[dict], key: str) -> np.ndarray:
     """``key`` of every agent of every window, by age (agents, steps)."""
     return np.concatenate([_by_age(r[key], r["entry"]) for r in runs])
@@ -174,9 +159,9 @@ def model_row(name: str, runs: list[dict], human_runs: list[dict]) -> dict[str, 
     """One row of ``metrics.csv`` (see the module doc) over the windows of one model."""
     present = np.isfinite(_aged(runs, "ego_x_m"))[:, 1:]          # each agent's steps after its entry
     flag = (lambda key: np.nan_to_num(_aged(runs, key)[:, 1:]) > 0)
-    accel = _quantities(_aged(runs, "ego_speed_mps"), _aged(runs, "ego_heading_rad"))["accel_mps2"]
+    mq = driving_quantities(_aged(runs, "ego_speed_mps"), _aged(runs, "ego_heading_rad"))
     events = {"collision": flag("collision"), "offroad": flag("offroad") & ~flag("left_network"),
-              "hard_brake": np.nan_to_num(accel, nan=0.0) < -3.0}
+              "hard_brake": np.nan_to_num(mq["accel_mps2"], nan=0.0) < M.HARD_BRAKE_MPS2}
     steps, agents = max(int(present.sum()), 1), max(int(present.any(axis=1).sum()), 1)
     row: dict[str, float] = {"model": name, "windows": len(runs), "agents": int(present.any(axis=1).sum()),
                              "agent_steps": int(present.sum())}
@@ -189,8 +174,7 @@ def model_row(name: str, runs: list[dict], human_runs: list[dict]) -> dict[str, 
         k = int(round(h / FRAME_S))
         e = err[:, k] if k < err.shape[1] else np.full(err.shape[0], np.nan)
         row[f"rwse_position_{h:g}s"] = float(np.sqrt(np.nanmean(e * e))) if np.isfinite(e).any() else float("nan")
-    mq = _quantities(_aged(runs, "ego_speed_mps"), _aged(runs, "ego_heading_rad"))
-    hq = _quantities(_aged(human_runs, "ego_speed_mps"), _aged(human_runs, "ego_heading_rad"))
+    hq = driving_quantities(_aged(human_runs, "ego_speed_mps"), _aged(human_runs, "ego_heading_rad"))
     for q in KL_QUANTITIES:
         row[f"kl_{q}"] = M.kl_divergence(hq[q].reshape(-1), mq[q].reshape(-1), q)
     return row
@@ -258,8 +242,6 @@ def plot_time_space(first_windows: dict[str, dict], path: Path) -> Path:
 
 
 def multi_report(table: pd.DataFrame, cfg: MultiEvalConfig, starts: list[float]) -> str:
-    from .evaluate import markdown_table
-
     hs = [f"{h:g}" for h in MULTI_HORIZONS_S]
     return "".join([
         f"# Multi-agent evaluation: every vehicle driven by the model\n\nData `{cfg.trajectories}`, {cfg.windows} "

@@ -17,11 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ngsim_gail.envs.observation import HARD_BRAKE_MPS2  # the envs' own threshold (their hard_brake info)
+
 HORIZONS_S: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
 """RWSE horizons of Kuefler et al. (seconds after the rollout starts)."""
-
-HARD_BRAKE_MPS2 = -3.0
-"""Acceleration below which a step counts as hard braking (m/s^2)."""
 
 # Fixed histogram ranges so that KL divergences are comparable across models and runs.
 # Values outside a range fall into its first or last bin.
