@@ -46,6 +46,10 @@ class Config:
     """Environment steps (summed over the vector envs) collected per TRPO iteration."""
 
     # --- networks -------------------------------------------------------------------------------------
+    policy: Literal["mlp", "gru"] = "mlp"
+    """``mlp``: the thesis' feed-forward policy (``policy_hidden``); ``gru``: a recurrent Gaussian
+    policy, a GRU of ``gru_hidden`` units (Kuefler et al. 2017), trained over whole sequences."""
+    gru_hidden: int = 32
     policy_hidden: tuple[int, ...] = (100, 100)
     value_hidden: tuple[int, ...] = (100, 100)
     discriminator_hidden: tuple[int, ...] = (100, 100)
@@ -132,6 +136,8 @@ class Config:
             raise ConfigError(f"unknown algo {self.algo!r}: expected one of {', '.join(ALGOS)}")
         if self.vector_env not in ("sync", "async"):
             raise ConfigError(f"vector_env must be 'sync' or 'async', got {self.vector_env!r}")
+        if self.policy not in ("mlp", "gru"):
+            raise ConfigError(f"policy must be 'mlp' or 'gru', got {self.policy!r}")
         if self.disc_optimizer not in ("adam", "rmsprop"):
             raise ConfigError(f"disc_optimizer must be 'adam' or 'rmsprop', got {self.disc_optimizer!r}")
         if self.absorbing not in ("auto", "on", "off"):
@@ -140,7 +146,7 @@ class Config:
             raise ConfigError(f"unknown reward transform {self.reward!r}")
         for name in ("num_envs", "steps_per_iteration", "total_env_steps", "cg_iters", "value_epochs",
                      "value_minibatch", "disc_steps", "checkpoint_every", "torch_threads",
-                     "expert_trajectories"):
+                     "expert_trajectories", "gru_hidden"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         if self.steps_per_iteration < self.num_envs:

@@ -322,6 +322,7 @@ class AgentSampler:
         self._returns: dict[int, float] = {}
         self._lengths: dict[int, int] = {}
         self._next_stream = 0
+        self._states: dict[int, torch.Tensor] = {}   # a recurrent policy's state of each running stream
         self._fresh = False
         self._env_time = np.zeros(self.num_envs)
         self.reset_options: dict = {}
@@ -341,6 +342,7 @@ class AgentSampler:
         self._streams.clear()
         self._returns.clear()
         self._lengths.clear()
+        self._states.clear()
         self._env_time = np.array([p.env_time_s for p in packets])
         self._fresh = True
 
@@ -361,10 +363,22 @@ class AgentSampler:
         chunks: dict[str, list] = {k: [] for k in ("obs", "act", "next", "rew", "term", "trunc", "sid")}
         info_chunks: list[dict[str, np.ndarray]] = []
         ep_returns, ep_lengths = [], []
+        h0: dict[int, torch.Tensor] = {}   # recurrent: each stream's state at its first row of this batch
         rows = 0
         while rows < target:
             obs_all = _finite_obs(np.concatenate([o for _, o in self.obs]), sum(len(n) for n, _ in self.obs))
-            action = policy.distribution(torch.from_numpy(obs_all)).sample().numpy()
+            if policy.recurrent:
+                live = [self._stream(w, n) for w, (names, _) in enumerate(self.obs) for n in names]
+                fresh_state = policy.initial_state(1)[0]
+                state = torch.stack([self._states.get(sid, fresh_state) for sid in live]) if live \
+                    else policy.initial_state(0)
+                for sid, h in zip(live, state):
+                    h0.setdefault(sid, h)
+                dist, state = policy.step(torch.from_numpy(obs_all), state)
+                self._states.update(zip(live, state))
+            else:
+                dist = policy.distribution(torch.from_numpy(obs_all))
+            action = dist.sample().numpy()
             env_action = np.asarray(policy.to_env(action))
             bounds = np.cumsum([0] + [len(n) for n, _ in self.obs])
             packets = self.workers.call("step", [(names, env_action[bounds[w]:bounds[w + 1]])
@@ -378,10 +392,11 @@ class AgentSampler:
                     if done[j]:
                         ep_returns.append(self._returns.pop(sid))
                         ep_lengths.append(self._lengths.pop(sid))
+                        self._states.pop(sid, None)
                         del self._streams[(w, p.acted[j])]
                 if p.reset:  # a new episode: every agent of the old one has ended
                     for key in [k for k in self._streams if k[0] == w]:
-                        del self._streams[key]
+                        self._states.pop(self._streams.pop(key), None)
                 sl = slice(bounds[w], bounds[w + 1])
                 chunks["obs"].append(obs_all[sl])
                 chunks["act"].append(action[sl])
@@ -409,12 +424,17 @@ class AgentSampler:
                      for k in keys}
         fresh, self._fresh = self._fresh, False
         col = (lambda a: a[:, None])
+        starts = np.r_[True, sid[1:] != sid[:-1]] if len(sid) else np.zeros(0, bool)
+        seg_h0 = None
+        if policy.recurrent:  # one segment per stream; h0 from the state it entered the batch with
+            seg_h0 = torch.stack([h0[s] for s in sid[starts].tolist()]).numpy()
         return AgentRollout(
             obs=col(obs), actions=col(np.concatenate(chunks["act"])[order]),
             env_rewards=col(np.concatenate(chunks["rew"])[order]), terminated=col(term), truncated=col(trunc),
             next_obs=col(np.concatenate(chunks["next"])[order]), episode_returns=ep_returns,
             episode_lengths=ep_lengths, infos=[], fresh_start=fresh, row_infos=row_infos, stream_ids=sid,
-            ended=ended, worker_env_time_s=self._env_time.copy())
+            ended=ended, worker_env_time_s=self._env_time.copy(),
+            segment_starts=None if seg_h0 is None else col(starts), segment_h0=seg_h0)
 
     def close(self, terminate: bool = False) -> None:
         self.workers.close(terminate=terminate)

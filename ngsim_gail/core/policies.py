@@ -2,11 +2,18 @@
 
 * :class:`GaussianMLPPolicy`: two tanh hidden layers of 100, a linear mean and a learned,
   state-independent log standard deviation: π(a|s) = N(μ_θ(s), diag(exp(2·log σ))).
+* :class:`GaussianGRUPolicy`: a recurrent Gaussian (Kuefler et al. 2017's GAIL-GRU): a GRU over the
+  standardised observations, h_t = GRU(ŝ_t, h_{t−1}) with h = 0 at an episode's start, a linear mean
+  μ_θ(h_t) and the same state-independent log σ. Batches reach it as :class:`~ngsim_gail.core.sequences.Segments`.
 * :class:`CategoricalMLPPolicy`: the same trunk with a softmax over discrete actions.
 * :class:`TanhGaussianMLPPolicy`: SAC's actor (Stable-Baselines3's layout): a ReLU trunk, a linear mean μ
   and a linear, state-dependent log σ (clamped to [-20, 2]); a = centre + half-range · tanh(u),
   u ~ N(μ, σ²), so the mean action is tanh(μ) scaled to the action bounds (``ngsim_gail.core.sac``).
 * :class:`ValueNet`: V_φ(s), the same trunk with a linear output.
+
+Every policy answers ``step(obs, state) -> (π(·|…), next state)`` (the state is None for the
+feed-forward ones) and ``act(obs, deterministic, keys)``, which keeps a recurrent policy's state per
+key (a row index, or an agent's id) until :meth:`Policy.reset_state`: call it at each episode start.
 
 Each policy owns a :class:`RunningMeanStd` so that the standardisation travels with it: a checkpoint's
 ``policy`` state dict holds the weights *and* the observation statistics. :func:`load_policy` rebuilds
@@ -21,6 +28,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 from torch.distributions import (
     AffineTransform,
@@ -33,6 +41,7 @@ from torch.distributions import (
 )
 
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
+from ngsim_gail.core.sequences import Segments
 
 
 class RunningMeanStd(nn.Module):
@@ -86,29 +95,56 @@ class Policy(nn.Module):
     """Base: observation standardisation + a distribution head. Subclasses define ``distribution``."""
 
     discrete: bool
+    recurrent = False
+    """Whether π depends on the observations before the current one (a hidden state)."""
 
     def __init__(self, obs_dim: int, hidden: tuple[int, ...], obs_clip: float):
         super().__init__()
         self.obs_dim = obs_dim
         self.hidden = tuple(hidden)
         self.obs_rms = RunningMeanStd((obs_dim,), clip=obs_clip)
+        self._act_states: dict[Any, torch.Tensor] = {}
 
     def normalize(self, obs: torch.Tensor) -> torch.Tensor:
         return self.obs_rms(obs.reshape(-1, self.obs_dim)).float()
 
-    def distribution(self, obs: torch.Tensor) -> Distribution:
-        """π_θ(·|s) for raw (unstandardised) observations ``obs``; log_prob sums over action dims."""
+    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
+        """π_θ(·|s) for raw (unstandardised) observations ``obs`` (rows); log_prob sums over action
+        dims. ``segments``: the rows' sequence layout, which a recurrent policy needs (others ignore it)."""
         raise NotImplementedError
+
+    def initial_state(self, n: int) -> torch.Tensor | None:
+        """The state of ``n`` episodes at their start (None: the policy has no state)."""
+        return None
+
+    def step(self, obs: torch.Tensor, state: torch.Tensor | None) -> tuple[Distribution, torch.Tensor | None]:
+        """π for one step of ``len(obs)`` episodes in ``state``, and their state after it."""
+        return self.distribution(obs), None
 
     def mode(self, dist: Distribution) -> torch.Tensor:
         raise NotImplementedError
 
+    def reset_state(self) -> None:
+        """Forget the states :meth:`act` keeps (a new episode, or new episodes, start)."""
+        self._act_states.clear()
+
     @torch.no_grad()
-    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        """Actions for a numpy observation (one or a batch); continuous actions are clipped to bounds."""
+    def act(self, obs: np.ndarray, deterministic: bool = True, keys: list | None = None) -> np.ndarray:
+        """Actions for a numpy observation (one or a batch); continuous actions are clipped to bounds.
+
+        A recurrent policy carries each row's state to the next call by ``keys`` (default: the row
+        index): rows with a key it has not seen since :meth:`reset_state` start an episode."""
         obs_t = torch.as_tensor(np.asarray(obs, dtype=np.float32))
         single = obs_t.ndim == 1
-        dist = self.distribution(obs_t.reshape(-1, self.obs_dim))
+        obs_t = obs_t.reshape(-1, self.obs_dim)
+        if self.recurrent:
+            keys = list(range(len(obs_t))) if keys is None else list(keys)
+            fresh = self.initial_state(1)[0]
+            state = torch.stack([self._act_states.get(k, fresh) for k in keys]) if keys else self.initial_state(0)
+            dist, state = self.step(obs_t, state)
+            self._act_states.update(zip(keys, state))
+        else:
+            dist = self.distribution(obs_t)
         action = self.mode(dist) if deterministic else dist.sample()
         action = self.to_env(action.numpy())
         return action[0] if single else action
@@ -118,6 +154,14 @@ class Policy(nn.Module):
 
     def spec(self) -> dict[str, Any]:
         raise NotImplementedError
+
+
+def _bounds(module: nn.Module, act_dim: int, low: np.ndarray | None, high: np.ndarray | None) -> None:
+    """Register the action bounds as buffers (±inf where not given): the env gets clipped samples."""
+    low = np.full(act_dim, -np.inf) if low is None else np.asarray(low, np.float64)
+    high = np.full(act_dim, np.inf) if high is None else np.asarray(high, np.float64)
+    module.register_buffer("action_low", torch.as_tensor(low, dtype=torch.float64))
+    module.register_buffer("action_high", torch.as_tensor(high, dtype=torch.float64))
 
 
 class GaussianMLPPolicy(Policy):
@@ -131,12 +175,9 @@ class GaussianMLPPolicy(Policy):
         self.init_log_std = init_log_std
         self.mean_net = mlp([obs_dim, *hidden, act_dim], out_gain=0.01)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
-        low = np.full(act_dim, -np.inf) if action_low is None else np.asarray(action_low, np.float64)
-        high = np.full(act_dim, np.inf) if action_high is None else np.asarray(action_high, np.float64)
-        self.register_buffer("action_low", torch.as_tensor(low, dtype=torch.float64))
-        self.register_buffer("action_high", torch.as_tensor(high, dtype=torch.float64))
+        _bounds(self, act_dim, action_low, action_high)
 
-    def distribution(self, obs: torch.Tensor) -> Distribution:
+    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
         mu = self.mean_net(self.normalize(obs))
         return Independent(Normal(mu, self.log_std.exp().expand_as(mu)), 1)
 
@@ -153,6 +194,73 @@ class GaussianMLPPolicy(Policy):
                 "obs_clip": self.obs_rms.clip}
 
 
+class GaussianGRUPolicy(Policy):
+    """π(a_t | s_1..s_t) = N(μ_θ(h_t), diag(exp(2·log σ))), h_t = GRU(ŝ_t, h_{t−1}), h_0 = 0.
+
+    The GRU is PyTorch's (``nn.GRUCell``'s weights and gate order: r, z, n), written out step by step
+    so that the Fisher-vector product can differentiate it twice on any device:
+
+        r = σ(W_ir ŝ + b_ir + W_hr h + b_hr),  z = σ(W_iz ŝ + b_iz + W_hz h + b_hz)
+        n = tanh(W_in ŝ + b_in + r ⊙ (W_hn h + b_hn)),  h' = (1 − z) ⊙ n + z ⊙ h
+    """
+
+    discrete = False
+    recurrent = True
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden_size: int = 32, init_log_std: float = 0.0,
+                 obs_clip: float = 10.0, action_low: np.ndarray | None = None,
+                 action_high: np.ndarray | None = None):
+        super().__init__(obs_dim, (int(hidden_size),), obs_clip)
+        self.act_dim = act_dim
+        self.hidden_size = int(hidden_size)
+        self.init_log_std = init_log_std
+        self.gru = nn.GRUCell(obs_dim, self.hidden_size)
+        self.mean_head = mlp([self.hidden_size, act_dim], out_gain=0.01)
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+        _bounds(self, act_dim, action_low, action_high)
+
+    def initial_state(self, n: int) -> torch.Tensor:
+        return torch.zeros(n, self.hidden_size)
+
+    def _unroll(self, inputs: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        """Hidden states (L, S, H) of S sequences of L standardised inputs (L, S, obs_dim) from h (S, H)."""
+        gru = self.gru
+        gates_in = F.linear(inputs, gru.weight_ih, gru.bias_ih)  # every step's input part at once
+        out = []
+        for gi in gates_in:
+            i_r, i_z, i_n = gi.chunk(3, -1)
+            h_r, h_z, h_n = F.linear(h, gru.weight_hh, gru.bias_hh).chunk(3, -1)
+            r, z = torch.sigmoid(i_r + h_r), torch.sigmoid(i_z + h_z)
+            h = (1 - z) * torch.tanh(i_n + r * h_n) + z * h
+            out.append(h)
+        return torch.stack(out) if out else inputs.new_zeros(0, *h.shape)
+
+    def _gaussian(self, mu: torch.Tensor) -> Distribution:
+        return Independent(Normal(mu, self.log_std.exp().expand_as(mu)), 1)
+
+    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
+        if segments is None:
+            raise ValueError("a recurrent policy needs its rows' sequence layout (segments); "
+                             "use step() for one step of running episodes")
+        hidden = self._unroll(segments.pad(self.normalize(obs)), segments.h0.to(torch.float32))
+        return self._gaussian(segments.unpad(self.mean_head(hidden)))
+
+    def step(self, obs: torch.Tensor, state: torch.Tensor | None) -> tuple[Distribution, torch.Tensor]:
+        state = self.initial_state(len(obs)) if state is None else state
+        h = self._unroll(self.normalize(obs)[None], state)[0]
+        return self._gaussian(self.mean_head(h)), h
+
+    def mode(self, dist: Distribution) -> torch.Tensor:
+        return dist.mean
+
+    def to_env(self, action: np.ndarray) -> np.ndarray:
+        return np.clip(action, self.action_low.numpy(), self.action_high.numpy()).astype(np.float32)
+
+    def spec(self) -> dict[str, Any]:
+        return {"kind": "gaussian_gru", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                "hidden": [self.hidden_size], "init_log_std": self.init_log_std, "obs_clip": self.obs_rms.clip}
+
+
 class CategoricalMLPPolicy(Policy):
     discrete = True
 
@@ -162,7 +270,7 @@ class CategoricalMLPPolicy(Policy):
         self.n_actions = n_actions
         self.logits_net = mlp([obs_dim, *hidden, n_actions], out_gain=0.01)
 
-    def distribution(self, obs: torch.Tensor) -> Distribution:
+    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
         return Categorical(logits=self.logits_net(self.normalize(obs)))  # softmax over actions
 
     def mode(self, dist: Distribution) -> torch.Tensor:
@@ -207,7 +315,7 @@ class TanhGaussianMLPPolicy(Policy):
         low, high = self.action_low.float(), self.action_high.float()
         return [TanhTransform(cache_size=1), AffineTransform((high + low) / 2, (high - low) / 2)]
 
-    def distribution(self, obs: torch.Tensor) -> Distribution:
+    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
         latent = self.latent_pi(self.normalize(obs))
         mu = self.mu(latent)
         std = self.log_std(latent).clamp(self.LOG_STD_MIN, self.LOG_STD_MAX).exp()
@@ -221,10 +329,10 @@ class TanhGaussianMLPPolicy(Policy):
         return action
 
     @torch.no_grad()
-    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    def act(self, obs: np.ndarray, deterministic: bool = True, keys: list | None = None) -> np.ndarray:
         """As :meth:`Policy.act`; the mean action without building the distribution (10x faster)."""
         if not deterministic:
-            return super().act(obs, deterministic)
+            return super().act(obs, deterministic, keys)
         obs_t = torch.as_tensor(np.asarray(obs, dtype=np.float32))
         u = torch.tanh(self.mu(self.latent_pi(self.normalize(obs_t.reshape(-1, self.obs_dim)))))
         low, high = self.action_low.float(), self.action_high.float()
@@ -250,12 +358,24 @@ class ValueNet(nn.Module):
         return self.net(obs_normalized).squeeze(-1)
 
 
+POLICY_KINDS = ("mlp", "gru")
+
+
 def make_policy(observation_space: gym.Space, action_space: gym.Space, hidden: tuple[int, ...] = (100, 100),
-                init_log_std: float = 0.0, obs_clip: float = 10.0) -> Policy:
-    """The thesis' policy for these spaces: Gaussian for a Box, softmax for Discrete."""
+                init_log_std: float = 0.0, obs_clip: float = 10.0, kind: str = "mlp",
+                gru_hidden: int = 32) -> Policy:
+    """The thesis' policy for these spaces: Gaussian for a Box, softmax for Discrete (``kind`` mlp,
+    hidden layers ``hidden``); ``kind`` gru: :class:`GaussianGRUPolicy` of ``gru_hidden`` units (Box only)."""
     if not isinstance(observation_space, gym.spaces.Box):
         raise TypeError(f"observations must be a Box space, got {observation_space}")
+    if kind not in POLICY_KINDS:
+        raise ValueError(f"policy must be one of {', '.join(POLICY_KINDS)}, got {kind!r}")
     obs_dim = flat_size(observation_space)
+    if kind == "gru":
+        if not isinstance(action_space, gym.spaces.Box):
+            raise TypeError(f"the GRU policy is Gaussian: it needs a Box action space, got {action_space}")
+        return GaussianGRUPolicy(obs_dim, flat_size(action_space), gru_hidden, init_log_std, obs_clip,
+                                 action_space.low.reshape(-1), action_space.high.reshape(-1))
     if isinstance(action_space, gym.spaces.Box):
         return GaussianMLPPolicy(obs_dim, flat_size(action_space), hidden, init_log_std, obs_clip,
                                  action_space.low.reshape(-1), action_space.high.reshape(-1))
@@ -268,6 +388,9 @@ def policy_from_spec(spec: dict[str, Any]) -> Policy:
     if spec["kind"] == "gaussian":
         return GaussianMLPPolicy(spec["obs_dim"], spec["act_dim"], tuple(spec["hidden"]),
                                  spec["init_log_std"], spec["obs_clip"])
+    if spec["kind"] == "gaussian_gru":
+        return GaussianGRUPolicy(spec["obs_dim"], spec["act_dim"], spec["hidden"][0], spec["init_log_std"],
+                                 spec["obs_clip"])
     if spec["kind"] == "categorical":
         return CategoricalMLPPolicy(spec["obs_dim"], spec["n_actions"], tuple(spec["hidden"]),
                                     spec["obs_clip"])

@@ -169,6 +169,19 @@ class Rollout:
     on a step that ended an episode, the env's own info is under ``final_info``); see :meth:`step_info`."""
     fresh_start: bool = False
     """The envs were reset (seeded) right before this batch: no episode continues from the last one."""
+    segment_starts: np.ndarray | None = None
+    """Recurrent policies: (T, num_envs) rows that begin a segment (:mod:`ngsim_gail.core.sequences`);
+    None for a feed-forward policy."""
+    segment_h0: np.ndarray | None = None
+    """Recurrent policies: (S, H) each segment's initial state, the policy's state carried over the
+    batch cut for a column's first segment, zeros for a segment that begins an episode."""
+
+    def segments(self):
+        """The batch's :class:`~ngsim_gail.core.sequences.Segments`, or None (feed-forward policy)."""
+        if self.segment_h0 is None:
+            return None
+        from ngsim_gail.core.sequences import segments_of
+        return segments_of(self.segment_starts, self.segment_h0)
 
     @property
     def num_steps(self) -> int:
@@ -217,6 +230,8 @@ class Sampler:
         self.num_envs = envs.num_envs
         self.num_columns = envs.num_envs  # a batch's second axis
         self.obs: np.ndarray | None = None
+        self.state: torch.Tensor | None = None
+        """A recurrent policy's state of each env's running episode (None: at the envs' start)."""
         self._ret = np.zeros(self.num_envs)
         self._len = np.zeros(self.num_envs, dtype=np.int64)
         self._fresh = False
@@ -224,6 +239,7 @@ class Sampler:
     def reset(self, seed: int) -> None:
         obs, _ = self.envs.reset(seed=int(seed))
         self.obs = _finite_obs(obs, self.num_envs)
+        self.state = None
         self._ret[:] = 0.0
         self._len[:] = 0
         self._fresh = True
@@ -242,8 +258,13 @@ class Sampler:
         actions = None
         ep_returns, ep_lengths, infos = [], [], []
         obs = self.obs
+        state = self.state if self.state is not None or not policy.recurrent else policy.initial_state(N)
+        state_in = None if state is None else state.clone()   # carried over the batch cut
+        starts = np.zeros((T, N), bool)
+        starts[0] = True
         for t in range(T):
-            action = policy.distribution(torch.from_numpy(obs)).sample().numpy()  # batched inference
+            dist, state = policy.step(torch.from_numpy(obs), state)  # batched inference
+            action = dist.sample().numpy()
             if actions is None:
                 actions = np.empty((T, *action.shape), action.dtype)
             next_obs, reward, terminated, truncated, info = self.envs.step(policy.to_env(action))
@@ -263,11 +284,21 @@ class Sampler:
                 ep_lengths.append(int(self._len[i]))
                 self._ret[i] = 0.0
                 self._len[i] = 0
+            if state is not None and done.any():  # the next step begins a new episode
+                state[torch.from_numpy(done)] = 0.0
+                if t + 1 < T:
+                    starts[t + 1] = done
             obs = next_obs
         self.obs = obs
+        self.state = state
         trunc[-1] |= ~term[-1]  # the batch ends mid-episode: bootstrap there, as at a time limit
         fresh, self._fresh = self._fresh, False
-        return Rollout(obs_buf, actions, rew, term, trunc, next_buf, ep_returns, ep_lengths, infos, fresh)
+        h0 = None
+        if state_in is not None:  # per column: the carried state, then a zero state per episode start
+            h0 = np.zeros((int(starts.sum()), state_in.shape[1]), np.float32)
+            h0[np.r_[0, np.cumsum(starts.sum(0))[:-1]]] = state_in.numpy()
+        return Rollout(obs_buf, actions, rew, term, trunc, next_buf, ep_returns, ep_lengths, infos, fresh,
+                       starts if h0 is not None else None, h0)
 
     def close(self, terminate: bool = False) -> None:
         """Close the envs; when a worker process is gone (or ``terminate``), stop the others

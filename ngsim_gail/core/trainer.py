@@ -264,8 +264,11 @@ class Trainer:
         config = self.cfg
         torch.manual_seed(config.seed)
         self.generator = torch.Generator().manual_seed(config.seed)
-        self.policy = make_policy(self.envs.single_observation_space, self.action_space, config.policy_hidden,
-                                  config.init_log_std, config.obs_clip)
+        try:
+            self.policy = make_policy(self.envs.single_observation_space, self.action_space, config.policy_hidden,
+                                      config.init_log_std, config.obs_clip, config.policy, config.gru_hidden)
+        except TypeError as exc:
+            raise ConfigError(f"policy {config.policy!r} for {config.env_id}: {exc}") from exc
         if config.init_policy is not None and start_policy:
             self._start_from(config.init_policy)
         self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
@@ -306,6 +309,11 @@ class Trainer:
     def _start_from(self, path: str) -> None:
         """Copy the weights and observation statistics of the policy checkpoint ``path``."""
         start = load_policy(path)
+        if start.recurrent != self.policy.recurrent:
+            have, want = ("a recurrent (GRU)", "a feed-forward (MLP)") if start.recurrent else \
+                ("a feed-forward (MLP)", "a recurrent (GRU)")
+            raise ConfigError(f"init_policy {path}: {have} policy checkpoint cannot start a run whose policy is "
+                              f"{want} one (config policy={self.cfg.policy!r}); give a checkpoint of the same kind")
         shape = ("kind", "obs_dim", "act_dim", "n_actions", "hidden")
         if [start.spec().get(k) for k in shape] != [self.policy.spec().get(k) for k in shape]:
             raise ConfigError(f"init_policy {path}: policy {start.spec()} cannot start a run whose policy is "
@@ -434,13 +442,14 @@ class Trainer:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         adv_t = torch.as_tensor(adv, dtype=torch.float32)
 
+        segments = ro.segments()  # a recurrent policy's sequences (None for an MLP)
         if self.iteration < cfg.policy_warmup_iterations:  # the policy is held; critic and V_φ learn
             with torch.no_grad():
-                entropy = self.policy.distribution(obs).entropy().mean().item()
+                entropy = self.policy.distribution(obs, segments).entropy().mean().item()
             stats = TRPOStats(0.0, entropy, 0.0, 0.0, 0, False)
         else:
             stats = trpo_step(self.policy, obs, actions, adv_t, cfg.max_kl, cfg.cg_iters, cfg.cg_damping,
-                              cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack)
+                              cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack, segments)
             check_parameters(self.policy, "policy")
         value_loss = fit_value(self.value, self.value_opt, self.policy.normalize(obs).detach(),
                                torch.as_tensor(returns.reshape(-1), dtype=torch.float32),

@@ -11,6 +11,9 @@ by a quadratic approximation of the constraint around θ_old:
 4. a backtracking line search on β·x·0.5^k accepts the first step whose *measured* KL is within δ
    and whose surrogate improved; if none qualifies the policy is left unchanged.
 
+A recurrent policy gets the batch's sequence layout (``segments``) wherever π_θ is evaluated: the
+surrogate, the KL and its Hessian are then those of the whole unrolled sequences, exactly.
+
 The value function V_φ is fitted separately by Adam regression on the GAE returns (:func:`fit_value`).
 """
 
@@ -26,6 +29,7 @@ from torch.distributions import Categorical, Distribution, Independent, Normal, 
 
 from ngsim_gail.core.divergence import TrainingDiverged
 from ngsim_gail.core.policies import Policy, ValueNet
+from ngsim_gail.core.sequences import Segments
 
 
 def flat_params(params: list[nn.Parameter]) -> torch.Tensor:
@@ -65,10 +69,11 @@ def conjugate_gradient(Avp: Callable[[torch.Tensor], torch.Tensor], b: torch.Ten
     return x
 
 
-def fisher_vector_product(policy: Policy, obs: torch.Tensor, v: torch.Tensor, damping: float) -> torch.Tensor:
+def fisher_vector_product(policy: Policy, obs: torch.Tensor, v: torch.Tensor, damping: float,
+                          segments: Segments | None = None) -> torch.Tensor:
     """(F + damping·I) v with F the Hessian of D̄_KL(π_old ‖ π_θ) at θ = θ_old (= the Fisher matrix)."""
     params = [p for p in policy.parameters() if p.requires_grad]
-    dist = policy.distribution(obs)
+    dist = policy.distribution(obs, segments)
     kl = kl_divergence(_detached(dist), dist).mean()  # π_old = π_θ in value, but held fixed
     grad_kl = flat_grad(kl, params, create_graph=True)
     return flat_grad(grad_kl.dot(v), params) + damping * v
@@ -95,15 +100,20 @@ class TRPOStats:
 
 def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantages: torch.Tensor,
               max_kl: float, cg_iters: int, cg_damping: float, entropy_coef: float = 0.0,
-              line_search_steps: int = 10, backtrack: float = 0.5) -> TRPOStats:
+              line_search_steps: int = 10, backtrack: float = 0.5, segments: Segments | None = None
+              ) -> TRPOStats:
     params = [p for p in policy.parameters() if p.requires_grad]
+
+    def pi() -> Distribution:
+        return policy.distribution(obs, segments)
+
     with torch.no_grad():
-        old_dist = policy.distribution(obs)
+        old_dist = pi()
         old_logp = old_dist.log_prob(actions)
     old_dist = _detached(old_dist)
 
     def surrogate() -> torch.Tensor:
-        dist = policy.distribution(obs)
+        dist = pi()
         ratio = torch.exp(dist.log_prob(actions) - old_logp)
         return (ratio * advantages).mean() + entropy_coef * dist.entropy().mean()
 
@@ -115,8 +125,8 @@ def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantag
     if g.abs().max() == 0:  # nothing to improve (e.g. all advantages 0)
         return TRPOStats(0.0, old_dist.entropy().mean().item(), 0.0, 0.0, 0, False)
 
-    x = conjugate_gradient(lambda v: fisher_vector_product(policy, obs, v, cg_damping), g, cg_iters)
-    xFx = x.dot(fisher_vector_product(policy, obs, x, cg_damping))
+    x = conjugate_gradient(lambda v: fisher_vector_product(policy, obs, v, cg_damping, segments), g, cg_iters)
+    xFx = x.dot(fisher_vector_product(policy, obs, x, cg_damping, segments))
     beta = torch.sqrt(2.0 * max_kl / xFx.clamp_min(1e-12))  # ½ (βx)ᵀF(βx) = δ
     full_step = beta * x
     expected = g.dot(full_step).item()
@@ -127,9 +137,9 @@ def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantag
             frac = backtrack ** k
             set_flat_params(params, theta_old + frac * full_step)
             gain = surrogate().item() - loss_old
-            kl = kl_divergence(old_dist, policy.distribution(obs)).mean().item()
+            kl = kl_divergence(old_dist, pi()).mean().item()
             if np.isfinite(gain) and np.isfinite(kl) and kl <= max_kl and gain > 0:
-                entropy = policy.distribution(obs).entropy().mean().item()
+                entropy = pi().entropy().mean().item()
                 return TRPOStats(kl, entropy, gain, expected * frac, k + 1, True)
         set_flat_params(params, theta_old)  # no acceptable step: keep π_old
     return TRPOStats(0.0, old_dist.entropy().mean().item(), 0.0, expected, line_search_steps, False)
