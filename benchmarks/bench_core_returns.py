@@ -25,7 +25,7 @@ import pandas as pd
 import torch
 
 from ngsim_gail.core.checkpoint import load_checkpoint
-from ngsim_gail.core.policies import load_policy
+from ngsim_gail.core.policies import Actor, load_policy
 from ngsim_gail.core.rollout import make_env_fn, run_episode
 from ngsim_gail.core.trainer import scaled_return
 
@@ -34,7 +34,7 @@ def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, 
     policy = load_policy(checkpoint)
     torch.manual_seed(seed)  # sampled actions draw from torch's RNG: the same episodes on every run
     env = make_env_fn(env_id, {})()
-    act = lambda obs: policy.act(np.asarray(obs, np.float32), deterministic)
+    act = Actor(policy, deterministic)
     returns = [run_episode(env, act, seed + k).total_return for k in range(episodes)]
     env.close()
     return float(np.mean(returns))

@@ -14,6 +14,7 @@ from torch.distributions import kl_divergence
 
 from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.config import ConfigError
+from ngsim_gail.core.multiagent import AgentSampler, make_agent_workers
 from ngsim_gail.core.policies import GaussianGRUPolicy, GaussianMLPPolicy, load_policy
 from ngsim_gail.core.rollout import Sampler, make_vector_env
 from ngsim_gail.core.sequences import episode_segments, segments_of
@@ -271,3 +272,24 @@ def test_gru_and_mlp_checkpoints_do_not_start_each_others_runs(tmp_path):
         Trainer(small_config(policy="gru"), tmp_path / "cartpole", log=quiet)
     with pytest.raises(ConfigError, match="policy must be 'mlp' or 'gru'"):
         small_config(policy="lstm")
+
+
+def test_agent_sampler_keeps_a_state_per_agent_episode_across_batches():
+    policy = _gru(obs_dim=3, act_dim=1, hidden=4)
+    sampler = AgentSampler(make_agent_workers("core_fixtures:Corridor-v0", 1, "sync", {"n_agents": 6}))
+    sampler.reset(0)
+    first, second = sampler.collect(policy, 7), sampler.collect(policy, 7)
+    sampler.close()
+    with torch.no_grad():
+        seg = first.segments()
+        hidden = policy._unroll(seg.pad(policy.normalize(torch.from_numpy(first.obs[:, 0]))), seg.h0)
+        last = hidden[seg.mask.sum(0) - 1, torch.arange(hidden.shape[1])]
+    streams_1 = first.stream_ids[first.segment_starts[:, 0]]
+    streams_2 = second.stream_ids[second.segment_starts[:, 0]]
+    carried = [s for s in streams_2 if s in streams_1 and not first.ended[first.stream_ids == s].any()]
+    assert carried and len(streams_2) > len(carried)  # some agents go on, others start in the batch
+    for j, sid in enumerate(streams_2):
+        if sid in carried:
+            torch.testing.assert_close(torch.from_numpy(second.segment_h0[j]), last[list(streams_1).index(sid)])
+        else:
+            assert np.all(second.segment_h0[j] == 0)

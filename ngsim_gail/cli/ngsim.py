@@ -65,8 +65,9 @@ def _cmd_extract(args: argparse.Namespace) -> int:
 def _cmd_bc(args: argparse.Namespace) -> int:
     from ngsim_gail.ngsim.baselines import BCConfig, train_bc
 
-    summary = train_bc(args.expert, args.out, BCConfig(hidden=args.hidden, epochs=args.epochs, seed=args.seed),
-                       force=args.force)
+    summary = train_bc(args.expert, args.out, BCConfig(hidden=args.hidden, policy=args.policy,
+                                                       gru_hidden=args.gru_hidden, epochs=args.epochs,
+                                                       seed=args.seed), force=args.force)
     print(f"bc: {summary['pairs']} pairs, validation log-likelihood {summary['validation_log_likelihood']:.3f} "
           f"(best epoch {summary['best_epoch']}), action std {summary['action_std']} -> {args.out}")
     return 0
@@ -174,7 +175,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     cfg = StudyConfig() if args.full else StudyConfig.quick()
     sizes = {"rollouts": args.rollouts, "max_test_vehicles": args.test_vehicles,
              "max_train_vehicles": args.train_vehicles, "train_steps": args.train_steps,
-             "num_envs": args.num_envs}
+             "num_envs": args.num_envs, "policy": args.policy}
     cfg = replace(cfg, **{k: v for k, v in sizes.items() if v is not None})
     run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg,
               progress=not args.quiet)
@@ -199,6 +200,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--expert", required=True)
     p.add_argument("--out", required=True, type=file_name(".pt"), help="checkpoint to write (core format, .pt)")
     p.add_argument("--hidden", type=sizes, default=(100, 100), help="hidden layer sizes (default 100,100)")
+    p.add_argument("--policy", choices=("mlp", "gru"), default="mlp",
+                   help="feed-forward (--hidden) or recurrent (--gru-hidden units) Gaussian policy (default mlp)")
+    p.add_argument("--gru-hidden", type=positive_int, default=32, help="GRU units with --policy gru (default 32)")
     p.add_argument("--epochs", type=positive_int, default=300)
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--force", action="store_true")
@@ -264,6 +268,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--train-steps", type=positive_int,
                    help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
     p.add_argument("--num-envs", type=positive_int, help="parallel SUMO processes for training (default 2)")
+    p.add_argument("--policy", choices=("mlp", "gru"), help="policy of BC and WGAIL-GP (default mlp)")
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_study)

@@ -39,7 +39,7 @@ def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: 
     """
     import torch
 
-    from ngsim_gail.core.policies import load_policy  # torch only when a checkpoint drives
+    from ngsim_gail.core.policies import Actor, load_policy  # torch only when a checkpoint drives
 
     torch.set_num_threads(1)  # one observation (or one step's agents) at a time: more threads only contend
     policy = load_policy(checkpoint)
@@ -49,7 +49,7 @@ def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: 
     if policy.obs_dim != n_obs or getattr(policy, "act_dim", None) != n_act:
         raise CheckpointError(f"--driver {checkpoint}: the policy maps {policy.obs_dim} observations to "
                               f"{getattr(policy, 'act_dim', '?')} actions; this env has {n_obs} and {n_act}")
-    return lambda obs: policy.act(obs, deterministic=deterministic)
+    return Actor(policy, deterministic)
 
 
 class RolloutRunner:

@@ -11,7 +11,7 @@ from tqdm import tqdm
 from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
-from ngsim_gail.core.policies import load_policy
+from ngsim_gail.core.policies import Actor, load_policy
 from ngsim_gail.core.rollout import env_name, make_env_fn, resolve_env_id, run_episode
 
 
@@ -43,7 +43,7 @@ def sample_expert(checkpoint: str | Path, trajectories: int, out: str | Path, se
         env.close()
         raise CheckpointError(f"{checkpoint}: policy acts with {act_dim} values, {env_id} takes "
                               f"{env.action_space.shape}")
-    act = lambda obs: policy.act(np.asarray(obs, np.float32).reshape(-1), deterministic=deterministic)
+    act = Actor(policy, deterministic)
     threads = torch.get_num_threads()
     torch.set_num_threads(int(ckpt["config"].get("torch_threads", 1)))
     try:

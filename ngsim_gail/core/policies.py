@@ -347,6 +347,21 @@ class TanhGaussianMLPPolicy(Policy):
                 "hidden": list(self.hidden), "obs_clip": self.obs_rms.clip}
 
 
+class Actor:
+    """``obs -> action`` of ``policy`` over episodes (sampled, or the mean action when
+    ``deterministic``): :meth:`reset` at each episode's start; ``keys`` name the rows (agents) whose
+    recurrent state carries from one call to the next (see :meth:`Policy.act`)."""
+
+    def __init__(self, policy: Policy, deterministic: bool = True):
+        self.policy, self.deterministic = policy, bool(deterministic)
+
+    def reset(self) -> None:
+        self.policy.reset_state()
+
+    def __call__(self, obs: np.ndarray, keys: list | None = None) -> np.ndarray:
+        return self.policy.act(obs, deterministic=self.deterministic, keys=keys)
+
+
 class ValueNet(nn.Module):
     """V_φ(s) on standardised observations (the policy's statistics)."""
 

@@ -337,7 +337,11 @@ class Episode:
 
 
 def run_episode(env: gym.Env, act, seed: int, max_steps: int = 10_000) -> Episode:
-    """One episode of a single env with ``act(obs) -> action``; ``max_steps`` guards envs without a limit."""
+    """One episode of a single env with ``act(obs) -> action`` (its ``reset()``, where it has one, is
+    called first: a recurrent policy's :class:`~ngsim_gail.core.policies.Actor`); ``max_steps`` guards
+    envs without a limit."""
+    if callable(getattr(act, "reset", None)):
+        act.reset()
     obs, _ = env.reset(seed=seed)
     observations, actions, rewards = [], [], []
     terminated = truncated = False

@@ -10,7 +10,18 @@ from .env import NgsimI80Env
 from .parallel import NgsimI80ParallelEnv
 
 Driver = Callable[[np.ndarray], np.ndarray]
-"""Maps an observation to an action (accel_mps2, turn_rate_radps); any callable can drive."""
+"""Maps an observation to an action (accel_mps2, turn_rate_radps); any callable can drive. A driver
+with memory (a recurrent policy's :class:`~ngsim_gail.core.policies.Actor`) also has ``reset()``,
+called at each episode's start, and takes ``keys``: the agents whose observations a batch holds."""
+
+
+def _start(driver: Driver | None) -> None:
+    if callable(getattr(driver, "reset", None)):
+        driver.reset()
+
+
+def _act(driver: Driver, obs: np.ndarray, keys: list[str]) -> np.ndarray:
+    return driver(obs, keys=keys) if callable(getattr(driver, "reset", None)) else driver(obs)
 
 
 def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: int | None = None,
@@ -20,6 +31,7 @@ def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: in
     episode's summary: ego, start time (s), steps, how it ended, background vehicles and the final
     and mean position error against the recording (m)."""
     obs, info = env.reset(seed=seed, options={"ego_id": ego_id, "t_start_s": t_start_s})
+    _start(driver)
     zero = np.zeros(2, dtype=np.float32)
     low, high = env.action_space.low, env.action_space.high
     steps, terminated, truncated = 0, False, False
@@ -48,6 +60,7 @@ def drive_parallel_episode(env: NgsimI80ParallelEnv, driver: Driver | None, seed
     obs, infos = env.reset(seed=seed, options={"t_start_s": t_start_s} if t_start_s is not None else None)
     if on_infos is not None:
         on_infos(infos)
+    _start(driver)
     space = env.action_space(env.agents[0]) if env.agents else None
     steps = agent_steps = 0
     ended: dict[str, int] = {}
@@ -57,7 +70,7 @@ def drive_parallel_episode(env: NgsimI80ParallelEnv, driver: Driver | None, seed
         if driver is None:
             actions = np.zeros((len(names), 2), dtype=np.float32)
         else:
-            actions = np.clip(np.asarray(driver(np.stack([obs[n] for n in names])), dtype=np.float32),
+            actions = np.clip(np.asarray(_act(driver, np.stack([obs[n] for n in names]), names), dtype=np.float32),
                               space.low, space.high)
         obs, _, terminated, truncated, infos = env.step(dict(zip(names, actions)))
         if on_infos is not None:

@@ -20,7 +20,8 @@ from tqdm.auto import tqdm
 
 from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.core.checkpoint import load_checkpoint, save_checkpoint
-from ngsim_gail.core.policies import Policy, load_policy, make_policy
+from ngsim_gail.core.policies import Actor, Policy, load_policy, make_policy
+from ngsim_gail.core.sequences import episode_segments
 from ngsim_gail.envs.env import feature_names
 from ngsim_gail.envs.kinematics import action_space
 
@@ -33,25 +34,22 @@ def constant_velocity(obs: np.ndarray) -> np.ndarray:
     return np.zeros(2, dtype=np.float32)
 
 
-class PolicyActor:
+class PolicyActor(Actor):
     """``obs -> action`` of the policy checkpoint ``path`` (sampled, or its mean action when
-    ``deterministic``), as a driver model's ``act``. It pickles as its path and flag, and a copy
-    unpickled in a worker process loads the checkpoint (:func:`load_env_policy`) then, before the
-    worker seeds torch (building the network draws from torch's generator); ``policy`` is the one
-    already loaded here."""
+    ``deterministic``), as a driver model's ``act`` (:class:`~ngsim_gail.core.policies.Actor`:
+    ``reset()`` at each episode's start). It pickles as its path and flag, and a copy unpickled in a
+    worker process loads the checkpoint (:func:`load_env_policy`) then, before the worker seeds torch
+    (building the network draws from torch's generator); ``policy`` is the one already loaded here."""
 
     def __init__(self, path: str | Path, deterministic: bool = False, policy: Policy | None = None):
-        self.path, self.deterministic = str(path), bool(deterministic)
-        self.policy = load_env_policy(self.path) if policy is None else policy
+        self.path = str(path)
+        super().__init__(load_env_policy(self.path) if policy is None else policy, deterministic)
 
     def __getstate__(self) -> dict:
         return {"path": self.path, "deterministic": self.deterministic}
 
     def __setstate__(self, state: dict) -> None:
         self.__init__(state["path"], state["deterministic"])
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.policy.act(obs, deterministic=self.deterministic)
 
     def __repr__(self) -> str:
         return f"PolicyActor({self.path!r}, deterministic={self.deterministic})"
@@ -62,8 +60,12 @@ class BCConfig:
     """Maximum-likelihood fit of the policy to expert pairs."""
 
     hidden: tuple[int, ...] = (100, 100)
+    policy: str = "mlp"
+    """``mlp`` (hidden layers ``hidden``) or ``gru`` (``gru_hidden`` units, fitted on whole episodes)."""
+    gru_hidden: int = 32
     epochs: int = 200
     minibatch: int = 256
+    """Pairs per gradient step; a GRU takes whole episodes, as many as make about this many pairs."""
     lr: float = 1e-3
     validation_fraction: float = 0.1
     """Share of the expert *episodes* held out for the validation log-likelihood (early stopping)."""
@@ -74,7 +76,8 @@ class BCConfig:
 
 def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_beams: int = 20,
              force: bool = False, progress: bool = True) -> dict:
-    """Fit a Gaussian MLP policy to ``expert`` by maximum likelihood and save it to ``out``.
+    """Fit a Gaussian policy (MLP or GRU, ``cfg.policy``) to ``expert`` by maximum likelihood and save
+    it to ``out``. A GRU sees each expert episode from its start, from the zero state, as in the env.
 
     Returns the fit's summary (train / validation mean log-likelihood per pair).
     """
@@ -86,7 +89,7 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     rng = np.random.default_rng(cfg.seed)
     n_obs = len(feature_names(n_beams))
     obs_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-    policy = make_policy(obs_space, action_space(), cfg.hidden)
+    policy = make_policy(obs_space, action_space(), cfg.hidden, kind=cfg.policy, gru_hidden=cfg.gru_hidden)
     episode = np.repeat(np.arange(data.num_episodes), data.episode_lengths)
     n_val = int(round(cfg.validation_fraction * data.num_episodes)) if data.num_episodes > 1 else 0
     val_eps = rng.permutation(data.num_episodes)[:n_val]
@@ -96,21 +99,33 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     policy.obs_rms.update(obs[~is_val])
     with torch.no_grad():  # start from the actions' own spread: the two dims differ by ~100x
         policy.log_std.copy_(act[~is_val].std(0).clamp_min(1e-3).log())
-    train_idx = np.flatnonzero(~is_val)
+    if policy.recurrent:  # minibatches of whole episodes
+        segments = episode_segments(data.episode_lengths, policy.hidden_size)
+        units, per_step = np.setdiff1d(np.arange(data.num_episodes), val_eps), \
+            max(1, round(cfg.minibatch / float(np.mean(data.episode_lengths))))
+
+        def log_likelihood(eps: np.ndarray) -> torch.Tensor:
+            sub, rows = segments.subset(eps)
+            return policy.distribution(obs[rows], sub).log_prob(act[rows])
+    else:
+        units, per_step = np.flatnonzero(~is_val), cfg.minibatch
+
+        def log_likelihood(idx: np.ndarray) -> torch.Tensor:
+            return policy.distribution(obs[idx]).log_prob(act[idx])
     optimiser = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
     best, best_state, best_epoch = -np.inf, None, 0
+    val_units = np.sort(val_eps) if policy.recurrent else np.flatnonzero(is_val)
     bar = tqdm(range(cfg.epochs), desc="behavioural cloning", unit="epoch", disable=not progress)
     for epoch in bar:
-        perm = rng.permutation(train_idx)
-        for start in range(0, len(perm), cfg.minibatch):
-            idx = torch.as_tensor(perm[start:start + cfg.minibatch])
-            nll = -policy.distribution(obs[idx]).log_prob(act[idx]).mean()
+        perm = rng.permutation(units)
+        for start in range(0, len(perm), per_step):
+            nll = -log_likelihood(perm[start:start + per_step]).mean()
             optimiser.zero_grad()
             nll.backward()
             optimiser.step()
         if is_val.any():  # early stopping: keep the epoch that best predicts unseen drivers
             with torch.no_grad():
-                val = float(policy.distribution(obs[is_val]).log_prob(act[is_val]).mean())
+                val = float(log_likelihood(val_units).mean())
             if val > best:
                 best, best_epoch = val, epoch + 1
                 best_state = {k: v.clone() for k, v in policy.state_dict().items()}
@@ -120,7 +135,7 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     if best_state is not None:
         policy.load_state_dict(best_state)
     with torch.no_grad():
-        train_ll = float(policy.distribution(obs[~is_val]).log_prob(act[~is_val]).mean())
+        train_ll = float(log_likelihood(np.sort(units)).mean())
         val_ll = best if is_val.any() else float("nan")
     summary = {"train_log_likelihood": train_ll, "validation_log_likelihood": val_ll,
                "pairs": int(len(obs)), "episodes": data.num_episodes, "best_epoch": best_epoch,

@@ -98,7 +98,7 @@ class MultiRunner:
     def __call__(self, model: MultiModel, t_start_s: float, seed: int) -> dict[str, np.ndarray]:
         import torch
 
-        from ngsim_gail.core.policies import load_policy
+        from ngsim_gail.core.policies import Actor, load_policy
         from ngsim_gail.envs.episode import drive_parallel_episode
 
         env = self._env(model.driver)
@@ -118,7 +118,7 @@ class MultiRunner:
                 for k in keys:
                     series[k][row[n], int(info["step"])] = float(info[k])
 
-        act = None if policy is None else (lambda batch: policy.act(batch, model.deterministic))
+        act = None if policy is None else Actor(policy, model.deterministic)
         drive_parallel_episode(env, act, seed, t_start_s, on_infos=record)
         series["entry"] = env.scene.agents.entry.astype(float)
         return series

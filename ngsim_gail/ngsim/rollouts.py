@@ -135,6 +135,8 @@ class _RolloutRunner:
         env = self.env
         env.fcd_output = fcd_path
         obs, info = env.reset(seed=reset_seed, options={"ego_id": ego})
+        if callable(getattr(self.act, "reset", None)):  # a driver with memory starts its episode
+            self.act.reset()
         low, high = env.action_space.low, env.action_space.high
         series = {k: np.full(env.horizon + 1, np.nan) for k in SERIES}
         k, done, term = 0, False, False

@@ -49,6 +49,8 @@ class StudyConfig:
     max_test_vehicles: int | None = 50
     rollouts: int = 20
     bc_epochs: int = 300
+    policy: str = "mlp"
+    """``mlp`` (``policy_hidden``) or ``gru`` (a GRU of 32 units) for BC and WGAIL-GP."""
     policy_hidden: tuple[int, ...] = (100, 100)
     train_steps: int = 1_000_000
     steps_per_iteration: int = 4000
@@ -173,13 +175,13 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                            progress=progress)
     _stage(log, 4, n, f"behavioural cloning on {len(data.observations)} pairs", t0)
     bc_path = out / "bc.pt"
-    bc = train_bc(experts, bc_path, BCConfig(hidden=cfg.policy_hidden, epochs=cfg.bc_epochs, seed=seed),
-                  force=True, progress=progress)
+    bc = train_bc(experts, bc_path, BCConfig(hidden=cfg.policy_hidden, policy=cfg.policy, epochs=cfg.bc_epochs,
+                                             seed=seed), force=True, progress=progress)
     log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
     _stage(log, 5, n, f"train WGAIL-GP for {cfg.train_steps} env steps, started from BC", t0)
     core = ngsim_config("wgail-gp", clean_path, train_ids, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
-                        cfg.background, overrides={"policy_hidden": cfg.policy_hidden,
+                        cfg.background, overrides={"policy_hidden": cfg.policy_hidden, "policy": cfg.policy,
                                                    "steps_per_iteration": cfg.steps_per_iteration,
                                                    "checkpoint_every": 5}, init_policy=bc_path)
     trainer = train(core, out / "train", experts, force=True,
