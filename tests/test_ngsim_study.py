@@ -6,7 +6,7 @@ import json
 import pandas as pd
 import pytest
 
-from ngsim_gail.ngsim.study import StudyConfig, check_targets, run_study
+from ngsim_gail.ngsim.study import StudyConfig, check_targets, driver_targets_of, run_study
 
 
 @pytest.mark.slow
@@ -24,7 +24,8 @@ def test_run_study_writes_report_table_plots_and_fcd(tmp_path):
     multi = pd.read_csv(paths["metrics_multi"])  # every vehicle driven at once by each model
     assert list(multi["model"]) == ["human", "wgail-gp", "bc", "sumo"] and (multi["agents"] > 10).all()
     assert "Every vehicle driven at once" in report and paths["time_space_plot"].stat().st_size > 0
-    assert len(check_targets(table)) == 4
+    assert len(check_targets(table)) == 4 and len(driver_targets_of(table, multi)) == 9
+    assert "## The driver targets" in report
     mean = pd.read_csv(paths["metrics_mean"])  # learned policies again with their mean actions
     assert list(mean["model"]) == ["human", "wgail-gp", "bc", "constant-velocity"] and (mean["rollouts"] == 2).all()
     assert sum(1 for _ in paths["fcd"].rglob("rollout-*.xml.gz")) == 2 + 2 + 2 + 2 + 2  # human + 4 models
@@ -53,3 +54,23 @@ def test_run_study_on_ngsim_files(tmp_path):
     assert paths["trajectories"] == tmp_path / "study" / "data" / "clean" / "trajectories-0400-0415.parquet"
     assert (paths["trajectories"].parent / "report-0400-0415" / "report.md").is_file()  # the quality report too
     assert len(pd.read_csv(paths["metrics"])) == 5 and "metrics_mean" not in paths  # human + 4 models
+
+
+def test_driver_targets_compare_with_bc_and_the_human_rows():
+    cols = ["rwse_position_5s", "collision_rate", "offroad_rate", "hard_brake_rate", "kl_speed_mps", "kl_accel_mps2",
+            "kl_jerk_mps3", "kl_turn_rate_radps"]
+    table = pd.DataFrame([["human", 0, 0, 0, 0.02, 0, 0, 0, 0], ["wgail-gp", 6.6, 0.04, 0.01, 0.039, 0.1, 0.1, 1, 0.2],
+                          ["bc", 7.4, 0.4, 0.2, 0.01, 0.2, 0.2, 2, 0.3]], columns=["model", *cols])
+    mcols = ["collision_per_agent_step", "offroad_per_agent_step", "hard_brake_per_agent_step", "rwse_position_20s"]
+    multi = pd.DataFrame([["human", 0, 0, 0.005, 0], ["wgail-gp", 0.01, 0.004, 0.011, 40.0],
+                          ["bc", 0.2, 0.1, 0.007, 60.0]], columns=["model", *mcols])
+    reached = {s: ok for s, ok, _ in driver_targets_of(table, multi)}
+    assert reached == {"position RWSE at 5 s at least 10 % below BC's": True,  # 6.6 <= 0.9 * 7.4 = 6.66
+                       "collision rate per trace <= 0.05": True, "off-road rate per trace <= 0.01": True,
+                       "hard-brake rate within ±0.02 of the human row": True,
+                       "KL divergences of speed, acceleration, jerk and turn rate all below BC's": True,
+                       "every vehicle driven: collisions <= 0.01 per agent step": True,
+                       "every vehicle driven: off-road <= 0.003 per agent step": False,
+                       "every vehicle driven: hard brakes <= 2x the human rate": False,
+                       "every vehicle driven: position RWSE at 20 s below BC's": True}
+    assert len(driver_targets_of(table, None)) == 5

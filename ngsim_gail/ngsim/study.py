@@ -51,6 +51,11 @@ class StudyConfig:
     bc_epochs: int = 300
     policy: str = "mlp"
     """``mlp`` (``policy_hidden``) or ``gru`` (a GRU of 32 units) for BC and WGAIL-GP."""
+    train_agents: int | None = None
+    """PS-GAIL: WGAIL-GP trains on the multi-agent env with this many training vehicles per window
+    driven at once (``train_steps`` then counts agent steps); None: the single-ego env."""
+    reward_penalties: dict[str, float] | None = None
+    """RAIL's penalties for WGAIL-GP (the core's ``reward_penalties``); None: none."""
     policy_hidden: tuple[int, ...] = (100, 100)
     train_steps: int = 1_000_000
     steps_per_iteration: int = 4000
@@ -120,6 +125,39 @@ def check_targets(table: pd.DataFrame, learned: str = "wgail-gp") -> list[tuple[
     return out
 
 
+def driver_targets_of(table: pd.DataFrame, table_multi: pd.DataFrame | None,
+                      learned: str = "wgail-gp") -> list[tuple[str, bool, str]]:
+    """The learned driver's targets against the field (sampled actions): single ego over 10 s, and
+    with every vehicle driven (when ``table_multi`` is given); (statement, reached, numbers)."""
+    r = table.set_index("model")
+    g, bc, human = r.loc[learned], r.loc["bc"], r.loc["human"]
+    rwse, rwse_bc = g["rwse_position_5s"], bc["rwse_position_5s"]
+    brake, brake_human = g["hard_brake_rate"], human["hard_brake_rate"]
+    kl = ("kl_speed_mps", "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps")
+    out = [("position RWSE at 5 s at least 10 % below BC's", bool(rwse <= 0.9 * rwse_bc),
+            f"{rwse:.3f} m vs BC {rwse_bc:.3f} m, {100 * (rwse / rwse_bc - 1):+.1f} %"),
+           ("collision rate per trace <= 0.05", bool(g["collision_rate"] <= 0.05), f"{g['collision_rate']:.3f}"),
+           ("off-road rate per trace <= 0.01", bool(g["offroad_rate"] <= 0.01), f"{g['offroad_rate']:.3f}"),
+           ("hard-brake rate within ±0.02 of the human row", bool(abs(brake - brake_human) <= 0.02),
+            f"{brake:.4f} vs human {brake_human:.4f}"),
+           ("KL divergences of speed, acceleration, jerk and turn rate all below BC's",
+            bool(all(g[k] < bc[k] for k in kl)), ", ".join(f"{k[3:]} {g[k]:.3f} vs {bc[k]:.3f}" for k in kl))]
+    if table_multi is None:
+        return out
+    m = table_multi.set_index("model")
+    gm, bm, hm = m.loc[learned], m.loc["bc"], m.loc["human"]
+    collisions, offroad = gm["collision_per_agent_step"], gm["offroad_per_agent_step"]
+    brakes, brakes_human = gm["hard_brake_per_agent_step"], hm["hard_brake_per_agent_step"]
+    return out + [
+        ("every vehicle driven: collisions <= 0.01 per agent step", bool(collisions <= 0.01), f"{collisions:.4f}"),
+        ("every vehicle driven: off-road <= 0.003 per agent step", bool(offroad <= 0.003), f"{offroad:.4f}"),
+        ("every vehicle driven: hard brakes <= 2x the human rate", bool(brakes <= 2 * brakes_human),
+         f"{brakes:.4f} vs human {brakes_human:.4f}"),
+        ("every vehicle driven: position RWSE at 20 s below BC's",
+         bool(gm["rwse_position_20s"] < bm["rwse_position_20s"]),
+         f"{gm['rwse_position_20s']:.2f} m vs BC {bm['rwse_position_20s']:.2f} m")]
+
+
 def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool = True, force: bool = False,
               config: StudyConfig | None = None, progress: bool = True,
               log: Callable[[str], None] = print,
@@ -180,10 +218,12 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
     _stage(log, 5, n, f"train WGAIL-GP for {cfg.train_steps} env steps, started from BC", t0)
+    overrides = {"policy_hidden": cfg.policy_hidden, "policy": cfg.policy,
+                 "steps_per_iteration": cfg.steps_per_iteration, "checkpoint_every": 5}
+    if cfg.reward_penalties:
+        overrides["reward_penalties"] = dict(cfg.reward_penalties)
     core = ngsim_config("wgail-gp", clean_path, train_ids, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
-                        cfg.background, overrides={"policy_hidden": cfg.policy_hidden, "policy": cfg.policy,
-                                                   "steps_per_iteration": cfg.steps_per_iteration,
-                                                   "checkpoint_every": 5}, init_policy=bc_path)
+                        cfg.background, overrides=overrides, init_policy=bc_path, agents=cfg.train_agents)
     trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
     _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)
@@ -219,9 +259,10 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     _stage(log, 7, n, "report", t0)
     targets = check_targets(table)
     targets_mean = check_targets(table_mean) if table_mean is not None else []
+    driver_targets = driver_targets_of(table, table_multi)
     timing = pd.read_csv(out / "train" / "timing.csv")
     report = _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing,
-                     time.perf_counter() - t0, table_mean, targets_mean, table_multi)
+                     time.perf_counter() - t0, table_mean, targets_mean, table_multi, driver_targets)
     paths = {"report": out / "REPORT.md", "metrics": out / "eval" / "metrics.csv",
              "eval_report": out / "eval" / "report.md", "rwse_plot": out / "eval" / "rwse.png",
              "distributions_plot": out / "eval" / "distributions.png", "fcd": out / "eval" / "fcd",
@@ -237,7 +278,8 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                                     "ngsim_files": list(map(str, ngsim_files or [])),
                                     "outputs": {k: str(v) for k, v in paths.items()},
                                     "wall_time_s": round(time.perf_counter() - t0, 1)})
-    for label, found in (("sampled actions", targets), ("mean actions", targets_mean)):
+    for label, found in (("sampled actions", targets), ("mean actions", targets_mean),
+                         ("the driver targets, this seed", driver_targets)):
         for statement, ok, numbers in found:
             log(f"    target {'REACHED' if ok else 'NOT reached'} ({label}): {statement} ({numbers})")
     log(f"study done in {time.perf_counter() - t0:.0f} s: report {paths['report']}, table {paths['metrics']}, "
@@ -246,7 +288,7 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
 
 
 def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing, wall_s,
-            table_mean=None, targets_mean=(), table_multi=None) -> str:
+            table_mean=None, targets_mean=(), table_multi=None, driver_targets=()) -> str:
     cols = ["model", "rwse_position_1s", "rwse_position_3s", "rwse_position_5s", "rwse_speed_5s",
             "rwse_lane_offset_5s", "collision_rate", "offroad_rate", "offroad_duration", "hard_brake_rate",
             "kl_speed_mps", "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps", "kl_inv_ttc_per_s"]
@@ -264,6 +306,9 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         "learning.\n",
         "## Target figures (sampled actions, the main evaluation)\n"]
     lines += [f"- {'reached' if ok else '**not reached**'}: {s} ({nums})" for s, ok, nums in targets]
+    if driver_targets:
+        lines += ["\n## The driver targets (docs/ngsim.md; one seed here, the targets ask for three)\n"]
+        lines += [f"- {'reached' if ok else '**not reached**'}: {s} ({nums})" for s, ok, nums in driver_targets]
     lines += ["\n## Results (held-out vehicles, sampled actions)\n", markdown_table(table, cols), ""]
     if table_mean is not None:
         lines += ["\n## Target figures with the learned policies' mean actions\n"]
