@@ -34,10 +34,13 @@ from preprocessing.steps import CleanConfig
 from preprocessing.synth import SynthConfig, output_paths, synthesise
 
 from .study import StudyConfig, run_study
+from .train import RAIL_PENALTIES
 
-DEMO_TRAIN_STEPS = 120_000
-"""WGAIL-GP env steps in the demo: "briefly", keeping the whole job near 9 minutes here. The quick
-study (``ngsim study``) trains 300,000, which its target figures need (docs/ngsim.md)."""
+DEMO_TRAINING = {"train_steps": 960_000, "steps_per_iteration": 16_000, "train_agents": 50,
+                 "reward_penalties": RAIL_PENALTIES["strong"]}
+"""The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window and RAIL's ``strong`` penalties, 960,000
+agent steps (60 iterations), the winner of the ablation in docs/ngsim.md; a few minutes of training
+here. The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 300,000 env steps."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +50,7 @@ class DemoConfig:
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
     clean: CleanConfig = field(default_factory=CleanConfig)
-    study: StudyConfig = field(default_factory=lambda: replace(StudyConfig.quick(), train_steps=DEMO_TRAIN_STEPS))
+    study: StudyConfig = field(default_factory=lambda: replace(StudyConfig.quick(), **DEMO_TRAINING))
 
 
 @dataclass

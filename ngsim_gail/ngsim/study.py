@@ -217,7 +217,9 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                                              seed=seed), force=True, progress=progress)
     log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
-    _stage(log, 5, n, f"train WGAIL-GP for {cfg.train_steps} env steps, started from BC", t0)
+    how = (f"{cfg.train_steps} agent steps, {cfg.train_agents} agents per window (PS-GAIL)" if cfg.train_agents
+           else f"{cfg.train_steps} env steps") + (", RAIL penalties" if cfg.reward_penalties else "")
+    _stage(log, 5, n, f"train WGAIL-GP for {how}, started from BC", t0)
     overrides = {"policy_hidden": cfg.policy_hidden, "policy": cfg.policy,
                  "steps_per_iteration": cfg.steps_per_iteration, "checkpoint_every": 5}
     if cfg.reward_penalties:
@@ -299,7 +301,9 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         f"{cfg.rollouts} rollouts of {cfg.horizon} steps each (learned policies sample their actions). "
         f"Total wall time {wall_s:.0f} s.\n",
         f"BC: validation log-likelihood {bc['validation_log_likelihood']:.3f} per pair (best epoch "
-        f"{bc['best_epoch']}). WGAIL-GP: {cfg.train_steps} env steps from the BC policy, "
+        f"{bc['best_epoch']}). WGAIL-GP: {cfg.train_steps} "
+        f"{f'agent steps ({cfg.train_agents} agents per window, PS-GAIL)' if cfg.train_agents else 'env steps'}"
+        f"{f', RAIL penalties {cfg.reward_penalties}' if cfg.reward_penalties else ''} from the BC policy, "
         f"{timing['env_steps_per_s'].mean():.0f} env steps/s over {cfg.num_envs} SUMO processes, "
         f"of the training wall time {100 * timing['env_share'].mean():.0f}% inside SUMO + features (workers), "
         f"{100 * timing['sampling_share'].mean():.0f}% sampling in all, {100 * timing['learning_share'].mean():.0f}% "
