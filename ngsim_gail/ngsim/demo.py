@@ -37,7 +37,7 @@ from .study import StudyConfig, run_study
 from .train import RAIL_PENALTIES
 
 DEMO_TRAINING = {"train_steps": 960_000, "steps_per_iteration": 16_000, "train_agents": 50,
-                 "reward_penalties": RAIL_PENALTIES["strong"]}
+                 "reward_penalties": RAIL_PENALTIES["strong"], "checkpoint_every": 10}
 """The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window and RAIL's ``strong`` penalties, 960,000
 agent steps (60 iterations), the winner of the ablation in docs/ngsim.md; a few minutes of training
 here. The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 300,000 env steps."""

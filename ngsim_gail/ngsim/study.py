@@ -52,8 +52,11 @@ class StudyConfig:
     policy: str = "mlp"
     """``mlp`` (``policy_hidden``) or ``gru`` (a GRU of 32 units) for BC and WGAIL-GP."""
     train_agents: int | None = None
-    """PS-GAIL: WGAIL-GP trains on the multi-agent env with this many training vehicles per window
-    driven at once (``train_steps`` then counts agent steps); None: the single-ego env."""
+    """PS-GAIL: WGAIL-GP trains on the multi-agent env with this many vehicles per window driven at
+    once, drawn among all the training vehicles (the experts stay those of ``max_train_vehicles``);
+    ``train_steps`` then counts agent steps. None: the single-ego env."""
+    checkpoint_every: int = 5
+    """WGAIL-GP iterations between checkpoints (the envs restart at each)."""
     reward_penalties: dict[str, float] | None = None
     """RAIL's penalties for WGAIL-GP (the core's ``reward_penalties``); None: none."""
     policy_hidden: tuple[int, ...] = (100, 100)
@@ -221,10 +224,11 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
            else f"{cfg.train_steps} env steps") + (", RAIL penalties" if cfg.reward_penalties else "")
     _stage(log, 5, n, f"train WGAIL-GP for {how}, started from BC", t0)
     overrides = {"policy_hidden": cfg.policy_hidden, "policy": cfg.policy,
-                 "steps_per_iteration": cfg.steps_per_iteration, "checkpoint_every": 5}
+                 "steps_per_iteration": cfg.steps_per_iteration, "checkpoint_every": cfg.checkpoint_every}
     if cfg.reward_penalties:
         overrides["reward_penalties"] = dict(cfg.reward_penalties)
-    core = ngsim_config("wgail-gp", clean_path, train_ids, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
+    pool = split.ids("train") if cfg.train_agents else train_ids  # PS: any training vehicle may be an agent
+    core = ngsim_config("wgail-gp", clean_path, pool, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
                         cfg.background, overrides=overrides, init_policy=bc_path, agents=cfg.train_agents)
     trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
