@@ -49,11 +49,13 @@ def evaluate(checkpoint: Path, env_id: str, episodes: int, deterministic: bool, 
 
 
 def discriminator_settings(cfg: dict) -> str:
-    """What tells apart runs of one algorithm with different presets (seeds are averaged per setting)."""
+    """What tells apart runs of one algorithm with different presets or policies (seeds are averaged
+    per setting)."""
     if cfg["algo"] == "trpo":
         return ""
     text = f"D {cfg['disc_optimizer']} lr {cfg['disc_lr']:g}"
-    return text + (f" ent {cfg['disc_entropy_coef']:g}" if cfg.get("disc_entropy_coef") else "")
+    text += f" ent {cfg['disc_entropy_coef']:g}" if cfg.get("disc_entropy_coef") else ""
+    return text + (f" GRU {cfg.get('gru_hidden', 32)}" if cfg.get("policy") == "gru" else "")
 
 
 RESULT_COLUMNS = ("env_id", "algo", "settings", "seed", "env_steps", "train_last10", "eval_mean_action",
