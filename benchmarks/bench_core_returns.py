@@ -15,7 +15,7 @@ discriminator settings and seed; a run evaluated again replaces its row). ``--co
 results table of issue 13 from those files alone: per algorithm and env, mean ± std over seeds of
 the return with the mean action and with sampled actions, its ratio to the expert and the thesis'
 scaled return, and every seed; ``--reevaluate`` also evaluates each committed ``<algo>_s0.pt`` again
-and prints it beside its recorded value.
+(``<algo>-gru_s0.pt`` for a GRU policy's row) and prints it beside its recorded value.
 
 Targets of issue 4: expert TRPO on Hopper-v5 >= 3000 within 2M steps; GAIL and WGAIL-GP on Hopper-v5
 >= 0.9 of the expert's return; GAIL on HalfCheetah-v5 scaled >= 0.8 (mean of 3 seeds, 2M steps).
@@ -95,7 +95,7 @@ def committed(root: Path, reevaluate: bool, episodes: int) -> None:
                      f"{scaled_return(v.mean(), ref['random_return'], ref['solved_return']):6.2f}")
         seeds = " / ".join(f"s{int(s)} {v:.1f}" for s, v in zip(g["seed"], g["eval_mean_action"]))
         print(f"{line}  {seeds}" + (f"  [{settings}]" if settings else ""))
-        ckpt = root / env / f"{algo}_s0.pt"
+        ckpt = root / env / f"{algo}{'-gru' if 'GRU' in settings else ''}_s0.pt"  # a GRU run's own file
         if reevaluate and ckpt.is_file() and (g["seed"] == 0).any():
             was = float(g.loc[g["seed"] == 0, "eval_mean_action"].iloc[0])
             print(f"{'':30s} {ckpt.name} evaluated again: mean action {evaluate(ckpt, env, episodes, True):.1f} "
