@@ -74,3 +74,21 @@ def test_driver_targets_compare_with_bc_and_the_human_rows():
                        "every vehicle driven: hard brakes <= 2x the human rate": False,
                        "every vehicle driven: position RWSE at 20 s below BC's": True}
     assert len(driver_targets_of(table, None)) == 5
+
+
+@pytest.mark.slow
+def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
+    from ngsim_gail.ngsim.train import RAIL_PENALTIES
+
+    cfg = StudyConfig(synth_duration_s=40.0, max_train_vehicles=4, max_test_vehicles=2, rollouts=1, bc_epochs=2,
+                      policy_hidden=(32,), train_steps=300, steps_per_iteration=300, num_envs=1,
+                      multi_agent_windows=0, mean_action_table=False, write_fcd=False, train_agents=5,
+                      reward_penalties=RAIL_PENALTIES["strong"], checkpoint_every=10)
+    paths = run_study(tmp_path, seed=1, config=cfg, progress=False, log=lambda _line: None)
+    config = json.loads((tmp_path / "train" / "config.json").read_text())
+    assert config["env_id"].endswith("NgsimI80Parallel-v0") and config["env_kwargs"]["agents"] == 5
+    # any training vehicle may be an agent, not only the 4 whose driving are the experts
+    assert len(config["env_kwargs"]["agent_pool"]) > 4
+    assert config["reward_penalties"] == RAIL_PENALTIES["strong"] and config["checkpoint_every"] == 10
+    report = paths["report"].read_text()
+    assert "agent steps (5 agents per window, PS-GAIL)" in report and "## The driver targets" in report
