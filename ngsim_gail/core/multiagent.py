@@ -369,13 +369,9 @@ class AgentSampler:
             obs_all = _finite_obs(np.concatenate([o for _, o in self.obs]), sum(len(n) for n, _ in self.obs))
             if policy.recurrent:
                 live = [self._stream(w, n) for w, (names, _) in enumerate(self.obs) for n in names]
-                fresh_state = policy.initial_state(1)[0]
-                state = torch.stack([self._states.get(sid, fresh_state) for sid in live]) if live \
-                    else policy.initial_state(0)
-                for sid, h in zip(live, state):
+                dist, state_in = policy.step_keyed(torch.from_numpy(obs_all), live, self._states)
+                for sid, h in zip(live, state_in):
                     h0.setdefault(sid, h)
-                dist, state = policy.step(torch.from_numpy(obs_all), state)
-                self._states.update(zip(live, state))
             else:
                 dist = policy.distribution(torch.from_numpy(obs_all))
             action = dist.sample().numpy()

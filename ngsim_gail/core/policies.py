@@ -128,6 +128,16 @@ class Policy(nn.Module):
         """Forget the states :meth:`act` keeps (a new episode, or new episodes, start)."""
         self._act_states.clear()
 
+    def step_keyed(self, obs: torch.Tensor, keys: list, states: dict) -> tuple[Distribution, torch.Tensor]:
+        """:meth:`step` for rows named by ``keys`` whose running states ``states`` holds (a key it
+        lacks starts an episode); ``states`` gets their states after the step. Returns π and the
+        states the rows went in with (recurrent policies only)."""
+        fresh = self.initial_state(1)[0]
+        state_in = torch.stack([states.get(k, fresh) for k in keys]) if keys else self.initial_state(0)
+        dist, state = self.step(obs, state_in)
+        states.update(zip(keys, state))
+        return dist, state_in
+
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = True, keys: list | None = None) -> np.ndarray:
         """Actions for a numpy observation (one or a batch); continuous actions are clipped to bounds.
@@ -139,10 +149,7 @@ class Policy(nn.Module):
         obs_t = obs_t.reshape(-1, self.obs_dim)
         if self.recurrent:
             keys = list(range(len(obs_t))) if keys is None else list(keys)
-            fresh = self.initial_state(1)[0]
-            state = torch.stack([self._act_states.get(k, fresh) for k in keys]) if keys else self.initial_state(0)
-            dist, state = self.step(obs_t, state)
-            self._act_states.update(zip(keys, state))
+            dist, _ = self.step_keyed(obs_t, keys, self._act_states)
         else:
             dist = self.distribution(obs_t)
         action = self.mode(dist) if deterministic else dist.sample()
@@ -164,21 +171,21 @@ def _bounds(module: nn.Module, act_dim: int, low: np.ndarray | None, high: np.nd
     module.register_buffer("action_high", torch.as_tensor(high, dtype=torch.float64))
 
 
-class GaussianMLPPolicy(Policy):
+class DiagonalGaussianPolicy(Policy):
+    """Base of the Gaussian policies: N(μ, diag(exp(2·log σ))) with a learned, state-independent
+    log σ; subclasses compute μ. Samples are clipped to the action bounds for the env."""
+
     discrete = False
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
-                 init_log_std: float = 0.0, obs_clip: float = 10.0,
-                 action_low: np.ndarray | None = None, action_high: np.ndarray | None = None):
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...], init_log_std: float,
+                 obs_clip: float, action_low: np.ndarray | None, action_high: np.ndarray | None):
         super().__init__(obs_dim, hidden, obs_clip)
         self.act_dim = act_dim
         self.init_log_std = init_log_std
-        self.mean_net = mlp([obs_dim, *hidden, act_dim], out_gain=0.01)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
         _bounds(self, act_dim, action_low, action_high)
 
-    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
-        mu = self.mean_net(self.normalize(obs))
+    def _gaussian(self, mu: torch.Tensor) -> Distribution:
         return Independent(Normal(mu, self.log_std.exp().expand_as(mu)), 1)
 
     def mode(self, dist: Distribution) -> torch.Tensor:
@@ -188,13 +195,24 @@ class GaussianMLPPolicy(Policy):
         # The Gaussian is unbounded; the env gets the sample clipped to its Box (log-probs use the sample).
         return np.clip(action, self.action_low.numpy(), self.action_high.numpy()).astype(np.float32)
 
+
+class GaussianMLPPolicy(DiagonalGaussianPolicy):
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
+                 init_log_std: float = 0.0, obs_clip: float = 10.0,
+                 action_low: np.ndarray | None = None, action_high: np.ndarray | None = None):
+        super().__init__(obs_dim, act_dim, hidden, init_log_std, obs_clip, action_low, action_high)
+        self.mean_net = mlp([obs_dim, *hidden, act_dim], out_gain=0.01)
+
+    def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
+        return self._gaussian(self.mean_net(self.normalize(obs)))
+
     def spec(self) -> dict[str, Any]:
         return {"kind": "gaussian", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                 "hidden": list(self.hidden), "init_log_std": self.init_log_std,
                 "obs_clip": self.obs_rms.clip}
 
 
-class GaussianGRUPolicy(Policy):
+class GaussianGRUPolicy(DiagonalGaussianPolicy):
     """π(a_t | s_1..s_t) = N(μ_θ(h_t), diag(exp(2·log σ))), h_t = GRU(ŝ_t, h_{t−1}), h_0 = 0.
 
     The GRU is PyTorch's (``nn.GRUCell``'s weights and gate order: r, z, n), written out step by step
@@ -204,20 +222,15 @@ class GaussianGRUPolicy(Policy):
         n = tanh(W_in ŝ + b_in + r ⊙ (W_hn h + b_hn)),  h' = (1 − z) ⊙ n + z ⊙ h
     """
 
-    discrete = False
     recurrent = True
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_size: int = 32, init_log_std: float = 0.0,
                  obs_clip: float = 10.0, action_low: np.ndarray | None = None,
                  action_high: np.ndarray | None = None):
-        super().__init__(obs_dim, (int(hidden_size),), obs_clip)
-        self.act_dim = act_dim
+        super().__init__(obs_dim, act_dim, (int(hidden_size),), init_log_std, obs_clip, action_low, action_high)
         self.hidden_size = int(hidden_size)
-        self.init_log_std = init_log_std
         self.gru = nn.GRUCell(obs_dim, self.hidden_size)
         self.mean_head = mlp([self.hidden_size, act_dim], out_gain=0.01)
-        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
-        _bounds(self, act_dim, action_low, action_high)
 
     def initial_state(self, n: int) -> torch.Tensor:
         return torch.zeros(n, self.hidden_size)
@@ -235,9 +248,6 @@ class GaussianGRUPolicy(Policy):
             out.append(h)
         return torch.stack(out) if out else inputs.new_zeros(0, *h.shape)
 
-    def _gaussian(self, mu: torch.Tensor) -> Distribution:
-        return Independent(Normal(mu, self.log_std.exp().expand_as(mu)), 1)
-
     def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
         if segments is None:
             raise ValueError("a recurrent policy needs its rows' sequence layout (segments); "
@@ -249,12 +259,6 @@ class GaussianGRUPolicy(Policy):
         state = self.initial_state(len(obs)) if state is None else state
         h = self._unroll(self.normalize(obs)[None], state)[0]
         return self._gaussian(self.mean_head(h)), h
-
-    def mode(self, dist: Distribution) -> torch.Tensor:
-        return dist.mean
-
-    def to_env(self, action: np.ndarray) -> np.ndarray:
-        return np.clip(action, self.action_low.numpy(), self.action_high.numpy()).astype(np.float32)
 
     def spec(self) -> dict[str, Any]:
         return {"kind": "gaussian_gru", "obs_dim": self.obs_dim, "act_dim": self.act_dim,

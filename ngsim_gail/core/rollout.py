@@ -25,6 +25,7 @@ from gymnasium.vector import AutoresetMode
 from ngsim_gail.base.errors import BadInputError
 from ngsim_gail.core.divergence import TrainingDiverged
 from ngsim_gail.core.policies import Policy
+from ngsim_gail.core.sequences import Segments, segments_of
 
 
 class EnvIdError(BadInputError):
@@ -176,12 +177,9 @@ class Rollout:
     """Recurrent policies: (S, H) each segment's initial state, the policy's state carried over the
     batch cut for a column's first segment, zeros for a segment that begins an episode."""
 
-    def segments(self):
+    def segments(self) -> Segments | None:
         """The batch's :class:`~ngsim_gail.core.sequences.Segments`, or None (feed-forward policy)."""
-        if self.segment_h0 is None:
-            return None
-        from ngsim_gail.core.sequences import segments_of
-        return segments_of(self.segment_starts, self.segment_h0)
+        return None if self.segment_h0 is None else segments_of(self.segment_starts, self.segment_h0)
 
     @property
     def num_steps(self) -> int:
@@ -258,7 +256,7 @@ class Sampler:
         actions = None
         ep_returns, ep_lengths, infos = [], [], []
         obs = self.obs
-        state = self.state if self.state is not None or not policy.recurrent else policy.initial_state(N)
+        state = self.state if self.state is not None else policy.initial_state(N)  # None: no state
         state_in = None if state is None else state.clone()   # carried over the batch cut
         starts = np.zeros((T, N), bool)
         starts[0] = True
