@@ -15,7 +15,8 @@ with memory (a recurrent policy's :class:`~ngsim_gail.core.policies.Actor`) also
 called at each episode's start, and takes ``keys``: the agents whose observations a batch holds."""
 
 
-def _start(driver: Driver | None) -> None:
+def start_episode(driver: Driver | None) -> None:
+    """Call ``driver.reset()`` where the driver has one (a driver with memory starts an episode)."""
     if callable(getattr(driver, "reset", None)):
         driver.reset()
 
@@ -31,7 +32,7 @@ def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: in
     episode's summary: ego, start time (s), steps, how it ended, background vehicles and the final
     and mean position error against the recording (m)."""
     obs, info = env.reset(seed=seed, options={"ego_id": ego_id, "t_start_s": t_start_s})
-    _start(driver)
+    start_episode(driver)
     zero = np.zeros(2, dtype=np.float32)
     low, high = env.action_space.low, env.action_space.high
     steps, terminated, truncated = 0, False, False
@@ -60,7 +61,7 @@ def drive_parallel_episode(env: NgsimI80ParallelEnv, driver: Driver | None, seed
     obs, infos = env.reset(seed=seed, options={"t_start_s": t_start_s} if t_start_s is not None else None)
     if on_infos is not None:
         on_infos(infos)
-    _start(driver)
+    start_episode(driver)
     space = env.action_space(env.agents[0]) if env.agents else None
     steps = agent_steps = 0
     ended: dict[str, int] = {}

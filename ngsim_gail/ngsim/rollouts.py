@@ -33,6 +33,7 @@ from tqdm.auto import tqdm
 from ngsim_gail.base.outputs import write_text
 from ngsim_gail.envs.drivers import Driver
 from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.episode import start_episode
 from ngsim_gail.envs.features import feature_index
 from ngsim_gail.envs.replay import SimulationError
 from ngsim_gail.envs.scene import Trajectories
@@ -135,8 +136,7 @@ class _RolloutRunner:
         env = self.env
         env.fcd_output = fcd_path
         obs, info = env.reset(seed=reset_seed, options={"ego_id": ego})
-        if callable(getattr(self.act, "reset", None)):  # a driver with memory starts its episode
-            self.act.reset()
+        start_episode(self.act)
         low, high = env.action_space.low, env.action_space.high
         series = {k: np.full(env.horizon + 1, np.nan) for k in SERIES}
         k, done, term = 0, False, False
