@@ -1,5 +1,5 @@
-"""The infos behind RAIL's penalties, in both envs: hard braking (flag below -3 m/s^2, ramp from -2)
-and off-road smoothed near the road's edge."""
+"""The infos behind RAIL's penalties, in both envs: hard braking (flag below -3 m/s^2, ramp from -2),
+off-road smoothed near the road's edge, and the time-to-collision risk behind a closing leader."""
 
 from __future__ import annotations
 
@@ -61,3 +61,29 @@ def test_offroad_ramps_up_as_the_body_crosses_the_road_edge(which):
     ramp = (smooth > 0) & (smooth < 1)
     assert ramp.any() and np.all(~offroad[ramp])             # the ramp lies before the off-road flag
     assert np.all(smooth[offroad] == 1.0)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_ttc_risk_ramps_from_3_s_to_1_s_as_the_gap_to_a_slower_leader_closes(which):
+    # vehicle 1 at 25 m/s holds its speed behind vehicle 2 (replayed at 15 m/s) 40 m ahead in its lane
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 25.0},
+                            {"id": 2, "x_m": 100.0, "y_m": LANE[3], "speed_mps": 15.0}], 60)
+    env = _envs(frame, 50)[which]
+    infos = _run(env, [(0.0, 0.0)] * 50)
+    gap = np.array([i["leader_gap_m"] for i in infos])
+    risk = np.array([i["ttc_risk"] for i in infos])
+    assert infos[-1]["collision"] and not infos[0]["collision"]
+    assert np.all(np.isfinite(gap)) and np.all(np.diff(gap) < 0)
+    ttc = gap / 10.0                                          # closing at 25 - 15 m/s
+    expected = np.clip((1.0 / np.maximum(ttc, 1e-4) - 1.0 / 3.0) / (1.0 - 1.0 / 3.0), 0.0, 1.0)
+    np.testing.assert_allclose(risk, expected, atol=1e-9)
+    assert risk[0] == 0.0 and risk[-1] == 1.0 and ((risk > 0) & (risk < 1)).sum() >= 15   # 3 s to 1 s: 20 steps
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_ttc_risk_is_zero_behind_a_faster_leader_and_without_one(which):
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 15.0},
+                            {"id": 2, "x_m": 70.0, "y_m": LANE[3], "speed_mps": 25.0},
+                            {"id": 3, "x_m": 100.0, "y_m": LANE[5], "speed_mps": 5.0}], 40)
+    infos = _run(_envs(frame, 30)[which], [(0.0, 0.0)] * 30)
+    assert len(infos) == 30 and all(i["ttc_risk"] == 0.0 for i in infos)

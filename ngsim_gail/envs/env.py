@@ -223,7 +223,7 @@ class NgsimI80Env(I80Setup, gym.Env):
             "collision": bool(seen.collision[0]), "offroad": bool(seen.offroad[0]),
             "reversing": bool(seen.reversing[0]),
             "hard_brake": bool(hard), "hard_brake_smooth": float(hard_smooth),
-            "offroad_smooth": float(seen.offroad_smooth[0]),
+            "offroad_smooth": float(seen.offroad_smooth[0]), "ttc_risk": float(seen.ttc_risk[0]),
         }
         return obs, info
 

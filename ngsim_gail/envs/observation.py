@@ -25,6 +25,11 @@ BRAKE_RAMP_START_MPS2 = -2.0
 EDGE_RAMP_M = 0.5
 """The smoothed off-road penalty ramps from 0 (the body touches the road's edge) to 1 (a corner this
 far beyond it, m); it is 1 once the vehicle is off-road."""
+TTC_SAFE_S = 3.0
+"""The time-to-collision penalty is 0 while the time to reach the leader at the present closing
+speed is at least this (s); 3 s is the upper of the field's usual critical TTCs (1.5-3 s)."""
+TTC_CRITICAL_S = 1.0
+"""...and ramps, linear in inverse TTC, to 1 at this TTC or less (s)."""
 
 
 def brake_penalties(accel_mps2):
@@ -74,6 +79,10 @@ class Observed:
     """(N, 2) beam origins (the agents' centres, m)."""
     ranges: np.ndarray
     """(N, beams) beam ranges (m)."""
+    ttc_risk: np.ndarray
+    """In [0, 1]: 0 without a leader, while the gap opens, or while the time to collision with the
+    leader (gap over closing speed) is at least :data:`TTC_SAFE_S`; ramping, linear in inverse TTC,
+    to 1 at :data:`TTC_CRITICAL_S` or less (:func:`ttc_risk`)."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
@@ -115,7 +124,22 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["beam_range"]] = ranges
     obs[:, fi["beam_range_rate"]] = rates
     smooth = _offroad_ramp(lanes, ecx, ecy, heading, length, width, rel, left, right, offroad)
-    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, smooth, origins, ranges)
+    risk = ttc_risk(gap, leader, heading, speed, others)
+    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, smooth, origins, ranges, risk)
+
+
+def ttc_risk(gap_m, leader, heading, speed_mps, others: Rectangles) -> np.ndarray:
+    """The time-to-collision penalty of each agent (:attr:`Observed.ttc_risk`) from its leader gap
+    (m), leader index among ``others`` (-1: none), heading (rad) and speed (m/s). The closing speed
+    is the agent's speed less the leader's velocity along the agent's heading (m/s)."""
+    risk = np.zeros(np.shape(gap_m))
+    has = np.flatnonzero(np.asarray(leader) >= 0)
+    if has.size:
+        lead, h = leader[has], heading[has]
+        closing = speed_mps[has] - (others.vx[lead] * np.cos(h) + others.vy[lead] * np.sin(h))
+        inverse_ttc = np.maximum(closing, 0.0) / np.maximum(gap_m[has], 1e-3)   # 1/s; an overlap counts as 1e-3 m
+        risk[has] = np.clip((inverse_ttc - 1.0 / TTC_SAFE_S) / (1.0 / TTC_CRITICAL_S - 1.0 / TTC_SAFE_S), 0.0, 1.0)
+    return risk
 
 
 def _offroad_ramp(lanes: LaneMap, cx, cy, heading, length, width, rel, left, right, offroad) -> np.ndarray:
