@@ -117,3 +117,22 @@ def test_rollouts_run_through_events_unless_told_to_stop_there(study_parquet):
     assert row["offroad_rate"] == 1.0 and 0 < row["offroad_duration"] < 1.0
     assert np.isfinite(row["rwse_position_5s"])  # measured on every rollout, not only on survivors
     assert np.isnan(model_metrics(human, stopped)["rwse_position_5s"])
+
+
+def test_a_collision_counts_as_into_the_leader_only_when_the_ego_drove_into_it():
+    from env_fixtures import LANE
+
+    from ngsim_gail.envs.scenes import straight_scene
+    from ngsim_gail.ngsim.evaluate import into_leader
+    from ngsim_gail.ngsim.rollouts import run_model
+
+    # ego 1 holds 25 m/s behind a 15 m/s leader; ego 3 holds 15 m/s ahead of a replayed 25 m/s follower
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[2], "speed_mps": 25.0},
+                            {"id": 2, "x_m": 100.0, "y_m": LANE[2], "speed_mps": 15.0},
+                            {"id": 3, "x_m": 100.0, "y_m": LANE[5], "speed_mps": 15.0},
+                            {"id": 4, "x_m": 70.0, "y_m": LANE[5], "speed_mps": 25.0}], 70)
+    rs = run_model(frame, Model("cv", "policy", constant_velocity, deterministic=True), [1, 3], 1, horizon=50,
+                   progress=False)
+    collided = np.nan_to_num(rs.series["collision"]).max(axis=-1) > 0
+    assert collided.tolist() == [[True], [True]]
+    assert into_leader(rs.series).tolist() == [[True], [False]]

@@ -7,7 +7,9 @@ construction, and the recorded drivers' own event rates, e.g. their hard-brake r
 * RWSE of position, speed and lane offset at 0.5, 1, 2, 3, 4, 5 s (:mod:`.metrics`), and of the
   lateral position across the road (``y_m``; the lane offset is measured from the current lane's
   centre, so it jumps by a lane width where a rollout changes lanes and the human did not);
-* collision and off-road rates (share of rollouts in which it happened at any step), off-road
+* collision and off-road rates (share of rollouts in which it happened at any step; the share whose
+  first collision ran into the ego's leader, ``collision_into_leader_rate``: the rest were hit from
+  behind or the side, which a replayed background cannot avoid), off-road
   duration (share of steps off the road), hard-brake rate (share of steps with a < -3 m/s^2),
   lane changes per rollout;
 * KL divergence (100 bins, fixed ranges) of the humans' and the model's speed, acceleration,
@@ -64,6 +66,16 @@ def emergent(rs: RolloutSet) -> dict[str, np.ndarray]:
             "inv_ttc_per_s": rs.series["inv_ttc_per_s"]}
 
 
+def into_leader(series: dict[str, np.ndarray]) -> np.ndarray:
+    """(vehicles, rollouts) bools: the rollout's first collision has the ego's front bumper past its
+    leader's rear bumper (``leader_gap_m <= 0`` at that step), a rear-end the ego drove into. The other
+    collisions hit the ego from behind (a replayed follower does not brake for it) or from the side."""
+    hit = np.nan_to_num(series["collision"]) > 0
+    first = hit.argmax(axis=-1)[..., None]
+    gap = np.take_along_axis(series["leader_gap_m"], first, axis=-1)[..., 0]
+    return hit.any(axis=-1) & (gap <= 0.0)
+
+
 def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
     """One row of the results table (see module doc), over the rollouts that ran."""
     ran = rs.ran.reshape(-1)
@@ -85,7 +97,9 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
     rates = M.event_rates(ever["collision"], ever["offroad"],
                           [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])[ran]],
                           [lane[np.isfinite(lane)] for lane in lanes[ran]])
-    row.update({"collision_rate": rates.collision, "offroad_rate": rates.offroad,
+    row.update({"collision_rate": rates.collision,
+                "collision_into_leader_rate": float(np.mean(into_leader(rs.series)[rs.ran])),
+                "offroad_rate": rates.offroad,
                 "offroad_duration": float(np.nanmean(rs.series["offroad"])),
                 "hard_brake_rate": rates.hard_brake, "lane_changes_per_rollout": rates.lane_changes_per_rollout})
     h_em, m_em = emergent(human), emergent(rs)
@@ -180,10 +194,10 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRol
         parts.append(f"\n## RWSE of {name.replace('_', ' ')} ({unit})\n\n"
                      + markdown_table(table, ["model"] + cols, ["model"] + [f"{h} s" for h in hs]) + "\n")
     parts.append("\n## Event rates\n\n" + markdown_table(
-        table, ["model", "collision_rate", "offroad_rate", "offroad_duration", "hard_brake_rate",
-                "lane_changes_per_rollout"],
-        ["model", "collision (per rollout)", "off-road (per rollout)", "off-road (per step)", "hard brake (per step)",
-         "lane changes per rollout"]) + "\n")
+        table, ["model", "collision_rate", "collision_into_leader_rate", "offroad_rate", "offroad_duration",
+                "hard_brake_rate", "lane_changes_per_rollout"],
+        ["model", "collision (per rollout)", "of which into the leader", "off-road (per rollout)",
+         "off-road (per step)", "hard brake (per step)", "lane changes per rollout"]) + "\n")
     parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
         table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")
     parts.append(_failed_lines(failed))

@@ -296,8 +296,9 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
 def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, timing, wall_s,
             table_mean=None, targets_mean=(), table_multi=None, driver_targets=()) -> str:
     cols = ["model", "rwse_position_1s", "rwse_position_3s", "rwse_position_5s", "rwse_speed_5s",
-            "rwse_lane_offset_5s", "collision_rate", "offroad_rate", "offroad_duration", "hard_brake_rate",
-            "kl_speed_mps", "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps", "kl_inv_ttc_per_s"]
+            "rwse_lane_offset_5s", "collision_rate", "collision_into_leader_rate", "offroad_rate", "offroad_duration",
+            "hard_brake_rate", "kl_speed_mps", "kl_accel_mps2", "kl_jerk_mps3", "kl_turn_rate_radps",
+            "kl_inv_ttc_per_s"]
     lines = [
         "# NGSIM I-80 driver-imitation study\n",
         f"Data: {source}. Seed {seed}. {len(split.train)} training and {len(split.test)} held-out vehicles "
