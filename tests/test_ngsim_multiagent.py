@@ -146,3 +146,12 @@ def test_rollout_refuses_bad_agents(study_parquet, tmp_path, capsys, args, messa
                  *args]) == 2
     assert message in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_every_rail_form_is_a_train_choice_and_safe_adds_the_ttc_penalty_to_strong():
+    from ngsim_gail.cli import build_parser
+
+    train = build_parser()._subparsers._group_actions[0].choices["ngsim"]._subparsers._group_actions[0].choices["train"]
+    rail = next(a for a in train._actions if a.dest == "rail")
+    assert set(rail.choices) == set(RAIL_PENALTIES)
+    assert RAIL_PENALTIES["safe"] == {**RAIL_PENALTIES["strong"], "ttc_risk": 2.0}

@@ -223,9 +223,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--ray-address", help="sample on Ray actors: HOST:PORT, ray://HOST:PORT, auto, or local "
                                          "(a Ray started here); with --agents")
     p.add_argument("--init-policy", help="start from this policy checkpoint (e.g. 'ngsim bc')")
-    p.add_argument("--rail", choices=("binary", "smooth", "strong"),
+    p.add_argument("--rail", choices=("binary", "smooth", "strong", "safe"),
                    help="RAIL: subtract collision, off-road and hard-brake penalties from the learned reward "
-                        "(binary flags, smoothed ramps, or binary at 10x the weights; weights in "
+                        "(binary flags, smoothed ramps, binary at 10x the weights, or that plus a "
+                        "time-to-collision penalty; weights in "
                         "ngsim_gail.ngsim.train.RAIL_PENALTIES, or --set reward_penalties=JSON)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")

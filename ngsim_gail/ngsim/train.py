@@ -41,6 +41,7 @@ RAIL_PENALTIES = {
     "binary": {"collision": 2.0, "offroad": 1.0, "hard_brake": 0.5},
     "smooth": {"collision": 2.0, "offroad_smooth": 1.0, "hard_brake_smooth": 0.5},
     "strong": {"collision": 20.0, "offroad": 10.0, "hard_brake": 1.0},
+    "safe": {"collision": 20.0, "offroad": 10.0, "hard_brake": 1.0, "ttc_risk": 2.0},
 }
 """RAIL's reward augmentation (Bhattacharyya et al. 2019) for ``ngsim train --rail FORM``: the env's info
 keys (docs/env.md) and their weights, subtracted from each step's learned reward. ``binary``: the
@@ -48,7 +49,8 @@ collision, off-road and hard-brake (a < -3 m/s^2) flags; ``smooth``: the same co
 off-road ramped near the road's edge and braking ramped from -2 to -3 m/s^2. The weights put a
 collision at about three steps of a typical GAIL reward (-log(1 - D) near 0.7); they are a first
 choice, not tuned. ``strong``: the binary flags at ten times those weights (twice for hard braking),
-the winner of the ablation in docs/ngsim.md, which the demo trains with."""
+the winner of the ablation in docs/ngsim.md, which the demo trains with. ``safe``: ``strong`` plus
+2 per step at full time-to-collision risk (``ttc_risk``: the leader's TTC ramped from 3 s to 1 s)."""
 
 NGSIM_DEFAULTS = {"gamma": 0.95, "steps_per_iteration": 4000}
 """Kuefler et al.'s NGSIM settings (γ 0.95, TRPO batches of 4000 steps); presets supply the rest."""
