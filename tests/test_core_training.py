@@ -116,6 +116,24 @@ def test_killed_run_resumed_ends_exactly_like_an_uninterrupted_run(tmp_path, alg
     pd.testing.assert_frame_equal(ma[cols], mb[cols])
 
 
+def test_a_run_records_its_software_versions_and_a_resume_under_others_is_logged(tmp_path):
+    import json
+
+    run = tmp_path / "run"
+    Trainer(small_config(total_env_steps=512 * 2), run, log=quiet).train()
+    record = json.loads((run / "versions.json").read_text())
+    assert record["started"]["packages"]["numpy"] == np.__version__ and record["resumed"] == []
+    assert record["started"]["packages"]["torch"] == torch.__version__
+    record["started"]["packages"]["numpy"] = "0.0.1"          # as if the run had started under another numpy
+    (run / "versions.json").write_text(json.dumps(record))
+    lines = []
+    Trainer.resume(run, small_config(total_env_steps=512 * 3), log=lines.append).train()
+    assert any(f"numpy 0.0.1 -> {np.__version__}" in line for line in lines)
+    record = json.loads((run / "versions.json").read_text())
+    assert [r["iteration"] for r in record["resumed"]] == [2]
+    assert record["resumed"][0]["versions"]["packages"]["numpy"] == np.__version__
+
+
 # ---------------------------------------------------------------------------------------------------
 # Bad input: a clear error naming the problem, nothing lost.
 

@@ -162,6 +162,7 @@ def test_demo_main_job_runs_and_refuses_to_overwrite(tmp_path, capsys, monkeypat
     assert any((tmp_path / "demo" / "study" / "eval" / "fcd").rglob("rollout-*.xml.gz"))
     cfg = json.loads((tmp_path / "demo" / "demo-config.json").read_text())
     assert cfg["seed"] == 2 and cfg["synth"]["seed"] == 2
+    assert cfg["versions"]["packages"]["eclipse-sumo"] and cfg["versions"]["packages"]["torch"]  # what it ran on
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--quiet"]) == 2
     assert gail_main(["demo", "--out", str(tmp_path / "demo"), "--quiet", "--force"]) == 0
 

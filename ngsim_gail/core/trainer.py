@@ -11,7 +11,8 @@ Per iteration i:
 6. one metrics line (printed and appended to ``metrics.csv``); a checkpoint every ``checkpoint_every``.
 
 A run directory holds ``config.json``, ``reference.json`` (random / expert / solved returns for the
-scaled return), ``metrics.csv`` and ``checkpoint.pt`` (the latest good state, replaced atomically).
+scaled return), ``versions.json`` (Python and the package versions it ran on: started, and each resume
+under other versions), ``metrics.csv`` and ``checkpoint.pt`` (the latest good state, replaced atomically).
 
 :meth:`Trainer.new` starts a run, :meth:`Trainer.resume` continues one from its checkpoint; neither runs
 an episode (the random policy's reference return is measured by :meth:`Trainer.start`, when training
@@ -35,6 +36,7 @@ import torch
 
 from ngsim_gail.base.errors import BadInputError, RunFailedError
 from ngsim_gail.base.outputs import file_sha256, refuse_occupied_dir, write_text
+from ngsim_gail.base.provenance import software_versions, version_changes
 from ngsim_gail.core.callbacks import Callback, CallbackList
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ngsim_gail.core.config import IMITATION_ALGOS, Config, ConfigError, check_resume_config
@@ -178,6 +180,7 @@ class Trainer:
             self._restore(resume_state)
         else:
             self._prepare_run_dir()
+        self._record_versions(resume_state is not None)
 
     @classmethod
     def new(cls, config: Config, run_dir: str | Path, expert: str | Path | None = None, force: bool = False,
@@ -286,9 +289,27 @@ class Trainer:
                 last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
                 self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(self.expert_x[last])])
 
+    def _record_versions(self, resumed: bool) -> None:
+        """``versions.json``: the software of a new run; a resume under other versions is logged and
+        appended (same seed and config give the same figures only under the same versions)."""
+        path, now = self.run_dir / "versions.json", software_versions()
+        if not resumed:
+            record = {"started": now, "resumed": []}
+        elif not path.is_file():  # a run started before versions were recorded
+            record = {"started": None, "resumed": [{"iteration": self.iteration, "versions": now}]}
+        else:
+            record = json.loads(path.read_text())
+            changes = version_changes(record["resumed"][-1]["versions"] if record["resumed"] else record["started"],
+                                      now)
+            if not changes:
+                return
+            self.log(f"resumed under other software versions: {', '.join(changes)}")
+            record["resumed"].append({"iteration": self.iteration, "versions": now})
+        write_text(path, json.dumps(record, indent=2) + "\n")
+
     def _prepare_run_dir(self) -> None:
         """Replace what a previous run left in the directory with this run's config and metrics header."""
-        for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json"):
+        for name in ("checkpoint.pt", "metrics.csv", "config.json", "reference.json", "versions.json"):
             (self.run_dir / name).unlink(missing_ok=True)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         write_text(self.run_dir / "config.json", self.cfg.to_json() + "\n")

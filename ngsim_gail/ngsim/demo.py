@@ -27,6 +27,7 @@ from pathlib import Path
 
 from ngsim_gail.base.errors import RunFailedError
 from ngsim_gail.base.outputs import multi_stage_run, refuse_existing, remove_killed_run, write_json
+from ngsim_gail.base.provenance import software_versions
 from preprocessing.jobs import clean_files
 from preprocessing.pipeline import config_dict
 from preprocessing.routes import check_routes
@@ -136,7 +137,7 @@ def run_demo(out: Path, cfg: DemoConfig, force: bool = False, progress: bool = T
         run.outputs["config"] = run.out / "demo-config.json"
         write_json(run.outputs["config"], {"seed": cfg.seed, "stages": [n for n, _ in STAGES],
                                            "synth": asdict(run.synth_cfg), "clean": config_dict(cfg.clean),
-                                           "study": asdict(cfg.study)})
+                                           "study": asdict(cfg.study), "versions": software_versions()})
     log(f"done in {time.perf_counter() - t0:.0f} s. Outputs:")
     for name, path in run.outputs.items():
         log(f"  {name:8s} {path}")
