@@ -37,11 +37,12 @@ from preprocessing.synth import SynthConfig, output_paths, synthesise
 from .study import StudyConfig, run_study
 from .train import RAIL_PENALTIES
 
-DEMO_TRAINING = {"train_steps": 960_000, "steps_per_iteration": 16_000, "train_agents": 50,
-                 "reward_penalties": RAIL_PENALTIES["strong"], "checkpoint_every": 10}
-"""The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window and RAIL's ``strong`` penalties, 960,000
-agent steps (60 iterations), the winner of the ablation in docs/ngsim.md; a few minutes of training
-here. The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 300,000 env steps."""
+DEMO_TRAINING = {"train_steps": 1_920_000, "steps_per_iteration": 16_000, "train_agents": 50,
+                 "reward_penalties": RAIL_PENALTIES["safe"], "checkpoint_every": 10}
+"""The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window and RAIL's ``safe`` penalties (``strong``
+plus the time-to-collision term), 1,920,000 agent steps (120 iterations), the winner of the ablations
+in docs/ngsim.md; several minutes of training here. The quick study (``ngsim study``) trains the
+single-ego WGAIL-GP for 300,000 env steps."""
 
 
 @dataclass(frozen=True)
