@@ -9,6 +9,7 @@ import pytest
 import torch
 from torch.distributions import kl_divergence
 
+from ngsim_gail.core.config import Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.gae import compute_gae
 from ngsim_gail.core.policies import CategoricalMLPPolicy, GaussianMLPPolicy, RunningMeanStd
@@ -202,7 +203,8 @@ def test_gradient_penalty_is_squared_distance_of_gradient_norm_from_one():
 def test_gail_discriminator_learns_to_separate_and_rewards_are_positive():
     gen = torch.Generator().manual_seed(0)
     expert, policy = torch.randn(512, 4) + 1.5, torch.randn(512, 4)
-    d = _disc("gail", expert, optimizer="adam", lr=0.01, steps=100, reward_transform="neg_log_one_minus_d")
+    d = _disc("gail", expert, optimizer="adam", lr=0.01, steps=100, gp_lambda=0.0,
+              reward_transform="neg_log_one_minus_d")
     stats = d.update(expert, policy, gen)
     assert stats.expert_accuracy > 0.8 and stats.policy_accuracy > 0.8
     (r_policy, _), (r_expert, _) = d.reward(policy), d.reward(expert)
@@ -211,6 +213,33 @@ def test_gail_discriminator_learns_to_separate_and_rewards_are_positive():
         np.testing.assert_allclose(r_policy, -np.log(1 - torch.sigmoid(d(policy)).double().numpy()),
                                    rtol=1e-4)
     assert r_expert.mean() > r_policy.mean()
+
+
+def test_gail_gradient_penalty_keeps_the_logit_from_saturating_on_separable_data():
+    # Far-apart data: plain GAIL drives its logits to large magnitudes (−log(1 − D) flattens to 0 on
+    # the policy's side); with the penalty the logit's slope stays near 1 and the scores stay graded.
+    gen = torch.Generator().manual_seed(0)
+    expert, policy = torch.randn(512, 4) + 4.0, torch.randn(512, 4)
+    kw = dict(optimizer="adam", lr=0.01, steps=300, reward_transform="neg_log_one_minus_d")
+    plain, penalised = _disc("gail", expert, gp_lambda=0.0, **kw), _disc("gail", expert, gp_lambda=10.0, **kw)
+    assert plain.update(expert, policy, gen).grad_penalty == 0.0
+    stats = penalised.update(expert, policy, gen)
+    assert stats.grad_penalty > 0 and stats.expert_accuracy > 0.9 and stats.policy_accuracy > 0.9
+    assert penalised.gradient_penalty(expert, policy, gen).item() < 0.1
+    with torch.no_grad():
+        gap_plain = (plain(expert).mean() - plain(policy).mean()).item()
+        gap_penalised = (penalised(expert).mean() - penalised(policy).mean()).item()
+    assert gap_penalised < 0.5 * gap_plain
+
+
+def test_gradient_penalty_weights_follow_the_algo():
+    assert Config(algo="gail").disc_gp_lambda == 0.0
+    assert Config(algo="gail", gail_gp_lambda=10.0).disc_gp_lambda == 10.0
+    assert Config(algo="wgail-gp", gp_lambda=5.0, gail_gp_lambda=1.0).disc_gp_lambda == 5.0
+    assert Config(algo="wgail", gail_gp_lambda=1.0).disc_gp_lambda == 0.0
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ConfigError, match="gail_gp_lambda must be a finite number >= 0"):
+            Config(algo="gail", gail_gp_lambda=bad)
 
 
 def test_standardised_critic_reward_has_zero_mean_over_policy_samples_whatever_the_offset():

@@ -102,6 +102,10 @@ class Config:
     """WGAIL: critic weights are clipped to ±weight_clip after every step."""
     gp_lambda: float = 10.0
     """WGAIL-GP: weight of the gradient penalty (‖∇D(x̂)‖₂ − 1)² on random interpolates."""
+    gail_gp_lambda: float = 0.0
+    """GAIL only: weight of the same gradient penalty on D's logit (Kostrikov et al. 2019 train their
+    GAIL discriminator so, at 10); it keeps D from saturating, which flattens −log(1 − D) into a reward
+    with no slope. 0 = off (Ho & Ermon)."""
     reward: Literal["auto", "neg_log_one_minus_d", "standardised"] = "auto"
     """Critic-to-reward transform (see ``discriminators.py``): ``auto`` = −log(1−D) for gail,
     ``standardised`` (zero mean, unit std over the policy's samples) for wgail and wgail-gp."""
@@ -159,6 +163,11 @@ class Config:
                               f"{self.init_std_floor!r} with init_policy {self.init_policy!r}")
         if int(self.policy_warmup_iterations) < 0:
             raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")
+        for name in ("gp_lambda", "gail_gp_lambda", "disc_entropy_coef"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value < 0:
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.max_kl <= 0:
             raise ConfigError(f"max_kl must be > 0, got {self.max_kl!r}")
         if not isinstance(self.reward_penalties, dict):
@@ -175,6 +184,11 @@ class Config:
         if self.reward != "auto":
             return self.reward
         return "neg_log_one_minus_d" if self.algo == "gail" else "standardised"
+
+    @property
+    def disc_gp_lambda(self) -> float:
+        """The gradient penalty's weight for this run's discriminator (0 for WGAIL's clipped critic)."""
+        return {"gail": self.gail_gp_lambda, "wgail-gp": self.gp_lambda}.get(self.algo, 0.0)
 
     @property
     def use_absorbing(self) -> bool:

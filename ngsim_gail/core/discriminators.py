@@ -9,6 +9,8 @@ All three share a 100-100 tanh net f_w(x) on inputs standardised with the *exper
                 after every step (algorithm 6), n_critic steps per iteration.
 * ``wgail-gp``: the same loss plus λ·E_x̂[(‖∇_x̂ f(x̂)‖₂ − 1)²] on x̂ = εx_E + (1−ε)x_π, ε ~ U[0, 1]
                 (eq. 3.36, Gulrajani et al.), gradients taken in the standardised input space.
+                GAIL takes the same penalty on its logit f when ``gp_lambda`` > 0 (Kostrikov et al.
+                2019's discriminator; ``Config.gail_gp_lambda``, off by default).
 
 Critic-to-reward transforms (``Config.reward``):
 
@@ -137,6 +139,9 @@ class Discriminator(nn.Module):
                 logits = torch.cat([f_e, f_p])
                 bernoulli_entropy = (F.softplus(logits) - logits * torch.sigmoid(logits)).mean()
                 loss = loss - self.entropy_coef * bernoulli_entropy
+            if self.gp_lambda:
+                gp = self.gradient_penalty(x_expert, x_policy, generator)
+                loss = loss + self.gp_lambda * gp
             acc_e, acc_p = (f_e > 0).float().mean().item(), (f_p < 0).float().mean().item()
         else:
             loss = f_p.mean() - f_e.mean()  # minimising drives f up on expert, down on policy samples

@@ -283,7 +283,7 @@ class Trainer:
             self.disc = Discriminator(config.algo, self.policy.obs_dim, self.expert_x.shape[1],
                                       self.expert_x.numpy(), config.discriminator_hidden, config.disc_lr,
                                       config.disc_optimizer, config.disc_steps, config.disc_minibatch,
-                                      config.weight_clip, config.gp_lambda, config.disc_entropy_coef,
+                                      config.weight_clip, config.disc_gp_lambda, config.disc_entropy_coef,
                                       config.reward_transform, config.obs_clip)
             if config.use_absorbing:  # one absorbing sample per terminated expert episode (its last pair)
                 last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
