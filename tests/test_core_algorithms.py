@@ -232,6 +232,24 @@ def test_gail_gradient_penalty_keeps_the_logit_from_saturating_on_separable_data
     assert gap_penalised < 0.5 * gap_plain
 
 
+def test_logit_reward_keeps_its_slope_where_minus_log_one_minus_d_flattens():
+    # A saturated D: the policy's samples all score −log(1 − D) ≈ 0, but their logits still differ.
+    gen = torch.Generator().manual_seed(0)
+    expert, policy = torch.randn(512, 4) + 4.0, torch.randn(512, 4)
+    d = _disc("gail", expert, optimizer="adam", lr=0.01, steps=300, gp_lambda=0.0, reward_transform="logit")
+    d.update(expert, policy, gen)
+    r, _ = d.reward(policy)
+    with torch.no_grad():
+        f = d(policy).double().numpy()
+    np.testing.assert_allclose(r, (f - f.mean()) / (f.std(ddof=1) + 1e-8), rtol=1e-4, atol=1e-6)
+    closer = policy + 1.0  # a step towards the expert earns more
+    r_both, _ = d.reward(torch.cat([policy, closer]))
+    assert r_both[512:].mean() > r_both[:512].mean()
+    assert Config(algo="gail", reward="logit").use_absorbing
+    with pytest.raises(ConfigError, match="needs GAIL's probability"):
+        Config(algo="wgail-gp", reward="logit")
+
+
 def test_gradient_penalty_weights_follow_the_algo():
     assert Config(algo="gail").disc_gp_lambda == 0.0
     assert Config(algo="gail", gail_gp_lambda=10.0).disc_gp_lambda == 10.0

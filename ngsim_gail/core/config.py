@@ -106,14 +106,15 @@ class Config:
     """GAIL only: weight of the same gradient penalty on D's logit (Kostrikov et al. 2019 train their
     GAIL discriminator so, at 10); it keeps D from saturating, which flattens −log(1 − D) into a reward
     with no slope. 0 = off (Ho & Ermon)."""
-    reward: Literal["auto", "neg_log_one_minus_d", "standardised"] = "auto"
+    reward: Literal["auto", "neg_log_one_minus_d", "standardised", "logit"] = "auto"
     """Critic-to-reward transform (see ``discriminators.py``): ``auto`` = −log(1−D) for gail,
-    ``standardised`` (zero mean, unit std over the policy's samples) for wgail and wgail-gp."""
+    ``standardised`` (zero mean, unit std over the policy's samples) for wgail and wgail-gp;
+    ``logit`` (gail only): D's logit log D − log(1 − D), standardised the same way."""
     absorbing: Literal["auto", "on", "off"] = "auto"
     """``on``: learn a reward for the absorbing state after termination and bootstrap terminated steps
     with V_abs = r_abs / (1 − γ) (see ``discriminators.py``); ``off``: a terminated step's future is 0
-    (Ho & Ermon). ``auto`` = on for the ``standardised`` reward, off for GAIL's −log(1 − D), which is
-    ≥ 0 everywhere and so could only make termination a bonus."""
+    (Ho & Ermon). ``auto`` = on for the ``standardised`` and ``logit`` rewards, off for GAIL's
+    −log(1 − D), which is ≥ 0 everywhere and so could only make termination a bonus."""
     expert_trajectories: int = 18
     """How many trajectories of the expert file are used (the first ones)."""
     reward_penalties: dict[str, float] = field(default_factory=dict)
@@ -146,8 +147,10 @@ class Config:
             raise ConfigError(f"disc_optimizer must be 'adam' or 'rmsprop', got {self.disc_optimizer!r}")
         if self.absorbing not in ("auto", "on", "off"):
             raise ConfigError(f"absorbing must be 'auto', 'on' or 'off', got {self.absorbing!r}")
-        if self.reward not in ("auto", "neg_log_one_minus_d", "standardised"):
+        if self.reward not in ("auto", "neg_log_one_minus_d", "standardised", "logit"):
             raise ConfigError(f"unknown reward transform {self.reward!r}")
+        if self.reward in ("neg_log_one_minus_d", "logit") and self.algo in ("wgail", "wgail-gp"):
+            raise ConfigError(f"reward {self.reward!r} needs GAIL's probability D; {self.algo} has a critic")
         for name in ("num_envs", "steps_per_iteration", "total_env_steps", "cg_iters", "value_epochs",
                      "value_minibatch", "disc_steps", "checkpoint_every", "torch_threads",
                      "expert_trajectories", "gru_hidden"):
@@ -195,7 +198,7 @@ class Config:
         """Whether terminations lead to a learned absorbing state (``absorbing`` resolved)."""
         if self.absorbing != "auto":
             return self.absorbing == "on"
-        return self.reward_transform == "standardised"
+        return self.reward_transform != "neg_log_one_minus_d"
 
     @property
     def rollout_length(self) -> int:

@@ -22,6 +22,9 @@ Critic-to-reward transforms (``Config.reward``):
   has an arbitrary offset (the loss is invariant to f + b), which would act as a bonus (b > 0) or a
   penalty (b < 0) for every step survived; centring on the policy's own samples removes it, and the
   unit std keeps the reward scale fixed while the critic's scale drifts.
+* ``logit`` (gail only): s = f = log D − log(1 − D), standardised the same way. Where D separates the
+  policy's samples from the expert's, −log(1 − D) ≈ D is near 0 on all of them and the reward loses its
+  slope; the logit keeps it (r = f is the reverse-KL reward of Fu et al.'s AIRL).
 
 Termination (absorbing states, Kostrikov et al. 2019, "DAC"). Centring alone does not make termination
 neutral: a policy's last steps before a fall look least expert-like, so their rewards are negative and
@@ -72,8 +75,8 @@ class Discriminator(nn.Module):
         super().__init__()
         if algo not in ("gail", "wgail", "wgail-gp"):
             raise ValueError(f"no discriminator for algo {algo!r}")
-        if reward_transform == "neg_log_one_minus_d" and algo != "gail":
-            raise ValueError("reward 'neg_log_one_minus_d' needs a probability: only algo 'gail' has one")
+        if reward_transform in ("neg_log_one_minus_d", "logit") and algo != "gail":
+            raise ValueError(f"reward {reward_transform!r} needs a probability: only algo 'gail' has one")
         self.algo = algo
         self.obs_dim = obs_dim
         self.input_clip = input_clip
@@ -177,8 +180,9 @@ class Discriminator(nn.Module):
         """Per-step rewards for the policy batch ``x_policy``, and r_abs for each row of ``x_absorbing``."""
         x_absorbing = x_policy[:0] if x_absorbing is None else x_absorbing
         f = self(torch.cat([x_policy, x_absorbing])).double()
-        score = F.softplus(f) if self.algo == "gail" else f  # gail: −log(1 − σ(f)) = softplus(f)
+        gail_score = self.algo == "gail" and self.reward_transform != "logit"
+        score = F.softplus(f) if gail_score else f  # gail: −log(1 − σ(f)) = softplus(f)
         n = len(x_policy)
-        if self.reward_transform == "standardised":  # statistics of the real policy pairs only
+        if self.reward_transform in ("standardised", "logit"):  # statistics of the real policy pairs only
             score = (score - score[:n].mean()) / (score[:n].std() + 1e-8)
         return score[:n].numpy(), score[n:].numpy()
