@@ -55,7 +55,14 @@ def discriminator_settings(cfg: dict) -> str:
         return ""
     text = f"D {cfg['disc_optimizer']} lr {cfg['disc_lr']:g}"
     text += f" ent {cfg['disc_entropy_coef']:g}" if cfg.get("disc_entropy_coef") else ""
+    if cfg["algo"] == "gail" and cfg.get("gail_gp_lambda"):  # preset gail-gp
+        text += f" {cfg['disc_steps']}x{cfg['disc_minibatch']} gp {cfg['gail_gp_lambda']:g}"
     return text + (f" GRU {cfg.get('gru_hidden', 32)}" if cfg.get("policy") == "gru" else "")
+
+
+def committed_stem(algo: str, settings: str) -> str:
+    """The name under which a setting's files are committed: ``<stem>_s0.pt``, ``<stem>_sN_metrics.csv``."""
+    return algo + ("-gru" if "GRU" in settings else "") + ("-gp" if algo == "gail" and " gp " in settings else "")
 
 
 RESULT_COLUMNS = ("env_id", "algo", "settings", "seed", "env_steps", "train_last10", "eval_mean_action",
@@ -95,7 +102,7 @@ def committed(root: Path, reevaluate: bool, episodes: int) -> None:
                      f"{scaled_return(v.mean(), ref['random_return'], ref['solved_return']):6.2f}")
         seeds = " / ".join(f"s{int(s)} {v:.1f}" for s, v in zip(g["seed"], g["eval_mean_action"]))
         print(f"{line}  {seeds}" + (f"  [{settings}]" if settings else ""))
-        ckpt = root / env / f"{algo}{'-gru' if 'GRU' in settings else ''}_s0.pt"  # a GRU run's own file
+        ckpt = root / env / f"{committed_stem(algo, settings)}_s0.pt"
         if reevaluate and ckpt.is_file() and (g["seed"] == 0).any():
             was = float(g.loc[g["seed"] == 0, "eval_mean_action"].iloc[0])
             print(f"{'':30s} {ckpt.name} evaluated again: mean action {evaluate(ckpt, env, episodes, True):.1f} "

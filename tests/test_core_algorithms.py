@@ -12,6 +12,7 @@ from torch.distributions import kl_divergence
 from ngsim_gail.core.config import Config, ConfigError
 from ngsim_gail.core.discriminators import Discriminator
 from ngsim_gail.core.gae import compute_gae
+from ngsim_gail.core.plot import curve_label
 from ngsim_gail.core.policies import CategoricalMLPPolicy, GaussianMLPPolicy, RunningMeanStd
 from ngsim_gail.core.trpo import (
     conjugate_gradient,
@@ -258,6 +259,16 @@ def test_gradient_penalty_weights_follow_the_algo():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(ConfigError, match="gail_gp_lambda must be a finite number >= 0"):
             Config(algo="gail", gail_gp_lambda=bad)
+
+
+def test_preset_gail_gp_trains_gails_discriminator_like_the_wgail_gp_critic():
+    cfg = Config.for_algo("gail", "gail-gp")
+    critic = Config.for_algo("wgail-gp")
+    assert cfg.algo == "gail" and cfg.reward_transform == "neg_log_one_minus_d" and not cfg.use_absorbing
+    assert (cfg.disc_steps, cfg.disc_minibatch, cfg.disc_gp_lambda) == (critic.disc_steps, critic.disc_minibatch,
+                                                                        critic.disc_gp_lambda) == (25, 512, 10.0)
+    assert curve_label(cfg.to_dict()) == "gail, gp on D" and curve_label(Config.for_algo("gail").to_dict()) == "gail"
+    assert curve_label({**critic.to_dict(), "policy": "gru"}) == "wgail-gp, GRU"
 
 
 def test_standardised_critic_reward_has_zero_mean_over_policy_samples_whatever_the_offset():

@@ -251,6 +251,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     # GAIL's default: the thesis' settings with a slower discriminator (Adam lr 1e-3, for 5,000-pair
     # batches) and OpenAI baselines' entropy bonus of 1e-3 on D (docs/core.md, "Presets", says why).
     "gail-small-batch": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_entropy_coef": 1e-3},
+    # GAIL's loss and reward with the discriminator trained as WGAIL-GP's critic is (25 steps of 512 + 512
+    # pairs) under a gradient penalty of 10 on its logit (Kostrikov et al. 2019's GAIL discriminator). For
+    # envs where gail-small-batch's D saturates and the policy stalls (HalfCheetah; docs/core.md).
+    "gail-gp": {"algo": "gail", "disc_optimizer": "adam", "disc_lr": 1e-3, "disc_entropy_coef": 1e-3,
+                "disc_steps": 25, "disc_minibatch": 512, "gail_gp_lambda": 10.0},
     # Thesis §3.5.3 / §4.1.3: clipped critic (c = 0.01), RMSProp lr 0.01 (its HalfCheetah value; Hopper
     # used 0.095); 25 critic steps of 512 + 512 pairs per iteration.
     "thesis-wgail": {"algo": "wgail", "disc_optimizer": "rmsprop", "disc_lr": 0.01, "disc_steps": 25,

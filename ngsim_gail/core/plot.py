@@ -1,8 +1,8 @@
 """The thesis' learning-curve figures (Greveling figs. 4.2-4.4) from run directories.
 
-One panel per env; one line per algorithm: the mean over seeds of a metrics column (default the scaled
-return: 0 = random policy, 1 = solved) against iterations, with a ±1 std band; the random policy as a
-dotted line.
+One panel per env; one line per algorithm (and variant, :func:`curve_label`): the mean over seeds of a
+metrics column (default the scaled return: 0 = random policy, 1 = solved) against iterations, with a
+±1 std band; the random policy as a dotted line.
 """
 
 from __future__ import annotations
@@ -23,7 +23,17 @@ from ngsim_gail.base.outputs import (
     refuse_existing,
 )
 
-COLORS = {"gail": "tab:blue", "wgail": "tab:purple", "wgail-gp": "tab:orange", "trpo": "tab:gray"}
+COLORS = {"gail": "tab:blue", "gail, gp on D": "tab:cyan", "wgail": "tab:purple", "wgail-gp": "tab:orange",
+          "trpo": "tab:gray"}
+
+
+def curve_label(config: dict) -> str:
+    """One line per algorithm and per variant of it: GAIL with a gradient-penalised discriminator
+    (``gail_gp_lambda``) and GRU policies get lines of their own."""
+    label = config["algo"]
+    if label == "gail" and config.get("gail_gp_lambda"):
+        label += ", gp on D"
+    return label + (", GRU" if config.get("policy") == "gru" else "")
 
 
 class PlotError(BadInputError):
@@ -70,7 +80,7 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "scaled
         if metrics.empty:
             raise PlotError(f"{run_dir}: metrics.csv has no iterations yet")
         env = config["env_id"]
-        groups.setdefault(env, {}).setdefault(config["algo"], []).append(metrics)
+        groups.setdefault(env, {}).setdefault(curve_label(config), []).append(metrics)
         randoms.setdefault(env, []).append(0.0 if metric == "scaled_return" else reference["random_return"])
 
     fig, axes = plt.subplots(1, len(groups), figsize=(6 * len(groups), 4.2), squeeze=False)
