@@ -2,27 +2,42 @@
 
 from __future__ import annotations
 
-import subprocess
+import importlib.util
 import sys
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "benchmarks" / "plot_committed.py"
 
 
-def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, cwd=REPO,
-                          timeout=120)
+@pytest.fixture(scope="module")
+def script():
+    spec = importlib.util.spec_from_file_location("plot_committed", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-def test_the_hopper_figure_is_drawn_from_the_committed_metrics_configs_and_results(tmp_path):
+def _run(script, monkeypatch, *args: str) -> int:
+    monkeypatch.setattr(sys, "argv", [str(SCRIPT), *args])
+    try:
+        script.main()
+    except SystemExit as exc:
+        return int(exc.code)
+    return 0
+
+
+def test_the_hopper_figure_is_drawn_from_the_committed_metrics_configs_and_results(script, monkeypatch, capsys,
+                                                                                    tmp_path):
     out = tmp_path / "hopper.png"
-    done = _run("Hopper-v5", "--stems", "gail", "wgail-gp", "--out", str(out))
-    assert done.returncode == 0, done.stderr
+    assert _run(script, monkeypatch, "Hopper-v5", "--stems", "gail", "wgail-gp", "--out", str(out)) == 0
     assert out.stat().st_size > 10_000
-    assert "gail s0, gail s1, gail s2, wgail-gp s0, wgail-gp s1, wgail-gp s2" in done.stdout
-    again = _run("Hopper-v5", "--stems", "gail", "--out", str(out))
-    assert again.returncode == 2 and "exists" in again.stderr  # no silent overwrite
-    missing = _run("Hopper-v5", "--stems", "no-such-algo", "--out", str(tmp_path / "x.png"))
-    assert missing.returncode == 2 and "no committed <stem>_s<N>_metrics.csv for ['no-such-algo']" in missing.stderr
-    assert _run("NoSuchEnv-v0").returncode == 2
+    assert "gail s0, gail s1, gail s2, wgail-gp s0, wgail-gp s1, wgail-gp s2" in capsys.readouterr().out
+    assert _run(script, monkeypatch, "Hopper-v5", "--stems", "gail", "--out", str(out)) == 2  # no silent overwrite
+    assert "exists" in capsys.readouterr().err
+    assert _run(script, monkeypatch, "Hopper-v5", "--stems", "no-such-algo", "--out", str(tmp_path / "x.png")) == 2
+    assert "no committed <stem>_s<N>_metrics.csv for ['no-such-algo']" in capsys.readouterr().err
+    assert _run(script, monkeypatch, "NoSuchEnv-v0") == 2
+    assert "results.csv: missing" in capsys.readouterr().err
