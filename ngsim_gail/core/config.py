@@ -104,8 +104,8 @@ class Config:
     """WGAIL-GP: weight of the gradient penalty (‖∇D(x̂)‖₂ − 1)² on random interpolates."""
     gail_gp_lambda: float = 0.0
     """GAIL only: weight of the same gradient penalty on D's logit (Kostrikov et al. 2019 train their
-    GAIL discriminator so, at 10); it keeps D from saturating, which flattens −log(1 − D) into a reward
-    with no slope. 0 = off (Ho & Ermon)."""
+    GAIL discriminator so, at 10), which keeps D a smooth function of its inputs. 0 = off (Ho & Ermon).
+    It pays off with many small D steps per iteration (preset ``gail-gp``), not alone (docs/core.md)."""
     reward: Literal["auto", "neg_log_one_minus_d", "standardised", "logit"] = "auto"
     """Critic-to-reward transform (see ``discriminators.py``): ``auto`` = −log(1−D) for gail,
     ``standardised`` (zero mean, unit std over the policy's samples) for wgail and wgail-gp;
