@@ -6,7 +6,7 @@ Both learners get the 18 committed expert trajectories of ``benchmarks/data/<Env
 and one torch thread. They run one after the other in this process's run, on the same machine, so
 that their wall times compare:
 
-* **ours**: ``Trainer`` with the GAIL default preset (``gail-small-batch``) on ``<Env>-v5``;
+* **ours**: ``Trainer`` with the GAIL default preset (``gail-small-batch``, or ``--preset``) on ``<Env>-v5``;
 * **imitation**: imitation 1.0.1's ``GAIL`` with its own tuned settings for the env
   (``benchmarking/example_gail_seals_<env>_best_hp_eval.json`` of its repository: PPO generator,
   ``BasicRewardNet`` with running normalisation of inputs and outputs, 8 envs), on ``<Env>-v4``:
@@ -161,7 +161,7 @@ def ensure_venv(venv: Path) -> Path:
 
 
 def run_ours(env: str, expert: Path, seed: int, max_steps: int, eval_every: int, episodes: int, target: float,
-             out: Path) -> list[dict]:
+             out: Path, preset: str | None = None) -> list[dict]:
     import torch
 
     from ngsim_gail.core.config import Config
@@ -169,7 +169,7 @@ def run_ours(env: str, expert: Path, seed: int, max_steps: int, eval_every: int,
     from ngsim_gail.core.rollout import make_env_fn, run_episode
     from ngsim_gail.core.trainer import Trainer
 
-    cfg = Config.for_algo("gail", env_id=f"{env}-v5", seed=seed, total_env_steps=max_steps, torch_threads=1)
+    cfg = Config.for_algo("gail", preset, env_id=f"{env}-v5", seed=seed, total_env_steps=max_steps, torch_threads=1)
     trainer = Trainer.new(cfg, out / "ours-run", expert, force=True, log=lambda _line: None)
     trainer.start()
     eval_env = make_env_fn(f"{env}-v5")()
@@ -233,6 +233,8 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env", choices=sorted(IMITATION_SETTINGS), default="Hopper")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--preset", choices=("gail-small-batch", "gail-gp", "thesis-gail"), default="gail-small-batch",
+                   help="our GAIL's preset (default gail-small-batch; gail-gp for HalfCheetah)")
     p.add_argument("--max-steps", type=int, default=2_000_000)
     p.add_argument("--eval-every", type=int, default=250_000)
     p.add_argument("--episodes", type=int, default=10)
@@ -254,13 +256,14 @@ def main() -> int:
           f"{args.eval_every} steps, {args.episodes} episodes, mean action; at most {args.max_steps} steps each")
     python = ensure_venv(args.venv) if args.only != "ours" else None
     results = {"env": args.env, "seed": args.seed, "expert_return": expert_return, "target": target,
-               "settings": {"ours": "gail-small-batch preset, " + args.env + "-v5",
+               "settings": {"ours": f"{args.preset} preset, {args.env}-v5",
                             "imitation": {**IMITATION_SETTINGS[args.env], "n_envs": N_ENVS, "env": args.env + "-v4"}}}
     for name in ("ours", "imitation"):
         if args.only not in (None, name):
             continue
         print(f"{name}:", flush=True)
-        rows = (run_ours(args.env, expert, args.seed, args.max_steps, args.eval_every, args.episodes, target, out)
+        rows = (run_ours(args.env, expert, args.seed, args.max_steps, args.eval_every, args.episodes, target, out,
+                         args.preset)
                 if name == "ours" else
                 run_imitation(python, args.env, expert, args.seed, args.max_steps, args.eval_every, args.episodes,
                               target, out))
