@@ -230,11 +230,14 @@ def write_rows(path: Path, rows: list[dict]) -> None:
 
 
 def main() -> int:
+    from ngsim_gail.core.config import DEFAULT_PRESET, PRESETS
+
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env", choices=sorted(IMITATION_SETTINGS), default="Hopper")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--preset", choices=("gail-small-batch", "gail-gp", "thesis-gail"), default="gail-small-batch",
-                   help="our GAIL's preset (default gail-small-batch; gail-gp for HalfCheetah)")
+    gail_presets = sorted(name for name, values in PRESETS.items() if values["algo"] == "gail")
+    p.add_argument("--preset", choices=gail_presets, default=DEFAULT_PRESET["gail"],
+                   help=f"our GAIL's preset (default {DEFAULT_PRESET['gail']}; gail-gp for HalfCheetah)")
     p.add_argument("--max-steps", type=int, default=2_000_000)
     p.add_argument("--eval-every", type=int, default=250_000)
     p.add_argument("--episodes", type=int, default=10)

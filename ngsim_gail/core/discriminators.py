@@ -142,18 +142,15 @@ class Discriminator(nn.Module):
                 logits = torch.cat([f_e, f_p])
                 bernoulli_entropy = (F.softplus(logits) - logits * torch.sigmoid(logits)).mean()
                 loss = loss - self.entropy_coef * bernoulli_entropy
-            if self.gp_lambda:
-                gp = self.gradient_penalty(x_expert, x_policy, generator)
-                loss = loss + self.gp_lambda * gp
             acc_e, acc_p = (f_e > 0).float().mean().item(), (f_p < 0).float().mean().item()
         else:
             loss = f_p.mean() - f_e.mean()  # minimising drives f up on expert, down on policy samples
-            if self.algo == "wgail-gp":
-                gp = self.gradient_penalty(x_expert, x_policy, generator)
-                loss = loss + self.gp_lambda * gp
             threshold = 0.5 * (f_e.mean() + f_p.mean())
             acc_e = (f_e > threshold).float().mean().item()
             acc_p = (f_p < threshold).float().mean().item()
+        if self.algo == "wgail-gp" or (self.algo == "gail" and self.gp_lambda):  # WGAIL's critic is clipped
+            gp = self.gradient_penalty(x_expert, x_policy, generator)
+            loss = loss + self.gp_lambda * gp
         stats = DiscStats(loss.item(), (f_e.mean() - f_p.mean()).item(), acc_e, acc_p, gp.item())
         return loss, stats
 
