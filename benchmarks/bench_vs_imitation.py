@@ -1,6 +1,7 @@
 """Our GAIL against the `imitation` library's GAIL (1.0.1), on the same expert trajectories.
 
     python benchmarks/bench_vs_imitation.py [--env Hopper|HalfCheetah|Walker2d] [--seed 0]
+    python benchmarks/bench_vs_imitation.py --summary runs/bench-vs-imitation/ENV-sSEED/results.json
 
 Both learners get the 18 committed expert trajectories of ``benchmarks/data/<Env>-v5/expert_18traj.npz``
 and one torch thread. They run one after the other in this process's run, on the same machine, so
@@ -17,7 +18,9 @@ that their wall times compare:
 Each learner's mean-action return (10 episodes, seeded) is evaluated every ``--eval-every`` env
 steps (250 k); evaluation time is not counted in its wall time. Each stops at the first evaluation
 that reaches ``--fraction`` (0.95) of the expert's mean return, or at ``--max-steps``. Printed: env
-steps and wall time to get there, for both, and their ratio. ``results.json`` and one CSV of
+steps and wall time to get there, for both, and their ratio (where only ours gets there, a bound on
+it: imitation's wall time at its last evaluation). ``--summary`` prints that table again from a
+finished run's ``results.json``. ``results.json`` and one CSV of
 evaluations per learner go to ``--out``.
 
 imitation's settings come from its seals benchmark: seals' envs have fixed-length episodes, Gymnasium's
@@ -229,6 +232,31 @@ def write_rows(path: Path, rows: list[dict]) -> None:
     os.replace(fh.name, path)
 
 
+def summary(results: dict) -> list[str]:
+    """The closing table of a run (``results.json``'s dict): env steps and wall time to the target per
+    learner, and their ratio; where only ours got there, imitation's wall time up to its last
+    evaluation bounds the ratio from above."""
+    lines = [f"{'learner':<10} {'env steps to target':>20} {'wall time (s)':>14} {'best eval':>10}"]
+    for name in ("ours", "imitation"):
+        if name not in results:
+            continue
+        hit, rows = results[name]["reached"], results[name]["evaluations"]
+        best = max((r["eval_return"] for r in rows), default=float("nan"))
+        lines.append(f"{name:<10} {hit['env_steps'] if hit else 'not reached':>20} "
+                     f"{hit['train_wall_s'] if hit else float('nan'):>14.1f} {best:>10.1f}")
+    ours, theirs = (results.get(n, {}).get("reached") for n in ("ours", "imitation"))
+    if ours and theirs:
+        lines.append(f"wall-time ratio ours / imitation: {ours['train_wall_s'] / theirs['train_wall_s']:.3f} "
+                     f"(1/{theirs['train_wall_s'] / ours['train_wall_s']:.2f}); env steps ratio "
+                     f"{ours['env_steps'] / theirs['env_steps']:.3f}")
+    elif ours and results.get("imitation", {}).get("evaluations"):
+        last = results["imitation"]["evaluations"][-1]
+        lines.append(f"wall-time ratio ours / imitation < {ours['train_wall_s'] / last['train_wall_s']:.3f} "
+                     f"(1/{last['train_wall_s'] / ours['train_wall_s']:.2f}): imitation had not reached the "
+                     f"target after {last['env_steps']} env steps, {last['train_wall_s']:.1f} s")
+    return lines
+
+
 def main() -> int:
     from ngsim_gail.core.config import DEFAULT_PRESET, PRESETS
 
@@ -245,7 +273,19 @@ def main() -> int:
     p.add_argument("--venv", type=Path, default=REPO / ".venv-imitation")
     p.add_argument("--only", choices=("ours", "imitation"), help="run one learner only")
     p.add_argument("--out", type=Path, help="default runs/bench-vs-imitation/ENV-sSEED")
+    p.add_argument("--summary", type=Path, metavar="RESULTS_JSON",
+                   help="print the closing table of a finished run's results.json and exit (trains nothing)")
     args = p.parse_args()
+    if args.summary:
+        try:
+            print("\n".join(summary(json.loads(args.summary.read_text()))))
+        except OSError as exc:
+            print(f"error: cannot read {args.summary}: {exc.strerror}", file=sys.stderr)
+            return 2
+        except (ValueError, KeyError, TypeError) as exc:
+            print(f"error: {args.summary}: not a results.json of this script ({exc!r})", file=sys.stderr)
+            return 2
+        return 0
     expert = REPO / "benchmarks" / "data" / f"{args.env}-v5" / "expert_18traj.npz"
     if not expert.is_file():
         print(f"error: no committed expert trajectories {expert}", file=sys.stderr)
@@ -275,19 +315,8 @@ def main() -> int:
     (out / "results.json.tmp").write_text(json.dumps(results, indent=2) + "\n")
     os.replace(out / "results.json.tmp", out / "results.json")
 
-    print(f"\n{'learner':<10} {'env steps to target':>20} {'wall time (s)':>14} {'best eval':>10}")
-    for name in ("ours", "imitation"):
-        if name not in results:
-            continue
-        hit, rows = results[name]["reached"], results[name]["evaluations"]
-        best = max((r["eval_return"] for r in rows), default=float("nan"))
-        print(f"{name:<10} {hit['env_steps'] if hit else 'not reached':>20} "
-              f"{hit['train_wall_s'] if hit else float('nan'):>14.1f} {best:>10.1f}")
-    hits = [results.get(n, {}).get("reached") for n in ("ours", "imitation")]
-    if all(hits):
-        print(f"wall-time ratio ours / imitation: {hits[0]['train_wall_s'] / hits[1]['train_wall_s']:.3f} "
-              f"(1/{hits[1]['train_wall_s'] / hits[0]['train_wall_s']:.2f}); env steps ratio "
-              f"{hits[0]['env_steps'] / hits[1]['env_steps']:.3f}")
+    print()
+    print("\n".join(summary(results)))
     return 0
 
 
