@@ -3,23 +3,20 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
 
 import pytest
+from bench_scripts import BENCHMARKS, load_script
 
 REPO = Path(__file__).resolve().parents[1]
-SCRIPT = REPO / "benchmarks" / "bench_vs_imitation.py"
+SCRIPT = BENCHMARKS / "bench_vs_imitation.py"
 
 
 @pytest.fixture(scope="module")
 def script():
-    spec = importlib.util.spec_from_file_location("bench_vs_imitation", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench_vs_imitation")
 
 
 def _results(ours_hit: bool, theirs_hit: bool) -> dict:
