@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -15,3 +16,13 @@ def load_script(name: str) -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def run_main(module: ModuleType, monkeypatch, *args: str) -> int:
+    """The exit status of ``module.main()`` run with ``args`` as its command line (returned or raised)."""
+    monkeypatch.setattr(sys, "argv", [module.__file__, *args])
+    try:
+        code = module.main()
+    except SystemExit as exc:
+        code = exc.code
+    return int(code or 0)

@@ -4,14 +4,12 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
-from bench_scripts import BENCHMARKS, load_script
+from bench_scripts import load_script, run_main
 
 REPO = Path(__file__).resolve().parents[1]
-SCRIPT = BENCHMARKS / "bench_vs_imitation.py"
 
 
 @pytest.fixture(scope="module")
@@ -44,22 +42,17 @@ def test_no_ratio_when_ours_misses(script):
     assert not any("ratio" in line for line in lines)
 
 
-def _run(script, monkeypatch, *args: str) -> int:
-    monkeypatch.setattr(sys, "argv", [str(SCRIPT), *args])
-    return script.main()
-
-
 def test_summary_flag_reads_a_committed_run(script, monkeypatch, capsys):
     committed = REPO / "benchmarks" / "data" / "Hopper-v5" / "vs_imitation" / "results.json"
-    assert _run(script, monkeypatch, "--summary", str(committed)) == 0
+    assert run_main(script, monkeypatch, "--summary", str(committed)) == 0
     out = capsys.readouterr().out
     assert "wall-time ratio ours / imitation: 0.310 (1/3.23)" in out
 
 
 def test_summary_flag_refuses_bad_files(script, monkeypatch, capsys, tmp_path):
-    assert _run(script, monkeypatch, "--summary", str(tmp_path / "missing.json")) == 2
+    assert run_main(script, monkeypatch, "--summary", str(tmp_path / "missing.json")) == 2
     assert "cannot read" in capsys.readouterr().err
     bad = tmp_path / "results.json"
     bad.write_text(json.dumps({"ours": {"evaluations": []}}))
-    assert _run(script, monkeypatch, "--summary", str(bad)) == 2
+    assert run_main(script, monkeypatch, "--summary", str(bad)) == 2
     assert "not a results.json" in capsys.readouterr().err
