@@ -82,7 +82,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     agents = args.agents[0] if isinstance(args.agents, list) and stages is None else args.agents
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
                        args.background, preset=args.preset, overrides=parse_overrides(args.set),
-                       init_policy=args.init_policy, agents=agents, rail=args.rail)
+                       init_policy=args.init_policy, agents=agents, rail=args.rail,
+                       drive_through=args.drive_through)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
     trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address,
                     curriculum=stages)
@@ -228,6 +229,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "(binary flags, smoothed ramps, binary at 10x the weights, or that plus a "
                         "time-to-collision penalty; weights in "
                         "ngsim_gail.ngsim.train.RAIL_PENALTIES, or --set reward_penalties=JSON)")
+    p.add_argument("--drive-through", action="store_true",
+                   help="collisions, off-road and reversing do not end a training episode: the vehicle drives "
+                        "on (as the evaluations drive) and the --rail penalties count every step in them")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")
     p.add_argument("--resume", action="store_true")

@@ -161,7 +161,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
                  steps: int = 200_000, num_envs: int = 2, horizon: int = 100, background: str = "replay",
                  expert_trajectories: int = 10**6, preset: str | None = None,
                  overrides: dict[str, Any] | None = None, init_policy: str | Path | None = None,
-                 agents: int | str | None = None, rail: str | None = None) -> Config:
+                 agents: int | str | None = None, rail: str | None = None,
+                 drive_through: bool = False) -> Config:
     """The core config of a training run on I-80: ``preset`` (default per algo) with
     :data:`NGSIM_DEFAULTS`, then ``overrides`` (config fields, typed values).
 
@@ -172,6 +173,10 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     steps; a list of them is a curriculum (:class:`AgentCurriculum`, given to :func:`train`) whose
     first stage starts the envs. ``None``: the single-ego env. ``rail`` (``"binary"`` or ``"smooth"``): RAIL's penalties
     (:data:`RAIL_PENALTIES`) as the config's ``reward_penalties`` (``overrides`` may set others).
+    ``drive_through``: a collision, off-road or reversing flag does not end a training episode
+    (the env's ``terminate_on_flags=False``, recorded in ``env_kwargs``): the vehicle drives on, as
+    in the evaluations and in ngsim_env's PS-GAIL and RAIL training, and every step it spends in
+    collision or off the road earns the ``reward_penalties`` again.
     """
     ids = [int(i) for i in ego_ids]
     if agents is None:
@@ -184,6 +189,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
         first = agents[0] if isinstance(agents, list) else agents  # a curriculum starts the envs at its first stage
         env_kwargs = {"trajectories": str(Path(trajectories).resolve()), "agents": first, "agent_pool": ids,
                       "horizon": int(horizon), "background": background}
+    if drive_through:  # only when set: the configs of runs made before the option stay as they were
+        env_kwargs["terminate_on_flags"] = False
     values = {"env_id": env_id, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
               "vector_env": "async", **NGSIM_DEFAULTS, "expert_trajectories": expert_trajectories}
     if init_policy is not None:
