@@ -313,6 +313,23 @@ def test_a_collision_terminates_the_agent_and_removes_it():
             env.step({"1": ZERO, "3": ZERO})
 
 
+def test_without_terminate_on_flags_an_agent_drives_on_through_its_collision():
+    env = NgsimI80ParallelEnv(_rear_end_scene(), agents=[1, 3], horizon=30, t_start_s=0.0, terminate_on_flags=False)
+    with closing(env):
+        env.reset(seed=0)
+        flagged = []
+        for k in range(1, 26):  # to 1's last recorded frame
+            obs, _, term, trunc, infos = env.step({"1": FULL_THROTTLE, "3": ZERO})
+            flagged.append(infos["1"]["collision"])
+            assert not term["1"] and env.event_counts["collision"] == 0
+            assert infos["1"]["ended_by"] == (None if k < 25 else "recording_end")
+            assert (obs["1"][FEATURE_INDEX["collision"]] == 1.0) == infos["1"]["collision"]
+        first = flagged.index(True)
+        after = flagged[first:] + [False]
+        assert 9 <= first <= 15 and after.index(False) >= 5  # on into 2 (and through it): in collision for steps
+        assert trunc["1"] and "1" not in env.agents
+
+
 def test_a_collision_with_on_event_replay_hands_the_vehicle_back_to_its_recording():
     env = NgsimI80ParallelEnv(_rear_end_scene(), agents=[1, 3], horizon=30, t_start_s=0.0, on_event="replay")
     with closing(env):

@@ -61,6 +61,19 @@ def test_train_with_agents_samples_many_vehicles_per_sumo(study_parquet, expert,
     assert len(pd.read_csv(run / "metrics.csv")) == 3
 
 
+def test_drive_through_keeps_training_agents_driving_through_their_events(study_parquet, expert, tmp_path):  # noqa: F811
+    run = tmp_path / "through"
+    assert _train(study_parquet, expert, run, "--agents", "12", "--steps", "600", "--num-envs", "1",
+                  "--rail", "strong", "--drive-through") == 0
+    config = json.loads((run / "config.json").read_text())
+    assert config["env_kwargs"]["terminate_on_flags"] is False  # the env's keyword, recorded with the run
+    metrics = pd.read_csv(run / "metrics.csv")
+    assert len(metrics) == 1 and metrics["env_steps"].iloc[-1] >= 600
+    from ngsim_gail.ngsim.train import ngsim_config
+
+    assert "terminate_on_flags" not in ngsim_config("gail", study_parquet, [1], agents=1).env_kwargs
+
+
 def test_a_curriculum_of_agent_counts_runs_stage_by_stage_and_is_kept(study_parquet, expert, tmp_path,  # noqa: F811
                                                                         capsys):
     run = tmp_path / "cur"
