@@ -1,5 +1,6 @@
 """The infos behind RAIL's penalties, in both envs: hard braking (flag below -3 m/s^2, ramp from -2),
-off-road smoothed near the road's edge, and the time-to-collision risk behind a closing leader."""
+off-road smoothed near the road's edge, the time-to-collision risk behind a closing leader and the
+headway risk behind a leader followed too closely."""
 
 from __future__ import annotations
 
@@ -87,3 +88,30 @@ def test_ttc_risk_is_zero_behind_a_faster_leader_and_without_one(which):
                             {"id": 3, "x_m": 100.0, "y_m": LANE[5], "speed_mps": 5.0}], 40)
     infos = _run(_envs(frame, 30)[which], [(0.0, 0.0)] * 30)
     assert len(infos) == 30 and all(i["ttc_risk"] == 0.0 for i in infos)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_headway_risk_marks_a_follower_too_close_at_the_leaders_own_speed(which):
+    # vehicle 1 at 15 m/s, 11.25 m (0.75 s) behind vehicle 2 at the same speed: no closing, half the ramp
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 15.0},
+                            {"id": 2, "x_m": 60.0 + 4.6 + 11.25, "y_m": LANE[3], "speed_mps": 15.0}], 40)
+    infos = _run(_envs(frame, 30)[which], [(0.0, 0.0)] * 10 + [(-2.0, 0.0)] * 20)
+    gap = np.array([i["leader_gap_m"] for i in infos])
+    risk = np.array([i["headway_risk"] for i in infos])
+    np.testing.assert_allclose(gap[:10], 11.25, atol=1e-6)
+    np.testing.assert_allclose(risk[:10], 0.5, atol=1e-6)
+    assert all(i["ttc_risk"] == 0.0 for i in infos)
+    speed = np.array([i["ego_speed_mps"] for i in infos])
+    np.testing.assert_allclose(risk, np.clip((1.0 - gap / speed) / 0.5, 0.0, 1.0), atol=1e-9)
+    assert risk[-1] == 0.0 and np.all(np.diff(risk[10:]) <= 0)  # braking opens the headway: the risk falls to 0
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_headway_risk_is_zero_without_a_leader_and_counts_a_vehicle_at_rest_within_1_m(which):
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 15.0},
+                            {"id": 3, "x_m": 100.0, "y_m": LANE[5], "speed_mps": 15.0}], 40)
+    assert all(i["headway_risk"] == 0.0 for i in _run(_envs(frame, 30)[which], [(0.0, 0.0)] * 30))
+    from ngsim_gail.envs.observation import headway_risk
+
+    np.testing.assert_allclose(headway_risk(np.array([2.0, 0.75, 0.4, -0.3]), np.array([0, 0, 0, -1]),
+                                            np.array([0.0, 0.2, 0.0, 0.0])), [0.0, 0.5, 1.0, 0.0])

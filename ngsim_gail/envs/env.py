@@ -224,6 +224,7 @@ class NgsimI80Env(I80Setup, gym.Env):
             "reversing": bool(seen.reversing[0]),
             "hard_brake": bool(hard), "hard_brake_smooth": float(hard_smooth),
             "offroad_smooth": float(seen.offroad_smooth[0]), "ttc_risk": float(seen.ttc_risk[0]),
+            "headway_risk": float(seen.headway_risk[0]),
         }
         return obs, info
 

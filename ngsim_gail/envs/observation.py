@@ -30,6 +30,15 @@ TTC_SAFE_S = 3.0
 speed is at least this (s); 3 s is the upper of the field's usual critical TTCs (1.5-3 s)."""
 TTC_CRITICAL_S = 1.0
 """...and ramps, linear in inverse TTC, to 1 at this TTC or less (s)."""
+HEADWAY_SAFE_S = 1.0
+"""The headway penalty is 0 while the time headway to the leader (gap over own speed) is at least
+this (s): a closing speed is not needed, so it also marks a follower that sits too close at the
+leader's speed, which the TTC penalty does not see."""
+HEADWAY_CRITICAL_S = 0.5
+"""...and ramps, linear in the headway, to 1 at this headway or less (s)."""
+HEADWAY_MIN_SPEED_MPS = 1.0
+"""The headway is taken at no less than this speed (m/s), so that a vehicle nearly at rest is
+still penalised within 1 m (ramping from 1 m to 0.5 m) of its leader."""
 
 
 def brake_penalties(accel_mps2):
@@ -83,6 +92,10 @@ class Observed:
     """In [0, 1]: 0 without a leader, while the gap opens, or while the time to collision with the
     leader (gap over closing speed) is at least :data:`TTC_SAFE_S`; ramping, linear in inverse TTC,
     to 1 at :data:`TTC_CRITICAL_S` or less (:func:`ttc_risk`)."""
+    headway_risk: np.ndarray
+    """In [0, 1]: 0 without a leader or while the time headway (gap over speed, the speed at least
+    :data:`HEADWAY_MIN_SPEED_MPS`) is at least :data:`HEADWAY_SAFE_S`; ramping, linear in the
+    headway, to 1 at :data:`HEADWAY_CRITICAL_S` or less (:func:`headway_risk`)."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
@@ -125,7 +138,8 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["beam_range_rate"]] = rates
     smooth = _offroad_ramp(lanes, ecx, ecy, heading, length, width, rel, left, right, offroad)
     risk = ttc_risk(gap, leader, heading, speed, others)
-    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, smooth, origins, ranges, risk)
+    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, smooth, origins, ranges, risk,
+                    headway_risk(gap, leader, speed))
 
 
 def ttc_risk(gap_m, leader, heading, speed_mps, others: Rectangles) -> np.ndarray:
@@ -140,6 +154,14 @@ def ttc_risk(gap_m, leader, heading, speed_mps, others: Rectangles) -> np.ndarra
         inverse_ttc = np.maximum(closing, 0.0) / np.maximum(gap_m[has], 1e-3)   # 1/s; an overlap counts as 1e-3 m
         risk[has] = np.clip((inverse_ttc - 1.0 / TTC_SAFE_S) / (1.0 / TTC_CRITICAL_S - 1.0 / TTC_SAFE_S), 0.0, 1.0)
     return risk
+
+
+def headway_risk(gap_m, leader, speed_mps) -> np.ndarray:
+    """The headway penalty of each agent (:attr:`Observed.headway_risk`) from its leader gap (m,
+    negative when overlapping), leader index (-1: none) and speed (m/s)."""
+    headway_s = np.asarray(gap_m, dtype=float) / np.maximum(speed_mps, HEADWAY_MIN_SPEED_MPS)
+    risk = np.clip((HEADWAY_SAFE_S - headway_s) / (HEADWAY_SAFE_S - HEADWAY_CRITICAL_S), 0.0, 1.0)
+    return np.where(np.asarray(leader) >= 0, risk, 0.0)
 
 
 def _offroad_ramp(lanes: LaneMap, cx, cy, heading, length, width, rel, left, right, offroad) -> np.ndarray:

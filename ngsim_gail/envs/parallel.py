@@ -527,9 +527,10 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                       rec_y.tolist(), a.heading[idx, k].tolist(), a.speed[idx, k].tolist(), error.tolist(),
                       seen.lane_id.tolist(), seen.lane_offset_m.tolist(), seen.leader_gap_m.tolist(),
                       seen.leader.tolist(), seen.collision.tolist(), seen.offroad.tolist(), seen.reversing.tolist(),
-                      hard.tolist(), hard_smooth.tolist(), seen.offroad_smooth.tolist(), seen.ttc_risk.tolist())
+                      hard.tolist(), hard_smooth.tolist(), seen.offroad_smooth.tolist(), seen.ttc_risk.tolist(),
+                      seen.headway_risk.tolist())
         for j, (i, x, y, h, v, rx, ry, rh, rv, err, lane, off, gap, lead, coll, offroad, rev, hb, hbs,
-                offs, risk) in enumerate(columns):
+                offs, risk, headway) in enumerate(columns):
             name = a.ids[i]
             obs[name] = seen.obs[j]
             infos[name] = {
@@ -541,6 +542,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                 "ego_action": self._action[i].copy(), "expert_action": a.actions[i, k].copy(),
                 "collision": coll, "offroad": offroad, "reversing": rev, "hard_brake": hb,
                 "hard_brake_smooth": hbs, "offroad_smooth": offs, "ttc_risk": risk,
+                "headway_risk": headway,
                 "left_network": bool(gone[j]), "ended_by": None, "handed_back": False,
             }
         return obs, infos
