@@ -307,3 +307,22 @@ def test_policy_warmup_holds_the_policy_while_value_and_discriminator_learn(tmp_
     row = trainer.iterate()  # the third iteration steps the policy
     assert row["kl"] > 0 and not all(torch.equal(net.state_dict()[k], v) for k, v in policy0.items())
     trainer.sampler.close()
+
+
+@pytest.mark.parametrize("kind", ["mlp", "gru"])
+def test_log_inputs_survive_the_spec_and_an_index_outside_the_observation_is_refused(kind):
+    import gymnasium as gym
+
+    from ngsim_gail.core.policies import make_policy, policy_from_spec
+
+    obs_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
+    act_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    policy = make_policy(obs_space, act_space, (8,), kind=kind, gru_hidden=4, log_inputs=(2, 0))
+    assert policy.spec()["log_inputs"] == [0, 2] and policy_from_spec(policy.spec()).obs_rms.log_index == (0, 2)
+    policy.obs_rms.update(np.array([[1.0, 5.0, 0.0], [np.e ** 2, -5.0, 10.0]]))
+    np.testing.assert_allclose(policy.obs_rms.mean.numpy(), [1.0, 0.0, (np.log(0.1) + np.log(10.0)) / 2])
+    assert "log_inputs" not in make_policy(obs_space, act_space, (8,), kind=kind, gru_hidden=4).spec()
+    with pytest.raises(ValueError, match=r"log_inputs \[1, 3\]: the policy observes 3 values"):
+        make_policy(obs_space, act_space, (8,), kind=kind, log_inputs=(3, 1))
+    with pytest.raises(ConfigError, match="log_inputs must be observation indices"):
+        Config(log_inputs=(1, -2))

@@ -19,7 +19,7 @@ from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 
 from ngsim_gail.cli import main
 from ngsim_gail.envs import AGENT_TYPE, read_fcd
-from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories
+from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories, log_range_inputs
 from ngsim_gail.ngsim.extract import extract_experts
 from ngsim_gail.ngsim.train import RAIL_PENALTIES
 
@@ -61,12 +61,13 @@ def test_train_with_agents_samples_many_vehicles_per_sumo(study_parquet, expert,
     assert len(pd.read_csv(run / "metrics.csv")) == 3
 
 
-def test_drive_through_keeps_training_agents_driving_through_their_events(study_parquet, expert, tmp_path):  # noqa: F811
+def test_drive_through_and_log_ranges_are_recorded_in_the_runs_config(study_parquet, expert, tmp_path):  # noqa: F811
     run = tmp_path / "through"
     assert _train(study_parquet, expert, run, "--agents", "12", "--steps", "600", "--num-envs", "1",
-                  "--rail", "strong", "--drive-through") == 0
+                  "--rail", "strong", "--drive-through", "--log-ranges") == 0
     config = json.loads((run / "config.json").read_text())
     assert config["env_kwargs"]["terminate_on_flags"] is False  # the env's keyword, recorded with the run
+    assert config["log_inputs"] == list(log_range_inputs())
     metrics = pd.read_csv(run / "metrics.csv")
     assert len(metrics) == 1 and metrics["env_steps"].iloc[-1] >= 600
     from ngsim_gail.ngsim.train import ngsim_config

@@ -12,8 +12,9 @@ import torch
 from ngsim_gail.core.callbacks import Callback
 from ngsim_gail.core.config import ConfigError
 from ngsim_gail.core.rollout import make_env_fn
+from ngsim_gail.envs import FEATURE_INDEX
 from ngsim_gail.ngsim.baselines import BCConfig, load_env_policy, train_bc
-from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
+from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories, log_range_inputs
 from ngsim_gail.ngsim.extract import extract_experts
 from ngsim_gail.ngsim.train import PositionErrors, Timing, ngsim_config, train
 
@@ -131,3 +132,40 @@ def test_bc_start_of_another_shape_and_expert_of_other_features_are_refused(setu
         env_kwargs={**cfg.env_kwargs, "n_beams": 10})
     with pytest.raises(NgsimInputError, match="does not match the env's features"):
         train(bad, tmp_path / "run2", tmp / "experts.npz", log=lambda s: None)
+
+
+def test_log_ranges_reach_bc_the_policy_and_the_critic_and_a_mismatched_bc_start_is_refused(setup, tmp_path):
+    path, ids, tmp = setup
+    ranges = FEATURE_INDEX["beam_range"]
+    assert log_range_inputs() == tuple(range(ranges.start, ranges.stop))
+    train_bc(tmp / "experts.npz", tmp_path / "bc-log.pt", BCConfig(hidden=(32, 32), epochs=3, log_ranges=True),
+             progress=False)
+    bc = load_env_policy(tmp_path / "bc-log.pt")  # the checkpoint keeps its inputs
+    assert bc.spec()["log_inputs"] == list(log_range_inputs()) and "log_inputs" not in load_env_policy(
+        tmp / "bc.pt").spec()
+    expert = np.load(tmp / "experts.npz", allow_pickle=False)["observations"]
+    logged = expert.astype(np.float64)
+    logged[:, ranges] = np.log(np.maximum(logged[:, ranges], 0.1))
+    np.testing.assert_allclose(bc.obs_rms.mean.numpy(), logged.mean(0), rtol=1e-6, atol=1e-9)  # statistics of logs
+    z = bc.normalize(torch.as_tensor(expert[:5]))
+    np.testing.assert_allclose(z.numpy(), ((logged[:5] - bc.obs_rms.mean.numpy()) /
+                                           np.sqrt(bc.obs_rms.var.numpy() + 1e-8)).clip(-10, 10), atol=1e-4)
+    small = {"steps_per_iteration": 100, "policy_hidden": [32, 32], "value_hidden": [32, 32],
+             "discriminator_hidden": [32, 32], "disc_steps": 2, "policy_warmup_iterations": 0}
+    cfg = ngsim_config("wgail-gp", path, ids, steps=100, num_envs=1, horizon=50, overrides=small,
+                       init_policy=tmp_path / "bc-log.pt", log_ranges=True)
+    assert cfg.log_inputs == log_range_inputs()
+    trainer = train(cfg, tmp_path / "run", tmp / "experts.npz", log=lambda s: None)
+    assert load_env_policy(trainer.ckpt_path).spec()["log_inputs"] == list(log_range_inputs())
+    x = torch.zeros(1, trainer.disc.input_mean.numel())
+    x[0, ranges.start] = 3.0  # the critic standardises log(3 m), not 3 m
+    z = trainer.disc.standardize(x)[0, ranges.start]
+    mean, std = float(trainer.disc.input_mean[ranges.start]), float(trainer.disc.input_std[ranges.start])
+    expected = (np.log(3.0) - mean) / std
+    assert float(z) == pytest.approx(max(min(expected, 10.0), -10.0), rel=1e-5)
+    for start, flag in ((tmp / "bc.pt", True), (tmp_path / "bc-log.pt", False)):  # BC and the run must agree
+        bad = ngsim_config("wgail-gp", path, ids, steps=100, num_envs=1, horizon=50, overrides=small,
+                           init_policy=start, log_ranges=flag)
+        with pytest.raises(ConfigError, match="log of observation entries .* --log-ranges"):
+            train(bad, tmp_path / f"bad-{flag}", tmp / "experts.npz", log=lambda s: None)
+        assert not (tmp_path / f"bad-{flag}").exists()

@@ -67,7 +67,8 @@ def _cmd_bc(args: argparse.Namespace) -> int:
 
     summary = train_bc(args.expert, args.out, BCConfig(hidden=args.hidden, policy=args.policy,
                                                        gru_hidden=args.gru_hidden, epochs=args.epochs,
-                                                       seed=args.seed), force=args.force)
+                                                       log_ranges=args.log_ranges, seed=args.seed),
+                          force=args.force)
     print(f"bc: {summary['pairs']} pairs, validation log-likelihood {summary['validation_log_likelihood']:.3f} "
           f"(best epoch {summary['best_epoch']}), action std {summary['action_std']} -> {args.out}")
     return 0
@@ -83,7 +84,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
                        args.background, preset=args.preset, overrides=parse_overrides(args.set),
                        init_policy=args.init_policy, agents=agents, rail=args.rail,
-                       drive_through=args.drive_through)
+                       drive_through=args.drive_through, log_ranges=args.log_ranges)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
     trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address,
                     curriculum=stages)
@@ -204,6 +205,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", choices=("mlp", "gru"), default="mlp",
                    help="feed-forward (--hidden) or recurrent (--gru-hidden units) Gaussian policy (default mlp)")
     p.add_argument("--gru-hidden", type=positive_int, default=32, help="GRU units with --policy gru (default 32)")
+    p.add_argument("--log-ranges", action="store_true",
+                   help="standardise the log of the beam ranges (near leaders stand out; train with --log-ranges)")
     p.add_argument("--epochs", type=positive_int, default=300)
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--force", action="store_true")
@@ -229,6 +232,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "(binary flags, smoothed ramps, binary at 10x the weights, or that plus a "
                         "time-to-collision penalty; weights in "
                         "ngsim_gail.ngsim.train.RAIL_PENALTIES, or --set reward_penalties=JSON)")
+    p.add_argument("--log-ranges", action="store_true",
+                   help="the policy and the discriminator see the log of the beam ranges (a BC start needs "
+                        "'ngsim bc --log-ranges')")
     p.add_argument("--drive-through", action="store_true",
                    help="collisions, off-road and reversing do not end a training episode: the vehicle drives "
                         "on (as the evaluations drive) and the --rail penalties count every step in them")

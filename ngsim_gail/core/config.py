@@ -56,6 +56,12 @@ class Config:
     init_log_std: float = 0.0
     obs_clip: float = 10.0
     """Standardised observations are clipped to ±obs_clip (guards against rare huge values)."""
+    log_inputs: tuple[int, ...] = ()
+    """Observation entries (indices) that the policy, V_φ and the discriminator standardise as their
+    log, log(max(x, 0.1)) (:func:`~ngsim_gail.core.policies.log_inputs`): for non-negative,
+    range-like inputs whose small values matter most, such as NGSIM's beam ranges
+    (``ngsim train --log-ranges``). The policy checkpoint keeps them; a run started from
+    ``init_policy`` needs the same."""
     init_policy: str | None = None
     """Policy checkpoint (e.g. behavioural cloning) the run starts from, weights and observation
     statistics; its kind, sizes and hidden layers must match this run's policy. None = random init."""
@@ -134,6 +140,8 @@ class Config:
         self.discriminator_hidden = tuple(int(h) for h in self.discriminator_hidden)
         if self.init_std_floor is not None:
             self.init_std_floor = tuple(float(v) for v in self.init_std_floor)
+        if isinstance(self.log_inputs, (list, tuple)):
+            self.log_inputs = tuple(self.log_inputs)
         self.validate()
 
     def validate(self) -> None:
@@ -171,6 +179,9 @@ class Config:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or value < 0:
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not isinstance(self.log_inputs, tuple) or \
+                any(isinstance(i, bool) or not isinstance(i, int) or i < 0 for i in self.log_inputs):
+            raise ConfigError(f"log_inputs must be observation indices (integers >= 0), got {list(self.log_inputs)!r}")
         if self.max_kl <= 0:
             raise ConfigError(f"max_kl must be > 0, got {self.max_kl!r}")
         if not isinstance(self.reward_penalties, dict):

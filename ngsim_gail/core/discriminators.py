@@ -54,7 +54,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ngsim_gail.core.divergence import TrainingDiverged
-from ngsim_gail.core.policies import mlp
+from ngsim_gail.core.policies import log_inputs, mlp
 
 
 @dataclass
@@ -71,7 +71,8 @@ class DiscStats:
 class Discriminator(nn.Module):
     def __init__(self, algo: str, obs_dim: int, input_dim: int, expert_inputs: np.ndarray, hidden: tuple[int, ...],
                  lr: float, optimizer: str, steps: int, minibatch: int, weight_clip: float,
-                 gp_lambda: float, entropy_coef: float, reward_transform: str, input_clip: float = 10.0):
+                 gp_lambda: float, entropy_coef: float, reward_transform: str, input_clip: float = 10.0,
+                 log_index: tuple[int, ...] = ()):
         super().__init__()
         if algo not in ("gail", "wgail", "wgail-gp"):
             raise ValueError(f"no discriminator for algo {algo!r}")
@@ -86,6 +87,8 @@ class Discriminator(nn.Module):
         self.gp_lambda = gp_lambda
         self.entropy_coef = entropy_coef
         self.reward_transform = reward_transform
+        self.log_index = tuple(int(i) for i in log_index)  # observation columns seen as their log, as the policy
+        expert_inputs = log_inputs(torch.as_tensor(expert_inputs), self.log_index).numpy()
         mean = expert_inputs.mean(0)
         std = expert_inputs.std(0)
         std = np.where(std < 1e-6, 1.0, std)  # constant features: leave unscaled rather than divide by 0
@@ -109,6 +112,7 @@ class Discriminator(nn.Module):
 
     def standardize(self, x: torch.Tensor) -> torch.Tensor:
         # Clipped like the policy's inputs: far-off policy states must not dominate the critic's loss.
+        x = log_inputs(x, self.log_index)
         return ((x - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

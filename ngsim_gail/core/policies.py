@@ -43,21 +43,41 @@ from torch.distributions import (
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.sequences import Segments
 
+LOG_INPUT_FLOOR = 0.1
+"""Inputs seen through their log (``log_inputs``) are floored here first (a range of 0 m, inside
+another vehicle, reads as log 0.1)."""
+
+
+def log_inputs(x: torch.Tensor, index: tuple[int, ...]) -> torch.Tensor:
+    """``x`` (rows of inputs) with the columns ``index`` replaced by log(max(x, LOG_INPUT_FLOOR)); the
+    other columns unchanged. For non-negative, range-like inputs whose small values matter most, which
+    a linear standardisation squeezes together when large values set the std (docs/ngsim.md: the
+    beam ranges of the NGSIM env)."""
+    if not index:
+        return x
+    x = x.clone()
+    x[..., list(index)] = torch.log(x[..., list(index)].clamp_min(LOG_INPUT_FLOOR))
+    return x
+
 
 class RunningMeanStd(nn.Module):
-    """Running mean and variance of observations (Chan et al.'s parallel update), as torch buffers."""
+    """Running mean and variance of observations (Chan et al.'s parallel update), as torch buffers.
+    ``log_index``: observation entries standardised as their log (:func:`log_inputs`), in the
+    statistics and in :meth:`forward` alike."""
 
-    def __init__(self, shape: tuple[int, ...], clip: float = 10.0, eps: float = 1e-8):
+    def __init__(self, shape: tuple[int, ...], clip: float = 10.0, eps: float = 1e-8,
+                 log_index: tuple[int, ...] = ()):
         super().__init__()
         self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
         self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
         self.register_buffer("count", torch.tensor(eps, dtype=torch.float64))
         self.clip = clip
         self.eps = eps
+        self.log_index = tuple(int(i) for i in log_index)
 
     @torch.no_grad()
     def update(self, x: np.ndarray | torch.Tensor) -> None:
-        x = torch.as_tensor(x, dtype=torch.float64).reshape(-1, *self.mean.shape)
+        x = log_inputs(torch.as_tensor(x, dtype=torch.float64).reshape(-1, *self.mean.shape), self.log_index)
         batch_mean, batch_var, n = x.mean(0), x.var(0, unbiased=False), x.shape[0]
         delta = batch_mean - self.mean
         total = self.count + n
@@ -67,6 +87,7 @@ class RunningMeanStd(nn.Module):
         self.count.copy_(total)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = log_inputs(x, self.log_index)
         z = (x - self.mean.to(x.dtype)) / torch.sqrt(self.var.to(x.dtype) + self.eps)
         return z.clamp(-self.clip, self.clip)
 
@@ -107,6 +128,26 @@ class Policy(nn.Module):
 
     def normalize(self, obs: torch.Tensor) -> torch.Tensor:
         return self.obs_rms(obs.reshape(-1, self.obs_dim)).float()
+
+    def set_log_inputs(self, index) -> Policy:
+        """Standardise the observation entries ``index`` as their log (:func:`log_inputs`), before any
+        statistics are gathered; ValueError for an index outside the observation."""
+        index = tuple(sorted({int(i) for i in index}))
+        if index and not (0 <= index[0] and index[-1] < self.obs_dim):
+            raise ValueError(f"log_inputs {list(index)}: the policy observes {self.obs_dim} values "
+                             f"(indices 0..{self.obs_dim - 1})")
+        self.obs_rms.log_index = index
+        return self
+
+    def spec(self) -> dict[str, Any]:
+        """What :func:`policy_from_spec` rebuilds the policy from (its kind, sizes and inputs)."""
+        spec = self._spec()
+        if self.obs_rms.log_index:  # absent when none: the specs of earlier checkpoints read the same
+            spec["log_inputs"] = list(self.obs_rms.log_index)
+        return spec
+
+    def _spec(self) -> dict[str, Any]:
+        raise NotImplementedError
 
     def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
         """π_θ(·|s) for raw (unstandardised) observations ``obs`` (rows); log_prob sums over action
@@ -159,9 +200,6 @@ class Policy(nn.Module):
     def to_env(self, action: np.ndarray) -> np.ndarray:
         return action
 
-    def spec(self) -> dict[str, Any]:
-        raise NotImplementedError
-
 
 def _bounds(module: nn.Module, act_dim: int, low: np.ndarray | None, high: np.ndarray | None) -> None:
     """Register the action bounds as buffers (±inf where not given): the env gets clipped samples."""
@@ -206,7 +244,7 @@ class GaussianMLPPolicy(DiagonalGaussianPolicy):
     def distribution(self, obs: torch.Tensor, segments: Segments | None = None) -> Distribution:
         return self._gaussian(self.mean_net(self.normalize(obs)))
 
-    def spec(self) -> dict[str, Any]:
+    def _spec(self) -> dict[str, Any]:
         return {"kind": "gaussian", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                 "hidden": list(self.hidden), "init_log_std": self.init_log_std,
                 "obs_clip": self.obs_rms.clip}
@@ -260,7 +298,7 @@ class GaussianGRUPolicy(DiagonalGaussianPolicy):
         h = self._unroll(self.normalize(obs)[None], state)[0]
         return self._gaussian(self.mean_head(h)), h
 
-    def spec(self) -> dict[str, Any]:
+    def _spec(self) -> dict[str, Any]:
         return {"kind": "gaussian_gru", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                 "hidden": [self.hidden_size], "init_log_std": self.init_log_std, "obs_clip": self.obs_rms.clip}
 
@@ -283,7 +321,7 @@ class CategoricalMLPPolicy(Policy):
     def to_env(self, action: np.ndarray) -> np.ndarray:
         return action.astype(np.int64)
 
-    def spec(self) -> dict[str, Any]:
+    def _spec(self) -> dict[str, Any]:
         return {"kind": "categorical", "obs_dim": self.obs_dim, "n_actions": self.n_actions,
                 "hidden": list(self.hidden), "obs_clip": self.obs_rms.clip}
 
@@ -346,7 +384,7 @@ class TanhGaussianMLPPolicy(Policy):
     def to_env(self, action: np.ndarray) -> np.ndarray:
         return np.clip(action, self.action_low.numpy(), self.action_high.numpy()).astype(np.float32)
 
-    def spec(self) -> dict[str, Any]:
+    def _spec(self) -> dict[str, Any]:
         return {"kind": "tanh_gaussian", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                 "hidden": list(self.hidden), "obs_clip": self.obs_rms.clip}
 
@@ -382,9 +420,15 @@ POLICY_KINDS = ("mlp", "gru")
 
 def make_policy(observation_space: gym.Space, action_space: gym.Space, hidden: tuple[int, ...] = (100, 100),
                 init_log_std: float = 0.0, obs_clip: float = 10.0, kind: str = "mlp",
-                gru_hidden: int = 32) -> Policy:
+                gru_hidden: int = 32, log_inputs: tuple[int, ...] = ()) -> Policy:
     """The thesis' policy for these spaces: Gaussian for a Box, softmax for Discrete (``kind`` mlp,
-    hidden layers ``hidden``); ``kind`` gru: :class:`GaussianGRUPolicy` of ``gru_hidden`` units (Box only)."""
+    hidden layers ``hidden``); ``kind`` gru: :class:`GaussianGRUPolicy` of ``gru_hidden`` units (Box only).
+    ``log_inputs``: observation entries standardised as their log (:meth:`Policy.set_log_inputs`)."""
+    return _make_policy(observation_space, action_space, hidden, init_log_std, obs_clip, kind,
+                        gru_hidden).set_log_inputs(log_inputs)
+
+
+def _make_policy(observation_space, action_space, hidden, init_log_std, obs_clip, kind, gru_hidden) -> Policy:
     if not isinstance(observation_space, gym.spaces.Box):
         raise TypeError(f"observations must be a Box space, got {observation_space}")
     if kind not in POLICY_KINDS:
@@ -404,6 +448,10 @@ def make_policy(observation_space: gym.Space, action_space: gym.Space, hidden: t
 
 
 def policy_from_spec(spec: dict[str, Any]) -> Policy:
+    return _policy_from_spec(spec).set_log_inputs(spec.get("log_inputs", ()))
+
+
+def _policy_from_spec(spec: dict[str, Any]) -> Policy:
     if spec["kind"] == "gaussian":
         return GaussianMLPPolicy(spec["obs_dim"], spec["act_dim"], tuple(spec["hidden"]),
                                  spec["init_log_std"], spec["obs_clip"])

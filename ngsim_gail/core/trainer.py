@@ -269,8 +269,9 @@ class Trainer:
         self.generator = torch.Generator().manual_seed(config.seed)
         try:
             self.policy = make_policy(self.envs.single_observation_space, self.action_space, config.policy_hidden,
-                                      config.init_log_std, config.obs_clip, config.policy, config.gru_hidden)
-        except TypeError as exc:
+                                      config.init_log_std, config.obs_clip, config.policy, config.gru_hidden,
+                                      config.log_inputs)
+        except (TypeError, ValueError) as exc:
             raise ConfigError(f"policy {config.policy!r} for {config.env_id}: {exc}") from exc
         if config.init_policy is not None and start_policy:
             self._start_from(config.init_policy)
@@ -284,7 +285,7 @@ class Trainer:
                                       self.expert_x.numpy(), config.discriminator_hidden, config.disc_lr,
                                       config.disc_optimizer, config.disc_steps, config.disc_minibatch,
                                       config.weight_clip, config.disc_gp_lambda, config.disc_entropy_coef,
-                                      config.reward_transform, config.obs_clip)
+                                      config.reward_transform, config.obs_clip, config.log_inputs)
             if config.use_absorbing:  # one absorbing sample per terminated expert episode (its last pair)
                 last = np.cumsum(self.expert.episode_lengths)[self.expert.episode_terminated] - 1
                 self.expert_x = torch.cat([self.expert_x, self.disc.absorbing_inputs(self.expert_x[last])])
@@ -339,6 +340,11 @@ class Trainer:
         if [start.spec().get(k) for k in shape] != [self.policy.spec().get(k) for k in shape]:
             raise ConfigError(f"init_policy {path}: policy {start.spec()} cannot start a run whose policy is "
                               f"{self.policy.spec()} (same kind, sizes and hidden layers needed)")
+        have, want = start.spec().get("log_inputs", []), list(self.cfg.log_inputs)
+        if have != want:  # the statistics and weights copied below were fitted to those inputs
+            raise ConfigError(f"init_policy {path}: the policy standardises the log of observation entries {have}, "
+                              f"this run's config log_inputs is {want}; give the run the same log_inputs (for "
+                              "NGSIM, --log-ranges in both 'ngsim bc' and 'ngsim train', or in neither)")
         self.policy.load_state_dict(start.state_dict())
         floor = self.cfg.init_std_floor
         if floor is not None:

@@ -25,7 +25,7 @@ from ngsim_gail.core.sequences import episode_segments
 from ngsim_gail.envs.env import feature_names
 from ngsim_gail.envs.kinematics import action_space
 
-from .data import ENV_ID, NgsimInputError, is_ngsim_env
+from .data import ENV_ID, NgsimInputError, is_ngsim_env, log_range_inputs
 from .extract import load_experts_for_env
 
 
@@ -71,6 +71,9 @@ class BCConfig:
     """Share of the expert *episodes* held out for the validation log-likelihood (early stopping)."""
     patience: int = 20
     """Stop after this many epochs without a better validation log-likelihood."""
+    log_ranges: bool = False
+    """The policy standardises the log of the beam ranges (:func:`~ngsim_gail.ngsim.data.log_range_inputs`);
+    a WGAIL-GP run started from it needs ``--log-ranges`` too."""
     seed: int = 0
 
 
@@ -89,7 +92,8 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     rng = np.random.default_rng(cfg.seed)
     n_obs = len(feature_names(n_beams))
     obs_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-    policy = make_policy(obs_space, action_space(), cfg.hidden, kind=cfg.policy, gru_hidden=cfg.gru_hidden)
+    policy = make_policy(obs_space, action_space(), cfg.hidden, kind=cfg.policy, gru_hidden=cfg.gru_hidden,
+                         log_inputs=log_range_inputs(n_beams) if cfg.log_ranges else ())
     episode = np.repeat(np.arange(data.num_episodes), data.episode_lengths)
     n_val = int(round(cfg.validation_fraction * data.num_episodes)) if data.num_episodes > 1 else 0
     val_eps = rng.permutation(data.num_episodes)[:n_val]

@@ -31,6 +31,15 @@ PARALLEL_ENV_ID = f"ngsim_gail.envs:{envs.PARALLEL_ENV_ID}"
 """The multi-agent env's id for the core (``NgsimI80Parallel-v0``; its expert data is ``ENV_ID``'s)."""
 
 
+def log_range_inputs(n_beams: int = 20) -> tuple[int, ...]:
+    """The observation indices of the beam ranges, which ``--log-ranges`` hands the core as its
+    ``log_inputs``: the policy and the discriminator then see log(range). A leader 3 m ahead and
+    one 9 m ahead (the closest the recorded drivers come) lie 0.2 std apart in the range itself,
+    whose std (28 m) the empty beams at 100 m set; their logs lie 1.4 std apart."""
+    beams = envs.feature_index(n_beams)["beam_range"]
+    return tuple(range(beams.start, beams.stop))
+
+
 def is_ngsim_env(env_id: str) -> bool:
     """Whether ``env_id`` names ``NgsimI80-v0`` (with or without its module)."""
     return same_env(env_id, ENV_ID)

@@ -59,6 +59,10 @@ class StudyConfig:
     """WGAIL-GP iterations between checkpoints (the envs restart at each)."""
     reward_penalties: dict[str, float] | None = None
     """RAIL's penalties for WGAIL-GP (the core's ``reward_penalties``); None: none."""
+    log_ranges: bool = False
+    """BC and WGAIL-GP standardise the log of the beam ranges (``ngsim train --log-ranges``)."""
+    drive_through: bool = False
+    """WGAIL-GP's training vehicles drive on through collisions and off-road (``ngsim train --drive-through``)."""
     policy_hidden: tuple[int, ...] = (100, 100)
     train_steps: int = 1_000_000
     steps_per_iteration: int = 4000
@@ -219,7 +223,7 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     _stage(log, 4, n, f"behavioural cloning on {len(data.observations)} pairs", t0)
     bc_path = out / "bc.pt"
     bc = train_bc(experts, bc_path, BCConfig(hidden=cfg.policy_hidden, policy=cfg.policy, epochs=cfg.bc_epochs,
-                                             seed=seed), force=True, progress=progress)
+                                             log_ranges=cfg.log_ranges, seed=seed), force=True, progress=progress)
     log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
     how = (f"{cfg.train_steps} agent steps, {cfg.train_agents} agents per window (PS-GAIL)" if cfg.train_agents
@@ -231,7 +235,8 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
         overrides["reward_penalties"] = dict(cfg.reward_penalties)
     pool = split.ids("train") if cfg.train_agents else train_ids  # PS: any training vehicle may be an agent
     core = ngsim_config("wgail-gp", clean_path, pool, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
-                        cfg.background, overrides=overrides, init_policy=bc_path, agents=cfg.train_agents)
+                        cfg.background, overrides=overrides, init_policy=bc_path, agents=cfg.train_agents,
+                        drive_through=cfg.drive_through, log_ranges=cfg.log_ranges)
     trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
     _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)

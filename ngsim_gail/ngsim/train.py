@@ -34,7 +34,7 @@ from ngsim_gail.core.rollout import Rollout, is_parallel_env
 from ngsim_gail.core.sweep import check_ray_address
 from ngsim_gail.core.trainer import Trainer
 
-from .data import ENV_ID, PARALLEL_ENV_ID, NgsimInputError, check_egos, load_trajectories
+from .data import ENV_ID, PARALLEL_ENV_ID, NgsimInputError, check_egos, load_trajectories, log_range_inputs
 from .extract import load_experts_for_env
 
 RAIL_PENALTIES = {
@@ -162,7 +162,7 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
                  expert_trajectories: int = 10**6, preset: str | None = None,
                  overrides: dict[str, Any] | None = None, init_policy: str | Path | None = None,
                  agents: int | str | None = None, rail: str | None = None,
-                 drive_through: bool = False) -> Config:
+                 drive_through: bool = False, log_ranges: bool = False) -> Config:
     """The core config of a training run on I-80: ``preset`` (default per algo) with
     :data:`NGSIM_DEFAULTS`, then ``overrides`` (config fields, typed values).
 
@@ -176,7 +176,9 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     ``drive_through``: a collision, off-road or reversing flag does not end a training episode
     (the env's ``terminate_on_flags=False``, recorded in ``env_kwargs``): the vehicle drives on, as
     in the evaluations and in ngsim_env's PS-GAIL and RAIL training, and every step it spends in
-    collision or off the road earns the ``reward_penalties`` again.
+    collision or off the road earns the ``reward_penalties`` again. ``log_ranges``: the policy and
+    the discriminator see the log of the beam ranges (the core's ``log_inputs``,
+    :func:`~ngsim_gail.ngsim.data.log_range_inputs`); a BC start needs them too.
     """
     ids = [int(i) for i in ego_ids]
     if agents is None:
@@ -195,6 +197,8 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
               "vector_env": "async", **NGSIM_DEFAULTS, "expert_trajectories": expert_trajectories}
     if init_policy is not None:
         values.update(init_policy=str(Path(init_policy).resolve()), **BC_START_DEFAULTS)
+    if log_ranges:
+        values["log_inputs"] = log_range_inputs(int(env_kwargs.get("n_beams", 20)))
     if rail is not None:
         if rail not in RAIL_PENALTIES:
             raise NgsimInputError(f"--rail must be one of {sorted(RAIL_PENALTIES)}, got {rail!r}")
