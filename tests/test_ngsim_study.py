@@ -6,6 +6,8 @@ import json
 import pandas as pd
 import pytest
 
+from ngsim_gail.core.checkpoint import load_checkpoint
+from ngsim_gail.ngsim.data import log_range_inputs
 from ngsim_gail.ngsim.study import StudyConfig, check_targets, driver_targets_of, run_study
 
 
@@ -83,12 +85,18 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
     cfg = StudyConfig(synth_duration_s=40.0, max_train_vehicles=4, max_test_vehicles=2, rollouts=1, bc_epochs=2,
                       policy_hidden=(32,), train_steps=300, steps_per_iteration=300, num_envs=1,
                       multi_agent_windows=0, mean_action_table=False, write_fcd=False, train_agents=5,
-                      reward_penalties=RAIL_PENALTIES["strong"], checkpoint_every=10)
+                      reward_penalties=RAIL_PENALTIES["strong"], checkpoint_every=10, log_ranges=True,
+                      drive_through=True, train_horizon=60, train_overrides={"gamma": 0.99})
     paths = run_study(tmp_path, seed=1, config=cfg, progress=False, log=lambda _line: None)
     config = json.loads((tmp_path / "train" / "config.json").read_text())
     assert config["env_id"].endswith("NgsimI80Parallel-v0") and config["env_kwargs"]["agents"] == 5
+    assert config["env_kwargs"]["horizon"] == 60 and config["env_kwargs"]["terminate_on_flags"] is False
+    assert config["gamma"] == 0.99 and config["log_inputs"] == list(log_range_inputs())
+    assert load_checkpoint(tmp_path / "bc.pt")["policy_spec"]["log_inputs"] == list(log_range_inputs())
     # any training vehicle may be an agent, not only the 4 whose driving are the experts
     assert len(config["env_kwargs"]["agent_pool"]) > 4
     assert config["reward_penalties"] == RAIL_PENALTIES["strong"] and config["checkpoint_every"] == 10
     report = paths["report"].read_text()
     assert "agent steps (5 agents per window, PS-GAIL)" in report and "## The driver targets" in report
+    assert "windows of 60 steps, log beam ranges (BC too), driving on through collisions and off-road, gamma 0.99" \
+        in report

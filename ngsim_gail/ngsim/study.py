@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -63,6 +64,11 @@ class StudyConfig:
     """BC and WGAIL-GP standardise the log of the beam ranges (``ngsim train --log-ranges``)."""
     drive_through: bool = False
     """WGAIL-GP's training vehicles drive on through collisions and off-road (``ngsim train --drive-through``)."""
+    train_horizon: int | None = None
+    """Steps of WGAIL-GP's training episodes (windows, with ``train_agents``); None: ``horizon``, the
+    length of the expert episodes and of the evaluated traces."""
+    train_overrides: dict[str, Any] | None = None
+    """Further core config fields for WGAIL-GP (e.g. ``{"gamma": 0.99}``), applied last."""
     policy_hidden: tuple[int, ...] = (100, 100)
     train_steps: int = 1_000_000
     steps_per_iteration: int = 4000
@@ -167,6 +173,15 @@ def driver_targets_of(table: pd.DataFrame, table_multi: pd.DataFrame | None,
          f"{gm['rwse_position_20s']:.2f} m vs BC {bm['rwse_position_20s']:.2f} m")]
 
 
+def _training_options(cfg: StudyConfig) -> str:
+    """The report's words for the training options that are not the defaults."""
+    words = [f"windows of {cfg.train_horizon} steps" if cfg.train_horizon else "",
+             "log beam ranges (BC too)" if cfg.log_ranges else "",
+             "driving on through collisions and off-road" if cfg.drive_through else "",
+             ", ".join(f"{k} {v}" for k, v in (cfg.train_overrides or {}).items())]
+    return "".join(f", {w}" for w in words if w)
+
+
 def run_study(out_dir: str | Path, seed: int = 0, ngsim_files=None, quick: bool = True, force: bool = False,
               config: StudyConfig | None = None, progress: bool = True,
               log: Callable[[str], None] = print,
@@ -233,8 +248,10 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                  "steps_per_iteration": cfg.steps_per_iteration, "checkpoint_every": cfg.checkpoint_every}
     if cfg.reward_penalties:
         overrides["reward_penalties"] = dict(cfg.reward_penalties)
+    overrides.update(cfg.train_overrides or {})
     pool = split.ids("train") if cfg.train_agents else train_ids  # PS: any training vehicle may be an agent
-    core = ngsim_config("wgail-gp", clean_path, pool, seed, cfg.train_steps, cfg.num_envs, cfg.horizon,
+    core = ngsim_config("wgail-gp", clean_path, pool, seed, cfg.train_steps, cfg.num_envs,
+                        cfg.train_horizon or cfg.horizon,
                         cfg.background, overrides=overrides, init_policy=bc_path, agents=cfg.train_agents,
                         drive_through=cfg.drive_through, log_ranges=cfg.log_ranges)
     trainer = train(core, out / "train", experts, force=True,
@@ -315,7 +332,8 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         f"BC: validation log-likelihood {bc['validation_log_likelihood']:.3f} per pair (best epoch "
         f"{bc['best_epoch']}). WGAIL-GP: {cfg.train_steps} "
         f"{f'agent steps ({cfg.train_agents} agents per window, PS-GAIL)' if cfg.train_agents else 'env steps'}"
-        f"{f', RAIL penalties {cfg.reward_penalties}' if cfg.reward_penalties else ''} from the BC policy, "
+        f"{f', RAIL penalties {cfg.reward_penalties}' if cfg.reward_penalties else ''}{_training_options(cfg)} "
+        "from the BC policy, "
         f"{timing['env_steps_per_s'].mean():.0f} env steps/s over {cfg.num_envs} SUMO processes, "
         f"of the training wall time {100 * timing['env_share'].mean():.0f}% inside SUMO + features (workers), "
         f"{100 * timing['sampling_share'].mean():.0f}% sampling in all, {100 * timing['learning_share'].mean():.0f}% "
