@@ -92,11 +92,13 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
     assert config["env_id"].endswith("NgsimI80Parallel-v0") and config["env_kwargs"]["agents"] == 5
     assert config["env_kwargs"]["horizon"] == 60 and config["env_kwargs"]["terminate_on_flags"] is False
     assert config["gamma"] == 0.99 and config["log_inputs"] == list(log_range_inputs())
-    assert load_checkpoint(tmp_path / "bc.pt")["policy_spec"]["log_inputs"] == list(log_range_inputs())
+    assert load_checkpoint(tmp_path / "bc-log-ranges.pt")["policy_spec"]["log_inputs"] == list(log_range_inputs())
+    assert "log_inputs" not in load_checkpoint(tmp_path / "bc.pt")["policy_spec"]  # the baseline: plain ranges
+    assert config["init_policy"] == str((tmp_path / "bc-log-ranges.pt").resolve())
     # any training vehicle may be an agent, not only the 4 whose driving are the experts
     assert len(config["env_kwargs"]["agent_pool"]) > 4
     assert config["reward_penalties"] == RAIL_PENALTIES["strong"] and config["checkpoint_every"] == 10
     report = paths["report"].read_text()
     assert "agent steps (5 agents per window, PS-GAIL)" in report and "## The driver targets" in report
-    assert "windows of 60 steps, log beam ranges (BC too), driving on through collisions and off-road, gamma 0.99" \
-        in report
+    assert ("windows of 60 steps, log beam ranges (from a BC fitted so; the BC row keeps plain ranges), driving on "
+            "through collisions and off-road, gamma 0.99") in report

@@ -61,7 +61,8 @@ class StudyConfig:
     reward_penalties: dict[str, float] | None = None
     """RAIL's penalties for WGAIL-GP (the core's ``reward_penalties``); None: none."""
     log_ranges: bool = False
-    """BC and WGAIL-GP standardise the log of the beam ranges (``ngsim train --log-ranges``)."""
+    """WGAIL-GP standardises the log of the beam ranges (``ngsim train --log-ranges``), started from a
+    BC fitted so (``bc-log-ranges.pt``); the BC baseline (``bc.pt``) keeps the plain ranges."""
     drive_through: bool = False
     """WGAIL-GP's training vehicles drive on through collisions and off-road (``ngsim train --drive-through``)."""
     train_horizon: int | None = None
@@ -176,7 +177,7 @@ def driver_targets_of(table: pd.DataFrame, table_multi: pd.DataFrame | None,
 def _training_options(cfg: StudyConfig) -> str:
     """The report's words for the training options that are not the defaults."""
     words = [f"windows of {cfg.train_horizon} steps" if cfg.train_horizon else "",
-             "log beam ranges (BC too)" if cfg.log_ranges else "",
+             "log beam ranges (from a BC fitted so; the BC row keeps plain ranges)" if cfg.log_ranges else "",
              "driving on through collisions and off-road" if cfg.drive_through else "",
              ", ".join(f"{k} {v}" for k, v in (cfg.train_overrides or {}).items())]
     return "".join(f", {w}" for w in words if w)
@@ -237,10 +238,16 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                            progress=progress)
     _stage(log, 4, n, f"behavioural cloning on {len(data.observations)} pairs", t0)
     bc_path = out / "bc.pt"
-    bc = train_bc(experts, bc_path, BCConfig(hidden=cfg.policy_hidden, policy=cfg.policy, epochs=cfg.bc_epochs,
-                                             log_ranges=cfg.log_ranges, seed=seed), force=True, progress=progress)
+    bc_config = BCConfig(hidden=cfg.policy_hidden, policy=cfg.policy, epochs=cfg.bc_epochs, seed=seed)
+    bc = train_bc(experts, bc_path, bc_config, force=True, progress=progress)
     log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
+    start_path = bc_path
+    if cfg.log_ranges:  # the baseline keeps the plain inputs; WGAIL-GP starts from a BC that sees its inputs
+        start_path = out / "bc-log-ranges.pt"
+        start = train_bc(experts, start_path, replace(bc_config, log_ranges=True), force=True, progress=progress)
+        log(f"    BC with log beam ranges (WGAIL-GP's start): validation log-likelihood "
+            f"{start['validation_log_likelihood']:.3f} (best epoch {start['best_epoch']})")
     how = (f"{cfg.train_steps} agent steps, {cfg.train_agents} agents per window (PS-GAIL)" if cfg.train_agents
            else f"{cfg.train_steps} env steps") + (", RAIL penalties" if cfg.reward_penalties else "")
     _stage(log, 5, n, f"train WGAIL-GP for {how}, started from BC", t0)
@@ -252,7 +259,7 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     pool = split.ids("train") if cfg.train_agents else train_ids  # PS: any training vehicle may be an agent
     core = ngsim_config("wgail-gp", clean_path, pool, seed, cfg.train_steps, cfg.num_envs,
                         cfg.train_horizon or cfg.horizon,
-                        cfg.background, overrides=overrides, init_policy=bc_path, agents=cfg.train_agents,
+                        cfg.background, overrides=overrides, init_policy=start_path, agents=cfg.train_agents,
                         drive_through=cfg.drive_through, log_ranges=cfg.log_ranges)
     trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
