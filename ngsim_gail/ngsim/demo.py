@@ -37,18 +37,19 @@ from preprocessing.synth import SynthConfig, output_paths, synthesise
 from .study import StudyConfig, run_study
 from .train import RAIL_PENALTIES
 
-DEMO_TRAINING = {"train_steps": 960_000, "steps_per_iteration": 16_000, "train_agents": 50,
-                 "reward_penalties": RAIL_PENALTIES["strong"], "checkpoint_every": 10}
-"""The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window and RAIL's ``strong`` penalties, 960,000
-agent steps (60 iterations), the winner of the ablations in docs/ngsim.md (``--rail safe`` at 1,440,000
-agent steps lowers the RWSE on every seed but trades the demo's KL and off-road figures for it); a few
-minutes of training here. The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 300,000
-env steps."""
+DEMO_TRAINING = {"train_steps": 1_440_000, "steps_per_iteration": 16_000, "train_agents": 50,
+                 "reward_penalties": RAIL_PENALTIES["safe"], "checkpoint_every": 10, "log_ranges": True,
+                 "train_overrides": {"gamma": 0.99}}
+"""The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window, RAIL's ``safe`` penalties (``strong`` and
+the time-to-collision term), the log of the beam ranges as inputs (from a BC fitted so; the BC baseline
+keeps the plain ranges), γ 0.99 and 1,440,000 agent steps (90 iterations): the winner of the ablations
+in docs/ngsim.md ("Why the drivers collide"). The quick study (``ngsim study``) trains the single-ego
+WGAIL-GP for 300,000 env steps."""
 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 9 minutes on this shared two-core machine."""
+    """The embedded default: about 13 minutes on this shared two-core machine (docs/ngsim.md)."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
