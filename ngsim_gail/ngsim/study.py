@@ -40,8 +40,8 @@ from .train import ngsim_config, train
 @dataclass(frozen=True)
 class StudyConfig:
     """Sizes of the study; :meth:`quick` takes about 11-12 minutes on this shared 2-core machine
-    (300,000 env steps of WGAIL-GP: 120,000 were not enough to beat BC's position RWSE, see
-    docs/ngsim.md; the demo trains that briefly to stay within its time budget)."""
+    (300,000 env steps of single-ego WGAIL-GP: 120,000 were not enough to beat BC's position RWSE,
+    see docs/ngsim.md). The demo trains PS-WGAIL-GP instead (``demo.DEMO_TRAINING``)."""
 
     synth_duration_s: float = 900.0
     horizon: int = 100

@@ -49,8 +49,9 @@ collision, off-road and hard-brake (a < -3 m/s^2) flags; ``smooth``: the same co
 off-road ramped near the road's edge and braking ramped from -2 to -3 m/s^2. The weights put a
 collision at about three steps of a typical GAIL reward (-log(1 - D) near 0.7); they are a first
 choice, not tuned. ``strong``: the binary flags at ten times those weights (twice for hard braking),
-the winner of the ablation in docs/ngsim.md, which the demo trains with. ``safe``: ``strong`` plus
-2 per step at full time-to-collision risk (``ttc_risk``: the leader's TTC ramped from 3 s to 1 s)."""
+the winner of the 15 Dec ablation in docs/ngsim.md. ``safe``: ``strong`` plus 2 per step at full
+time-to-collision risk (``ttc_risk``: the leader's TTC ramped from 3 s to 1 s), which the demo trains
+with (``demo.DEMO_TRAINING``)."""
 
 NGSIM_DEFAULTS = {"gamma": 0.95, "steps_per_iteration": 4000}
 """Kuefler et al.'s NGSIM settings (γ 0.95, TRPO batches of 4000 steps); presets supply the rest."""
