@@ -62,18 +62,17 @@ def log_inputs(x: torch.Tensor, index: tuple[int, ...]) -> torch.Tensor:
 
 class RunningMeanStd(nn.Module):
     """Running mean and variance of observations (Chan et al.'s parallel update), as torch buffers.
-    ``log_index``: observation entries standardised as their log (:func:`log_inputs`), in the
-    statistics and in :meth:`forward` alike."""
+    ``log_index`` (set by :meth:`Policy.set_log_inputs`): observation entries standardised as their
+    log (:func:`log_inputs`), in the statistics and in :meth:`forward` alike."""
 
-    def __init__(self, shape: tuple[int, ...], clip: float = 10.0, eps: float = 1e-8,
-                 log_index: tuple[int, ...] = ()):
+    def __init__(self, shape: tuple[int, ...], clip: float = 10.0, eps: float = 1e-8):
         super().__init__()
         self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
         self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
         self.register_buffer("count", torch.tensor(eps, dtype=torch.float64))
         self.clip = clip
         self.eps = eps
-        self.log_index = tuple(int(i) for i in log_index)
+        self.log_index: tuple[int, ...] = ()
 
     @torch.no_grad()
     def update(self, x: np.ndarray | torch.Tensor) -> None:

@@ -49,7 +49,7 @@ WGAIL-GP for 300,000 env steps."""
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 13 minutes on this shared two-core machine (docs/ngsim.md)."""
+    """The embedded default: about 12 minutes on this shared two-core machine (docs/ngsim.md)."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
