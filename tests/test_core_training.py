@@ -16,6 +16,7 @@ import torch
 from core_fixtures import small_config, write_cartpole_expert
 
 from ngsim_gail.base.errors import OutputExistsError
+from ngsim_gail.core.callbacks import Callback
 from ngsim_gail.core.checkpoint import CheckpointError, load_checkpoint
 from ngsim_gail.core.config import Config, ConfigError
 from ngsim_gail.core.expert_data import ExpertDataError, load_expert_data, write_expert_data
@@ -278,6 +279,34 @@ def test_run_starts_from_init_policy_and_can_keep_its_observation_statistics(tmp
     row = pd.read_csv(tmp_path / "third" / "metrics.csv").iloc[-1]
     assert row["sampling_s"] > 0 and row["learning_s"] > 0
     assert row["sampling_s"] + row["learning_s"] <= row["wall_time_s"] + 1e-3
+
+
+def test_final_std_pulls_sigma_down_late_in_the_run_and_ends_on_it(tmp_path):
+    # Pendulum, 4 iterations of 256 steps, σ starting at e^0.5: from half the run on (iterations 3
+    # and 4) each iteration moves log σ 1/(iterations left) of the way down, so 1/2 then all of it.
+    cfg = small_config(env_id="Pendulum-v1", total_env_steps=1024, steps_per_iteration=256, init_log_std=0.5,
+                       checkpoint_every=1)
+    sigmas = {}
+
+    class RecordSigma(Callback):
+        def on_iteration(self, trainer, rollout, row):
+            sigmas[trainer.run_dir.name].append(trainer.policy.log_std.exp().item())
+
+    for name, final in (("free", None), ("zero", (0.0,)), ("lowered", (0.2,))):
+        sigmas[name] = []
+        Trainer(cfg.replace(final_std=final), tmp_path / name, log=quiet).train(callbacks=[RecordSigma()])
+    assert sigmas["zero"] == sigmas["free"]  # 0 leaves that dimension to TRPO
+    assert sigmas["lowered"][:2] == sigmas["free"][:2]  # nothing before final_std_from (half the run)
+    assert sigmas["lowered"][2] < sigmas["free"][2] and sigmas["lowered"][2] > 0.2
+    assert sigmas["lowered"][3] == pytest.approx(0.2, rel=1e-6)
+    assert load_policy(tmp_path / "lowered" / "checkpoint.pt").log_std.exp().item() == pytest.approx(0.2, rel=1e-6)
+    with pytest.raises(ConfigError, match="has 2 value.s.; the policy has 1 Gaussian"):
+        Trainer(cfg.replace(final_std=(0.2, 0.1)), tmp_path / "two", log=quiet)
+    for bad in ((-0.1,), (float("nan"),), ()):
+        with pytest.raises(ConfigError, match="final_std must be"):
+            cfg.replace(final_std=bad)
+    with pytest.raises(ConfigError, match="final_std_from"):
+        cfg.replace(final_std=(0.2,), final_std_from=1.0)
 
 
 def test_init_policy_of_another_shape_is_refused_before_anything_is_written(tmp_path):

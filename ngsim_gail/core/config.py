@@ -69,6 +69,14 @@ class Config:
     """Per action dimension, in the action's units: the least standard deviation the policy starts
     with when it comes from ``init_policy`` (0 = keep). BC fits each σ to its residual; a σ far below
     the scale of the corrections the policy has to learn leaves TRPO nothing to explore with."""
+    final_std: tuple[float, ...] | None = None
+    """Per action dimension, in the action's units: the σ the policy ends the run with (0 = that
+    dimension's σ is left to TRPO). From ``final_std_from`` on, each iteration after the TRPO step
+    lowers a σ above its final value by 1/(iterations left) of the way there, in log σ, so that the
+    last iteration ends on it. The σ TRPO explores with need not be the noise of the finished driver
+    whose sampled actions are evaluated (``docs/core.md``, "Exploration noise and the driver's noise")."""
+    final_std_from: float = 0.5
+    """Share of ``total_env_steps`` after which ``final_std`` starts to pull σ down."""
     update_obs_stats: bool = True
     """Update the running observation statistics with every batch. False keeps them as they start
     (those of ``init_policy``): a policy started from BC then keeps the input scaling it was fitted
@@ -140,6 +148,8 @@ class Config:
         self.discriminator_hidden = tuple(int(h) for h in self.discriminator_hidden)
         if self.init_std_floor is not None:
             self.init_std_floor = tuple(float(v) for v in self.init_std_floor)
+        if isinstance(self.final_std, (list, tuple)):
+            self.final_std = tuple(self.final_std)
         if isinstance(self.log_inputs, (list, tuple)):
             self.log_inputs = tuple(self.log_inputs)
         self.validate()
@@ -172,6 +182,15 @@ class Config:
         if self.init_std_floor is not None and (self.init_policy is None or min(self.init_std_floor) < 0):
             raise ConfigError("init_std_floor needs an init_policy and values >= 0, got "
                               f"{self.init_std_floor!r} with init_policy {self.init_policy!r}")
+        if self.final_std is not None and (
+                not isinstance(self.final_std, tuple) or not self.final_std
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0
+                       for v in self.final_std)):
+            raise ConfigError(f"final_std must be one finite σ >= 0 per action dimension (0 = leave it), "
+                              f"got {self.final_std!r}")
+        if isinstance(self.final_std_from, bool) or not isinstance(self.final_std_from, (int, float)) \
+                or not 0.0 <= self.final_std_from < 1.0:
+            raise ConfigError(f"final_std_from must be a share of the run in [0, 1), got {self.final_std_from!r}")
         if int(self.policy_warmup_iterations) < 0:
             raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")
         for name in ("gp_lambda", "gail_gp_lambda", "disc_entropy_coef"):

@@ -7,7 +7,8 @@ Per iteration i:
 2. update the running observation statistics with the batch (they are then fixed: π_old uses them too);
 3. rewards: the env's (``trpo``), or the discriminator's after its update on expert vs. policy pairs;
 4. GAE(γ, λ) advantages and returns with V_φ, bootstrapping on truncation only;
-5. one TRPO step on π_θ (none in the first ``policy_warmup_iterations``), then V_φ regression on the returns;
+5. one TRPO step on π_θ (none in the first ``policy_warmup_iterations``; late in a run with ``final_std``,
+   σ is then pulled towards its final value), then V_φ regression on the returns;
 6. one metrics line (printed and appended to ``metrics.csv``); a checkpoint every ``checkpoint_every``.
 
 A run directory holds ``config.json``, ``reference.json`` (random / expert / solved returns for the
@@ -275,6 +276,8 @@ class Trainer:
             raise ConfigError(f"policy {config.policy!r} for {config.env_id}: {exc}") from exc
         if config.init_policy is not None and start_policy:
             self._start_from(config.init_policy)
+        if config.final_std is not None:
+            self._gaussian_log_std("final_std", config.final_std)
         self.value = ValueNet(self.policy.obs_dim, config.value_hidden)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
         self.reward_scaler = RewardScaler(self.sampler.num_columns, config.gamma) if config.normalize_reward else None
@@ -348,12 +351,31 @@ class Trainer:
         self.policy.load_state_dict(start.state_dict())
         floor = self.cfg.init_std_floor
         if floor is not None:
-            log_std = getattr(self.policy, "log_std", None)
-            if log_std is None or len(floor) != log_std.numel():
-                have = "a softmax policy" if log_std is None else f"{log_std.numel()} Gaussian action dimension(s)"
-                raise ConfigError(f"init_std_floor {list(floor)} has {len(floor)} value(s); the policy has {have}")
+            log_std = self._gaussian_log_std("init_std_floor", floor)
             with torch.no_grad():  # σ ← max(σ, floor), per action dimension
                 log_std.copy_(torch.maximum(log_std, torch.tensor(floor).clamp_min(1e-12).log()))
+
+    def _gaussian_log_std(self, name: str, values: tuple[float, ...]) -> torch.nn.Parameter:
+        """The policy's log σ, once ``values`` (config field ``name``) has one value per dimension."""
+        log_std = getattr(self.policy, "log_std", None)
+        if not isinstance(log_std, torch.nn.Parameter) or len(values) != log_std.numel():
+            have = f"{log_std.numel()} Gaussian action dimension(s)" if isinstance(log_std, torch.nn.Parameter) \
+                else "no state-independent σ (a softmax policy)"
+            raise ConfigError(f"{name} {list(values)} has {len(values)} value(s); the policy has {have}")
+        return log_std
+
+    def _lower_std(self, steps_per_batch: int) -> None:
+        """``final_std``: once ``final_std_from`` of the run is sampled, move each log σ above its final
+        value 1/(iterations left, this one included) of the way down to it."""
+        cfg = self.cfg
+        if cfg.final_std is None or self.env_steps < cfg.final_std_from * cfg.total_env_steps:
+            return
+        left = max(1, -(-(cfg.total_env_steps - self.env_steps) // steps_per_batch))
+        log_std = self._gaussian_log_std("final_std", cfg.final_std)
+        final = torch.tensor(cfg.final_std, dtype=log_std.dtype)
+        with torch.no_grad():
+            target = torch.where(final > 0, final.clamp_min(1e-12).log(), log_std)
+            log_std.sub_((log_std - target).clamp_min(0.0) / left)
 
     def state(self) -> dict[str, Any]:
         return {
@@ -477,6 +499,7 @@ class Trainer:
         else:
             stats = trpo_step(self.policy, obs, actions, adv_t, cfg.max_kl, cfg.cg_iters, cfg.cg_damping,
                               cfg.entropy_coef, cfg.line_search_steps, cfg.line_search_backtrack, segments)
+            self._lower_std(ro.num_steps)
             check_parameters(self.policy, "policy")
         value_loss = fit_value(self.value, self.value_opt, self.policy.normalize(obs).detach(),
                                torch.as_tensor(returns.reshape(-1), dtype=torch.float32),
