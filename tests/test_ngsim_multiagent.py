@@ -5,6 +5,7 @@ input of both."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import socket
 import subprocess
@@ -162,10 +163,8 @@ def test_rollout_refuses_bad_agents(study_parquet, tmp_path, capsys, args, messa
     assert not any(tmp_path.iterdir())
 
 
-def test_every_rail_form_is_a_train_choice_and_safe_adds_the_ttc_penalty_to_strong():
-    from ngsim_gail.cli import build_parser
-
-    train = build_parser()._subparsers._group_actions[0].choices["ngsim"]._subparsers._group_actions[0].choices["train"]
-    rail = next(a for a in train._actions if a.dest == "rail")
-    assert set(rail.choices) == set(RAIL_PENALTIES)
+def test_every_rail_form_is_a_train_choice_and_safe_adds_the_ttc_penalty_to_strong(capsys):
+    assert main(["ngsim", "train", "--rail", "no-such-form"]) == 2  # the refusal lists the choices
+    listed = capsys.readouterr().err.split("choose from", 1)[1]
+    assert set(re.findall(r"'([^']+)'", listed)) == set(RAIL_PENALTIES)
     assert RAIL_PENALTIES["safe"] == {**RAIL_PENALTIES["strong"], "ttc_risk": 2.0}
