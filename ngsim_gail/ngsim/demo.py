@@ -37,20 +37,20 @@ from preprocessing.synth import SynthConfig, output_paths, synthesise
 from .study import StudyConfig, run_study
 from .train import RAIL_PENALTIES
 
-DEMO_TRAINING = {"train_steps": 1_440_000, "steps_per_iteration": 16_000, "train_agents": 50,
+DEMO_TRAINING = {"train_steps": 1_920_000, "steps_per_iteration": 16_000, "train_agents": 50,
                  "reward_penalties": RAIL_PENALTIES["safe"], "checkpoint_every": 10, "log_ranges": True,
                  "train_overrides": {"gamma": 0.99, "final_std": [0.6, 0.006], "final_std_from": 0.8}}
 """The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window, RAIL's ``safe`` penalties (``strong`` and
 the time-to-collision term), the log of the beam ranges as inputs (from a BC fitted so; the BC baseline
-keeps the plain ranges), γ 0.99 and 1,440,000 agent steps (90 iterations), the policy's σ lowered in
+keeps the plain ranges), γ 0.99 and 1,920,000 agent steps (120 iterations), the policy's σ lowered in
 the last fifth of the run to 0.6 m/s² and 0.006 rad/s (``final_std``): the winner of the ablations in
-docs/ngsim.md ("Why the drivers collide", "The driver's noise"). The quick study (``ngsim study``)
-trains the single-ego WGAIL-GP for 300,000 env steps."""
+docs/ngsim.md ("Why the drivers collide", "The driver's noise", "The demo since 20 Dec, third
+session"). The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 300,000 env steps."""
 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 12 minutes on this shared two-core machine (docs/ngsim.md)."""
+    """The embedded default: about 9-12 minutes on this shared two-core machine (docs/ngsim.md)."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
