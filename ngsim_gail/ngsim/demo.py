@@ -50,7 +50,8 @@ session"). The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 9-12 minutes on this shared two-core machine (docs/ngsim.md)."""
+    """The embedded default: about 9 minutes on this shared two-core machine, up to 17 when the host is slow
+    (docs/ngsim.md)."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
