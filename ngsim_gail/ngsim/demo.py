@@ -50,7 +50,7 @@ session"). The quick study (``ngsim study``) trains the single-ego WGAIL-GP for 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 9 minutes on this shared two-core machine, up to 17 when the host is slow
+    """The embedded default: about 9 minutes on this shared two-core machine, 17-21 when the host is slow
     (docs/ngsim.md)."""
 
     seed: int = 0
