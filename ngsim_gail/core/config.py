@@ -24,6 +24,11 @@ class ConfigError(BadInputError):
     """A config value is out of range or unknown."""
 
 
+def _finite_non_negative(value: Any) -> bool:
+    """Whether ``value`` is a real number (not a bool), finite and >= 0."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+
+
 @dataclass
 class Config:
     """Hyperparameters of one run. Defaults are the thesis' GAIL settings (Ho & Ermon 2016)."""
@@ -184,8 +189,7 @@ class Config:
                               f"{self.init_std_floor!r} with init_policy {self.init_policy!r}")
         if self.final_std is not None and (
                 not isinstance(self.final_std, tuple) or not self.final_std
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0
-                       for v in self.final_std)):
+                or not all(_finite_non_negative(v) for v in self.final_std)):
             raise ConfigError(f"final_std must be one finite σ >= 0 per action dimension (0 = leave it), "
                               f"got {self.final_std!r}")
         if isinstance(self.final_std_from, bool) or not isinstance(self.final_std_from, (int, float)) \
@@ -195,8 +199,7 @@ class Config:
             raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")
         for name in ("gp_lambda", "gail_gp_lambda", "disc_entropy_coef"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or value < 0:
+            if not _finite_non_negative(value):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
         if not isinstance(self.log_inputs, tuple) or \
                 any(isinstance(i, bool) or not isinstance(i, int) or i < 0 for i in self.log_inputs):
@@ -206,8 +209,7 @@ class Config:
         if not isinstance(self.reward_penalties, dict):
             raise ConfigError(f"reward_penalties must be a mapping {{info key: weight}}, got {self.reward_penalties!r}")
         for key, weight in self.reward_penalties.items():
-            if not isinstance(key, str) or isinstance(weight, bool) or not isinstance(weight, (int, float)) \
-                    or not math.isfinite(weight) or weight < 0:
+            if not isinstance(key, str) or not _finite_non_negative(weight):
                 raise ConfigError(f"reward_penalties: the weight of {key!r} must be a finite number >= 0, "
                                   f"got {weight!r}")
 

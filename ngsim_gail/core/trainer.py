@@ -371,7 +371,7 @@ class Trainer:
         if cfg.final_std is None or self.env_steps < cfg.final_std_from * cfg.total_env_steps:
             return
         left = max(1, -(-(cfg.total_env_steps - self.env_steps) // steps_per_batch))
-        log_std = self._gaussian_log_std("final_std", cfg.final_std)
+        log_std = self.policy.log_std  # its shape was checked against final_std when the policy was built
         final = torch.tensor(cfg.final_std, dtype=log_std.dtype)
         with torch.no_grad():
             target = torch.where(final > 0, final.clamp_min(1e-12).log(), log_std)
