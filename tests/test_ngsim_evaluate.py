@@ -1,13 +1,20 @@
 """Evaluation end to end on real SUMO rollouts: the recording scores zero against itself,
 constant velocity does not; every output is written, nothing is overwritten without force."""
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
+import torch
+from gymnasium import spaces
 
+from ngsim_gail.core.checkpoint import save_checkpoint
+from ngsim_gail.core.policies import make_policy
 from ngsim_gail.envs import read_fcd
-from ngsim_gail.ngsim.baselines import constant_velocity
-from ngsim_gail.ngsim.data import NgsimInputError, eligible_vehicles, load_trajectories
+from ngsim_gail.envs.kinematics import action_space
+from ngsim_gail.ngsim.baselines import PolicyActor, constant_velocity
+from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
 from ngsim_gail.ngsim.rollouts import Model
 
@@ -47,6 +54,21 @@ def test_recording_scores_zero_against_itself_and_constant_velocity_does_not(eva
         assert r.loc["replay", f"rwse_lateral_{h}s"] == pytest.approx(0.0, abs=1e-9)
         for m in ("constant-velocity", "sumo"):
             assert 0.0 <= r.loc[m, f"rwse_lateral_{h}s"] <= r.loc[m, f"rwse_position_{h}s"] + 1e-9, (m, h)
+
+
+def test_two_workers_give_the_same_figures_as_one(evaluated, tmp_path):
+    # Each model's rollouts draw from their own seeded stream, whichever SUMO worker runs them.
+    traj, cfg, _, _ = evaluated
+    torch.manual_seed(0)
+    policy = make_policy(spaces.Box(-np.inf, np.inf, (51,)), action_space())
+    ckpt = save_checkpoint(tmp_path / "random.pt", {"config": {"env_id": ENV_ID}, "policy_spec": policy.spec(),
+                                                    "policy": policy.state_dict()})
+    models = [Model("random", "policy", PolicyActor(ckpt)), Model("sumo", "sumo"),
+              Model("constant-velocity", "policy", constant_velocity, deterministic=True)]
+    one = evaluate(traj, models, replace(cfg, write_fcd=False), tmp_path / "one", progress=False)
+    two = evaluate(traj, models, replace(cfg, write_fcd=False), tmp_path / "two", progress=False, workers=2)
+    assert one.loc[one["model"] == "random", "rwse_position_5s"].item() > 0
+    pd.testing.assert_frame_equal(one, two)
 
 
 def test_outputs_are_written_and_fcd_files_readable(evaluated):

@@ -131,7 +131,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     check_egos(traj, ids, args.horizon)
     cfg = EvalConfig(args.trajectories, tuple(ids), args.rollouts, args.horizon, args.background, args.seed,
                      not args.no_fcd)
-    table = evaluate(traj, models, cfg, args.out, force=args.force)
+    table = evaluate(traj, models, cfg, args.out, force=args.force, workers=args.workers)
     cols = ["model", "rwse_position_5s", "offroad_rate", "collision_rate", "kl_speed_mps", "kl_accel_mps2"]
     print(table[cols].to_string(index=False))
     print(f"evaluate: {args.out}/report.md, metrics.csv, rwse.png, distributions.png, fcd/")
@@ -250,6 +250,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rollouts", type=positive_int, default=20, help="rollouts per vehicle (default 20)")
     p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampling")
     p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="SUMO processes at once, the models split between them; the figures do not change "
+                        "(default 1; not with --multi-agent)")
     p.add_argument("--multi-agent", action="store_true",
                    help="drive every vehicle of --windows windows by each model at once (the multi-agent env)")
     p.add_argument("--windows", type=positive_int, default=3, help="with --multi-agent: windows (default 3)")

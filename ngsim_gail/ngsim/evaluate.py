@@ -22,8 +22,10 @@ et al.): had they stopped there, the RWSE at later horizons would average only t
 survived, and a model that crashes in the hard cases would look more accurate than one that
 drives them through.
 
-SUMO runs in one worker process (:class:`~ngsim_gail.ngsim.rollouts.Rollouts`): a rollout in which
-SUMO crashes is run again in a fresh worker, and given up when it crashes again. The metrics are
+SUMO runs in worker processes (:class:`~ngsim_gail.ngsim.rollouts.Rollouts`), ``workers`` of them at
+once with the models split between them; each rollout is seeded by itself (seed, vehicle, rollout), so
+the split changes no figure. A rollout in which SUMO crashes is run again in a fresh worker, and given
+up when it crashes again. The metrics are
 those of the rollouts that ran; ``metrics.csv`` counts the failed ones (``failed_rollouts``), and
 ``failed_rollouts.csv`` and ``report.md`` name them by scene. Outputs in ``out_dir``, which appear
 together once every model is evaluated (:func:`~ngsim_gail.base.outputs.staged_dir`):
@@ -35,6 +37,8 @@ together once every model is evaluated (:func:`~ngsim_gail.base.outputs.staged_d
 from __future__ import annotations
 
 import math
+import queue
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -121,10 +125,38 @@ class EvalConfig:
     """End a rollout at its first collision / off-road step (later horizons then average the survivors)."""
 
 
+def run_models(traj, models: list[Model], cfg: EvalConfig, fcd_root: Path | None, progress: bool = True,
+               workers: int = 1) -> dict[str, RolloutSet]:
+    """Every model's :class:`RolloutSet` on ``cfg.ego_ids``, by name; the models are taken in turn by
+    ``workers`` SUMO worker processes at once (one thread waits on each), FCD files under
+    ``fcd_root/<model>`` unless it is None."""
+    pool: queue.SimpleQueue[Rollouts] = queue.SimpleQueue()
+    opened = [Rollouts(traj) for _ in range(max(1, min(int(workers), len(models))))]
+    for rollouts in opened:
+        pool.put(rollouts)
+
+    def run(model: Model) -> RolloutSet:
+        rollouts = pool.get()  # a free worker: as many threads as workers, so one always is
+        try:
+            return rollouts.run(model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon, cfg.background, cfg.seed,
+                                None if fcd_root is None else fcd_root / model.name, progress=progress,
+                                terminate_on_events=cfg.terminate_on_events)
+        finally:
+            pool.put(rollouts)
+
+    try:
+        with ThreadPoolExecutor(len(opened)) as threads:
+            return dict(zip([m.name for m in models], threads.map(run, models)))
+    finally:
+        for rollouts in opened:
+            rollouts.close()
+
+
 def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, force: bool = False,
-             progress: bool = True, extra_config: dict | None = None) -> pd.DataFrame:
-    """Roll out the human reference and every model on ``cfg.ego_ids``; write the outputs listed in
-    the module doc; return the results table (one row per model)."""
+             progress: bool = True, extra_config: dict | None = None, workers: int = 1) -> pd.DataFrame:
+    """Roll out the human reference and every model on ``cfg.ego_ids`` (:func:`run_models`, over
+    ``workers`` SUMO processes); write the outputs listed in the module doc; return the results table
+    (one row per model)."""
     out = Path(out_dir)
     refuse_existing([out / n for n in ("metrics.csv", "report.md", "config.json")], force)
     if cfg.horizon < int(round(max(M.HORIZONS_S) / FRAME_S)):
@@ -134,13 +166,8 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
     if "human" in names or len(set(names)) != len(names):
         raise NgsimInputError(f"model names must be distinct and not 'human' (the reference), got {names}")
     with staged_dir(out) as stage:
-        sets: dict[str, RolloutSet] = {}
-        with Rollouts(traj) as rollouts:  # one SUMO worker process for every model
-            for model in [Model("human", "expert", deterministic=True, source="recording")] + list(models):
-                fcd = stage / "fcd" / model.name if cfg.write_fcd else None
-                sets[model.name] = rollouts.run(model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon,
-                                                cfg.background, cfg.seed, fcd, progress=progress,
-                                                terminate_on_events=cfg.terminate_on_events)
+        sets = run_models(traj, [Model("human", "expert", deterministic=True, source="recording")] + list(models),
+                          cfg, stage / "fcd" if cfg.write_fcd else None, progress, workers)
         human = sets["human"]
         table = pd.DataFrame([model_metrics(human, human)] + [model_metrics(human, sets[m.name]) for m in models])
         failed = [f for rs in sets.values() for f in rs.failed]

@@ -74,6 +74,7 @@ class StudyConfig:
     train_steps: int = 1_000_000
     steps_per_iteration: int = 4000
     num_envs: int = 2
+    """SUMO processes: the training's envs, and the single-ego evaluations' workers."""
     background: str = "replay"
     mean_action_table: bool = True
     """Also evaluate the learned policies with their mean action (one rollout per vehicle, as they
@@ -276,12 +277,12 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     ecfg = EvalConfig(str(clean_path), tuple(test_ids), cfg.rollouts, cfg.horizon, cfg.background, seed,
                       cfg.write_fcd)
     table = evaluate(traj, models, ecfg, out / "eval", force=True, progress=progress,
-                     extra_config={"study": asdict(cfg), "seed": seed, "actions": "sampled"})
+                     extra_config={"study": asdict(cfg), "seed": seed, "actions": "sampled"}, workers=cfg.num_envs)
     table_mean = None
     if cfg.mean_action_table:
         log("    and with the learned policies' mean actions")
         table_mean = evaluate(traj, learned(True) + [cv], replace(ecfg, write_fcd=False), out / "eval-mean",
-                              force=True, progress=progress,
+                              force=True, progress=progress, workers=cfg.num_envs,
                               extra_config={"study": asdict(cfg), "seed": seed, "actions": "mean"})
     table_multi = None
     if cfg.multi_agent_windows:
