@@ -96,11 +96,13 @@ class RunningMeanStd(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = log_inputs(x, self.log_index)
-        return ((x - self.mean.to(x.dtype)) / self.std().to(x.dtype)).clamp(-self.clip, self.clip)
+        return ((x - self.mean.to(x.dtype)) / self.std(x.dtype)).clamp(-self.clip, self.clip)
 
-    def std(self) -> torch.Tensor:
-        """The divisor of each entry: sqrt(var + eps), or 1 for an entry constant so far."""
-        std = torch.sqrt(self.var + self.eps)
+    def std(self, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+        """The divisor of each entry in ``dtype``: sqrt(var + eps), or 1 for an entry constant so far.
+        Computed in the inputs' dtype, so that every other entry is standardised to the bit as before
+        the constant ones were left unscaled (runs made before reproduce exactly)."""
+        std = torch.sqrt(self.var.to(dtype) + self.eps)
         return torch.where(self.var.sqrt() < CONSTANT_FEATURE_STD, torch.ones_like(std), std)
 
 
