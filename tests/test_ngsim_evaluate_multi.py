@@ -66,3 +66,6 @@ def test_the_cli_runs_it_and_refuses_what_cannot_be(study_parquet, policy, tmp_p
     assert main(["ngsim", "evaluate", "--multi-agent", "--trajectories", str(study_parquet), "--windows", "1",
                  "--duration", "999", "--out", str(tmp_path / "long")]) == 2
     assert "shorter than one window" in capsys.readouterr().err and not (tmp_path / "long").exists()
+    assert main(["ngsim", "evaluate", "--multi-agent", "--trajectories", str(study_parquet), "--workers", "2",
+                 "--out", str(tmp_path / "two")]) == 2
+    assert "one SUMO process" in capsys.readouterr().err and not (tmp_path / "two").exists()

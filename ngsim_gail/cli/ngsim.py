@@ -141,6 +141,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _evaluate_multi(args: argparse.Namespace) -> int:
     from ngsim_gail.ngsim.evaluate_multi import MultiEvalConfig, MultiModel, evaluate_multi
 
+    if args.workers > 1:
+        raise NgsimInputError(f"--workers {args.workers}: the multi-agent evaluation runs in one SUMO process; "
+                              "--workers splits the single-ego evaluation's models")
     load_trajectories(args.trajectories)  # bad files are refused here, before SUMO starts
     specs = list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else [])
     # each checkpoint checked against the env here (exit 2), then loaded again in SUMO's worker
@@ -252,7 +255,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
     p.add_argument("--workers", type=positive_int, default=1,
                    help="SUMO processes at once, the models split between them; the figures do not change "
-                        "(default 1; not with --multi-agent)")
+                        "(default 1; single-ego only)")
     p.add_argument("--multi-agent", action="store_true",
                    help="drive every vehicle of --windows windows by each model at once (the multi-agent env)")
     p.add_argument("--windows", type=positive_int, default=3, help="with --multi-agent: windows (default 3)")

@@ -99,9 +99,8 @@ class RunningMeanStd(nn.Module):
         return ((x - self.mean.to(x.dtype)) / self.std(x.dtype)).clamp(-self.clip, self.clip)
 
     def std(self, dtype: torch.dtype = torch.float64) -> torch.Tensor:
-        """The divisor of each entry in ``dtype``: sqrt(var + eps), or 1 for an entry constant so far.
-        Computed in the inputs' dtype, so that every other entry is standardised to the bit as before
-        the constant ones were left unscaled (runs made before reproduce exactly)."""
+        """The divisor of each entry: sqrt(var + eps) in ``dtype`` (the inputs', float32 for the nets:
+        the arithmetic every checkpoint trained with, to the bit), or 1 for an entry constant so far."""
         std = torch.sqrt(self.var.to(dtype) + self.eps)
         return torch.where(self.var.sqrt() < CONSTANT_FEATURE_STD, torch.ones_like(std), std)
 
