@@ -310,19 +310,6 @@ def test_running_mean_std_matches_batch_statistics():
     np.testing.assert_allclose(rms.var.numpy(), x.var(0), rtol=1e-5)
 
 
-def test_a_feature_constant_in_the_data_is_centred_not_scaled():
-    # The expert data never set the collision flag: its first 1 must reach the net as 1, not as the
-    # clip (10), and the policy and the discriminator must agree on it.
-    x = np.random.default_rng(0).normal(3.0, 2.0, size=(8000, 3))
-    x[:, 1], x[:, 2] = 0.0, 5.0  # a flag never set, a constant length
-    rms = RunningMeanStd((3,))
-    rms.update(x)
-    z = rms(torch.tensor([[5.0, 1.0, 4.5]], dtype=torch.float64))[0]
-    np.testing.assert_allclose(z.numpy(), [(5.0 - x[:, 0].mean()) / x[:, 0].std(), 1.0, -0.5], rtol=1e-4)
-    d = _disc("wgail-gp", torch.from_numpy(x.astype(np.float32)), obs_dim=3)
-    np.testing.assert_allclose(d.standardize(torch.tensor([[5.0, 1.0, 4.5]])).numpy()[0], z.numpy(), rtol=1e-4)
-
-
 def test_set_flat_params_round_trip():
     policy = GaussianMLPPolicy(3, 1, hidden=(4,))
     params = list(policy.parameters())

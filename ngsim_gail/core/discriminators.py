@@ -54,7 +54,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ngsim_gail.core.divergence import TrainingDiverged
-from ngsim_gail.core.policies import CONSTANT_FEATURE_STD, log_inputs, mlp
+from ngsim_gail.core.policies import log_inputs, mlp
 
 
 @dataclass
@@ -91,7 +91,7 @@ class Discriminator(nn.Module):
         expert_inputs = log_inputs(torch.as_tensor(expert_inputs), self.log_index).numpy()
         mean = expert_inputs.mean(0)
         std = expert_inputs.std(0)
-        std = np.where(std < CONSTANT_FEATURE_STD, 1.0, std)  # constant features: centred, not scaled
+        std = np.where(std < 1e-6, 1.0, std)  # constant features: leave unscaled rather than divide by 0
         self.register_buffer("input_mean", torch.as_tensor(mean, dtype=torch.float32))
         self.register_buffer("input_std", torch.as_tensor(std, dtype=torch.float32))
         self.net = mlp([input_dim, *hidden, 1], out_gain=1.0)

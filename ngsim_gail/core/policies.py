@@ -60,19 +60,10 @@ def log_inputs(x: torch.Tensor, index: tuple[int, ...]) -> torch.Tensor:
     return x
 
 
-CONSTANT_FEATURE_STD = 1e-4
-"""An input whose std in the data is below this is constant there (a flag the expert data never
-set: collision, off-road). It is centred but not scaled, by the policy and the discriminator alike,
-as scikit-learn's ``StandardScaler`` does: divided by a std of ~0, the first value the data never
-showed enters the net as ``clip`` (10) standardised units, through first-layer weights that no data
-ever trained, and sets the action there."""
-
-
 class RunningMeanStd(nn.Module):
     """Running mean and variance of observations (Chan et al.'s parallel update), as torch buffers.
     ``log_index`` (set by :meth:`Policy.set_log_inputs`): observation entries standardised as their
-    log (:func:`log_inputs`), in the statistics and in :meth:`forward` alike. Entries constant so far
-    (std < :data:`CONSTANT_FEATURE_STD`) are only centred."""
+    log (:func:`log_inputs`), in the statistics and in :meth:`forward` alike."""
 
     def __init__(self, shape: tuple[int, ...], clip: float = 10.0, eps: float = 1e-8):
         super().__init__()
@@ -96,13 +87,8 @@ class RunningMeanStd(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = log_inputs(x, self.log_index)
-        return ((x - self.mean.to(x.dtype)) / self.std(x.dtype)).clamp(-self.clip, self.clip)
-
-    def std(self, dtype: torch.dtype = torch.float64) -> torch.Tensor:
-        """The divisor of each entry: sqrt(var + eps) in ``dtype`` (the inputs', float32 for the nets:
-        the arithmetic every checkpoint trained with, to the bit), or 1 for an entry constant so far."""
-        std = torch.sqrt(self.var.to(dtype) + self.eps)
-        return torch.where(self.var.sqrt() < CONSTANT_FEATURE_STD, torch.ones_like(std), std)
+        z = (x - self.mean.to(x.dtype)) / torch.sqrt(self.var.to(x.dtype) + self.eps)
+        return z.clamp(-self.clip, self.clip)
 
 
 def mlp(sizes: list[int], activation: type[nn.Module] = nn.Tanh, out_gain: float = 1.0) -> nn.Sequential:
