@@ -192,8 +192,7 @@ class Config:
                 or not all(_finite_non_negative(v) for v in self.final_std)):
             raise ConfigError(f"final_std must be one finite σ >= 0 per action dimension (0 = leave it), "
                               f"got {self.final_std!r}")
-        if isinstance(self.final_std_from, bool) or not isinstance(self.final_std_from, (int, float)) \
-                or not 0.0 <= self.final_std_from < 1.0:
+        if not _finite_non_negative(self.final_std_from) or self.final_std_from >= 1.0:
             raise ConfigError(f"final_std_from must be a share of the run in [0, 1), got {self.final_std_from!r}")
         if int(self.policy_warmup_iterations) < 0:
             raise ConfigError(f"policy_warmup_iterations must be >= 0, got {self.policy_warmup_iterations!r}")

@@ -25,10 +25,10 @@ drives them through.
 SUMO runs in worker processes (:class:`~ngsim_gail.ngsim.rollouts.Rollouts`), ``workers`` of them at
 once with the models split between them; each rollout is seeded by itself (seed, vehicle, rollout), so
 the split changes no figure. A rollout in which SUMO crashes is run again in a fresh worker, and given
-up when it crashes again. The metrics are
-those of the rollouts that ran; ``metrics.csv`` counts the failed ones (``failed_rollouts``), and
-``failed_rollouts.csv`` and ``report.md`` name them by scene. Outputs in ``out_dir``, which appear
-together once every model is evaluated (:func:`~ngsim_gail.base.outputs.staged_dir`):
+up when it crashes again. The metrics are those of the rollouts that ran; ``metrics.csv`` counts the
+failed ones (``failed_rollouts``), and ``failed_rollouts.csv`` and ``report.md`` name them by scene.
+Outputs in ``out_dir``, which appear together once every model is evaluated
+(:func:`~ngsim_gail.base.outputs.staged_dir`):
 ``metrics.csv``, ``failed_rollouts.csv``, ``report.md``, ``rwse.png``, ``distributions.png``,
 ``config.json`` and ``fcd/<model>/rollout-<n>.xml.gz`` (SUMO FCD of every rollout, indexed by
 ``fcd/<model>/rollouts.csv``).
