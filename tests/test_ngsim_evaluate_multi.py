@@ -69,3 +69,28 @@ def test_the_cli_runs_it_and_refuses_what_cannot_be(study_parquet, policy, tmp_p
     assert main(["ngsim", "evaluate", "--multi-agent", "--trajectories", str(study_parquet), "--workers", "2",
                  "--out", str(tmp_path / "two")]) == 2
     assert "one SUMO process" in capsys.readouterr().err and not (tmp_path / "two").exists()
+
+
+def test_a_checkpoint_trained_with_the_safety_bound_is_driven_with_it(study_parquet, policy, tmp_path, capsys):  # noqa: F811
+    torch = pytest.importorskip("torch")
+    ckpt = torch.load(policy, weights_only=True)
+    ckpt["config"] = {"env_id": ENV_ID, "env_kwargs": {"safety": "gipps"}}
+    bounded = tmp_path / "bounded.pt"
+    save_checkpoint(bounded, ckpt)
+    out = tmp_path / "ev"
+    assert main(["ngsim", "evaluate", "--multi-agent", "--trajectories", str(study_parquet), "--policy",
+                 f"net={policy}", "--policy", f"net-gipps={bounded}", "--windows", "2", "--duration", "6",
+                 "--seed", "1", "--out", str(out)]) == 0
+    models = json.loads((out / "config.json").read_text())["models"]
+    assert [m["safety"] for m in models] == [None, "gipps", None]
+    r = pd.read_csv(out / "metrics.csv").set_index("model")
+    # the untrained net drifts across lanes (side collisions the bound does not prevent) and never brakes;
+    # the bound brakes it behind its leaders
+    assert r.loc["net-gipps", "collision_per_agent_step"] < r.loc["net", "collision_per_agent_step"]
+    assert r.loc["net-gipps", "hard_brake_per_agent_step"] > r.loc["net", "hard_brake_per_agent_step"] == 0.0
+    # --safety none drives it without: the same figures as the plain checkpoint
+    assert main(["ngsim", "evaluate", "--multi-agent", "--trajectories", str(study_parquet), "--policy",
+                 f"net-gipps={bounded}", "--windows", "2", "--duration", "6", "--seed", "1", "--safety", "none",
+                 "--out", str(tmp_path / "off")]) == 0
+    off = pd.read_csv(tmp_path / "off" / "metrics.csv").set_index("model")
+    assert off.loc["net-gipps", "collision_per_agent_step"] == r.loc["net", "collision_per_agent_step"]

@@ -18,6 +18,7 @@ import argparse
 
 from ngsim_gail.base.guard import agents_count, file_name, fraction, positive_float, positive_int, seed, sizes
 from ngsim_gail.core.config import parse_overrides
+from ngsim_gail.envs.safety import SAFETY_BOUNDS
 from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
 
 
@@ -84,7 +85,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cfg = ngsim_config(args.algo, args.trajectories, ids, args.seed, args.steps, args.num_envs, args.horizon,
                        args.background, preset=args.preset, overrides=parse_overrides(args.set),
                        init_policy=args.init_policy, agents=agents, rail=args.rail,
-                       drive_through=args.drive_through, log_ranges=args.log_ranges)
+                       drive_through=args.drive_through, log_ranges=args.log_ranges, safety=args.safety)
     out = args.out or f"runs/ngsim-{args.algo}-s{args.seed}"
     trainer = train(cfg, out, args.expert, resume=args.resume, force=args.force, ray_address=args.ray_address,
                     curriculum=stages)
@@ -94,8 +95,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _policy_models(specs: list[str], deterministic: bool):
-    from ngsim_gail.ngsim.baselines import PolicyActor, load_env_policy
+def _policy_models(specs: list[str], deterministic: bool, safety: str | None):
+    """The checkpoints' models; ``safety``: ``None`` (each with the safety bound it was trained with),
+    ``"none"`` or a bound's name (every one with it)."""
+    from ngsim_gail.ngsim.baselines import PolicyActor, load_env_policy, trained_safety
     from ngsim_gail.ngsim.rollouts import Model
 
     models = []
@@ -104,7 +107,8 @@ def _policy_models(specs: list[str], deterministic: bool):
         if not sep:
             name, path = "policy", spec
         actor = PolicyActor(path, deterministic, load_env_policy(path))  # checked here: bad input is exit 2
-        models.append(Model(name, "policy", actor, deterministic=deterministic, source=path))
+        bound = trained_safety(path) if safety is None else (None if safety == "none" else safety)
+        models.append(Model(name, "policy", actor, deterministic=deterministic, source=path, safety=bound))
     return models
 
 
@@ -123,7 +127,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         return _evaluate_multi(args)
     traj = load_trajectories(args.trajectories)
     ids = chosen_egos(args, traj, args.vehicle_set)
-    models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic)
+    models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic,
+                            args.safety)
     models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
                Model("sumo", "sumo", source="SUMO's car-following and lane-change models")]
     from ngsim_gail.ngsim.data import check_egos
@@ -147,8 +152,8 @@ def _evaluate_multi(args: argparse.Namespace) -> int:
     load_trajectories(args.trajectories)  # bad files are refused here, before SUMO starts
     specs = list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else [])
     # each checkpoint checked against the env here (exit 2), then loaded again in SUMO's worker
-    models = [MultiModel(m.name, "policy", m.source, args.deterministic)
-              for m in _policy_models(specs, args.deterministic)]
+    models = [MultiModel(m.name, "policy", m.source, args.deterministic, m.safety)
+              for m in _policy_models(specs, args.deterministic, args.safety)]
     models.append(MultiModel("sumo", "sumo"))
     cfg = MultiEvalConfig(str(args.trajectories), args.windows, args.duration, args.seed, args.background)
     table = evaluate_multi(args.trajectories, models, cfg, args.out, force=args.force)
@@ -241,6 +246,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--drive-through", action="store_true",
                    help="collisions, off-road and reversing do not end a training episode: the vehicle drives "
                         "on (as the evaluations drive) and the --rail penalties count every step in them")
+    p.add_argument("--safety", choices=tuple(SAFETY_BOUNDS),
+                   help="cap the acceleration by a safety bound (gipps: Gipps' safe speed behind the leader) in "
+                        "training; the evaluations then apply it to this model too")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")
     p.add_argument("--resume", action="store_true")
@@ -253,6 +261,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rollouts", type=positive_int, default=20, help="rollouts per vehicle (default 20)")
     p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampling")
     p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
+    p.add_argument("--safety", choices=("none", *SAFETY_BOUNDS),
+                   help="the safety bound on the acceleration of every checkpoint's model, BC's included "
+                        "(default: each as it was trained; BC without)")
     p.add_argument("--workers", type=positive_int, default=1,
                    help="SUMO processes at once, the models split between them; the figures do not change "
                         "(default 1; single-ego only)")

@@ -95,6 +95,11 @@ class NgsimI80Env(I80Setup, gym.Env):
         Whether a collision, off-road or reversing flag terminates the episode (default, as in
         the thesis). ``False`` keeps the flags in the observation but runs to the horizon, e.g.
         to extract expert data through NGSIM's recorded tracking overlaps.
+    safety:
+        ``None`` (default: the action is applied as it is), ``"gipps"`` or a
+        :class:`~ngsim_gail.envs.safety.GippsBound`: the acceleration is capped by Gipps' safe speed
+        behind the leader of the previous step (:mod:`~ngsim_gail.envs.safety`);
+        ``info["safety_limited"]`` says when the cap acted, ``info["ego_action"]`` is the action applied.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / FRAME_S))}
@@ -106,10 +111,10 @@ class NgsimI80Env(I80Setup, gym.Env):
                  net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None,
                  accel_bounds_mps2: tuple[float, float] = kinematics.ACCEL_BOUNDS_MPS2,
                  turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
-                 terminate_on_flags: bool = True, ego_ids=None):
+                 terminate_on_flags: bool = True, ego_ids=None, safety=None):
         self.driver, self.background = make_driver(driver), make_background(background)
         self._setup(trajectories, horizon, n_beams, max_range_m, fcd_output, render_mode, net_file, sumo_options,
-                    accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags)
+                    accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags, safety)
         self.ego_id, self.t_start_s = ego_id, t_start_s
         start = None if t_start_s is None else self.traj.frame_at(float(t_start_s))
         self.ego_ids = None if ego_ids is None else np.asarray(
@@ -158,6 +163,11 @@ class NgsimI80Env(I80Setup, gym.Env):
         self._check_steppable()
         scene, k = self._scene, self._k + 1
         act = self._checked_action(action, scene.time_of(self._k))
+        limited = False
+        if self.safety is not None:
+            gap, leader_speed = self._leader
+            accel, limited = self.safety.limit(act[0], self.ego.speed, gap, leader_speed, self._action_bounds[0][0])
+            act, limited = np.array([float(accel), act[1]]), bool(limited)
         self._ready = False  # until this step has fully succeeded
         self.ego = self.driver.next_pose(self.ego, scene, k, act)
         self._k = k
@@ -170,6 +180,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
         obs, info = self._observe(k)
+        info["safety_limited"] = limited
         # the ego leaving the network ends any episode: there is nothing left to drive
         flags = obs[self.feature_index["flags"]]
         terminated = bool(flags.any()) if self.terminate_on_flags else EGO in self._arrived
@@ -206,6 +217,7 @@ class NgsimI80Env(I80Setup, gym.Env):
                        [scene.ego_width], Rectangles(*bg[:7]), None, [gone], self.beam_rel, self.max_range_m,
                        self.feature_index, self._segment)
         obs = seen.obs[0]
+        self._leader = (float(seen.leader_gap_m[0]), float(seen.leader_speed_mps[0]))
         self._beams = (seen.origins[0], seen.ranges[0])
         lead = int(seen.leader[0])
         rec_x, rec_y = float(scene.ego_x[k]), float(scene.ego_y[k])
@@ -224,7 +236,7 @@ class NgsimI80Env(I80Setup, gym.Env):
             "reversing": bool(seen.reversing[0]),
             "hard_brake": bool(hard), "hard_brake_smooth": float(hard_smooth),
             "offroad_smooth": float(seen.offroad_smooth[0]), "ttc_risk": float(seen.ttc_risk[0]),
-            "headway_risk": float(seen.headway_risk[0]),
+            "headway_risk": float(seen.headway_risk[0]), "safety_limited": False,
         }
         return obs, info
 

@@ -78,6 +78,8 @@ class Observed:
     """Front bumper to the leader's rear bumper (m), ``inf`` when no vehicle ahead in the lane is in range."""
     leader: np.ndarray
     """Index of the leader among the rectangles, -1 for none."""
+    leader_speed_mps: np.ndarray
+    """The leader's velocity along the agent's heading (m/s), NaN for none."""
     collision: np.ndarray
     offroad: np.ndarray
     reversing: np.ndarray
@@ -137,20 +139,29 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["beam_range"]] = ranges
     obs[:, fi["beam_range_rate"]] = rates
     smooth = _offroad_ramp(lanes, ecx, ecy, heading, length, width, rel, left, right, offroad)
-    risk = ttc_risk(gap, leader, heading, speed, others)
-    return Observed(obs, lane_id, off, gap, leader, collision, offroad, reversing, smooth, origins, ranges, risk,
-                    headway_risk(gap, leader, speed))
+    leader_speed = _leader_speeds(leader, heading, others)
+    return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
+                    ranges, ttc_risk(gap, leader_speed, speed), headway_risk(gap, leader, speed))
 
 
-def ttc_risk(gap_m, leader, heading, speed_mps, others: Rectangles) -> np.ndarray:
-    """The time-to-collision penalty of each agent (:attr:`Observed.ttc_risk`) from its leader gap
-    (m), leader index among ``others`` (-1: none), heading (rad) and speed (m/s). The closing speed
-    is the agent's speed less the leader's velocity along the agent's heading (m/s)."""
-    risk = np.zeros(np.shape(gap_m))
+def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:
+    """Each agent's leader's velocity along the agent's heading (m/s; NaN without a leader)."""
+    out = np.full(np.shape(leader), np.nan)
     has = np.flatnonzero(np.asarray(leader) >= 0)
     if has.size:
         lead, h = leader[has], heading[has]
-        closing = speed_mps[has] - (others.vx[lead] * np.cos(h) + others.vy[lead] * np.sin(h))
+        out[has] = others.vx[lead] * np.cos(h) + others.vy[lead] * np.sin(h)
+    return out
+
+
+def ttc_risk(gap_m, leader_speed_mps, speed_mps) -> np.ndarray:
+    """The time-to-collision penalty of each agent (:attr:`Observed.ttc_risk`) from its leader gap
+    (m), its leader's speed along its heading (m/s, NaN: no leader) and its speed (m/s); the closing
+    speed is the difference of the two speeds."""
+    risk = np.zeros(np.shape(gap_m))
+    has = np.flatnonzero(np.isfinite(leader_speed_mps))
+    if has.size:
+        closing = speed_mps[has] - leader_speed_mps[has]
         inverse_ttc = np.maximum(closing, 0.0) / np.maximum(gap_m[has], 1e-3)   # 1/s; an overlap counts as 1e-3 m
         risk[has] = np.clip((inverse_ttc - 1.0 / TTC_SAFE_S) / (1.0 / TTC_CRITICAL_S - 1.0 / TTC_SAFE_S), 0.0, 1.0)
     return risk

@@ -174,9 +174,9 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
     on_event:
         ``"remove"`` or ``"replay"``: what becomes of an agent ended by a flag (module doc).
     n_beams, max_range_m, fcd_output, render_mode, net_file, sumo_options, accel_bounds_mps2,
-    turn_rate_bounds_radps, terminate_on_flags:
-        As for :class:`~ngsim_gail.envs.env.NgsimI80Env`. The FCD file holds every vehicle, the
-        agents with vehicle type :data:`AGENT_TYPE`.
+    turn_rate_bounds_radps, terminate_on_flags, safety:
+        As for :class:`~ngsim_gail.envs.env.NgsimI80Env` (``safety`` caps every agent's acceleration).
+        The FCD file holds every vehicle, the agents with vehicle type :data:`AGENT_TYPE`.
     """
 
     metadata = {"name": "NgsimI80Parallel-v0", "render_modes": ["rgb_array"], "render_fps": int(round(1 / FRAME_S))}
@@ -188,13 +188,13 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                  net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None,
                  accel_bounds_mps2: tuple[float, float] = kinematics.ACCEL_BOUNDS_MPS2,
                  turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
-                 terminate_on_flags: bool = True):
+                 terminate_on_flags: bool = True, safety=None):
         self.driver, self.background = make_agent_driver(driver), make_background(background)
         if on_event not in ON_EVENT:
             raise ValueError(f"on_event must be one of {ON_EVENT}, got {on_event!r}")
         check_agents_spec(agents)
         self._setup(trajectories, horizon, n_beams, max_range_m, fcd_output, render_mode, net_file, sumo_options,
-                    accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags)
+                    accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags, safety)
         self.agent_spec, self.t_start_s, self.on_event = agents, t_start_s, on_event
         known = self.traj.first_frame.index.to_numpy()
         if agent_pool is None:
@@ -248,6 +248,8 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         self._status = np.full(n, PENDING)
         self._pose = np.full((4, n), np.nan)         # x, y, heading, speed (front bumper, m, rad, m/s)
         self._action = np.zeros((n, 2))
+        self._gap, self._leader_speed = np.full(n, np.inf), np.full(n, np.nan)  # of the last step (m, m/s)
+        self._limited = np.zeros(n, dtype=bool)  # the safety bound acted in the last step
         self._segment = np.zeros(n, dtype=np.int64)
         order = np.argsort(scene.agents.entry, kind="stable")
         steps, first = np.unique(scene.agents.entry[order], return_index=True)
@@ -270,6 +272,9 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         scene = self._scene
         live = np.flatnonzero(self._status == LIVE)
         acts = self._checked_actions(actions, live)
+        if self.safety is not None:
+            acts[:, 0], self._limited[live] = self.safety.limit(acts[:, 0], self._pose[3, live], self._gap[live],
+                                                                self._leader_speed[live], self._action_bounds[0][0])
         self._ready = False  # until this step has fully succeeded
         k = self._k + 1
         self._pose[:, live], self._action[live] = self.driver.next_poses(scene, live, k, self._pose[:, live], acts)
@@ -517,6 +522,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         seen = observe(self.lanes, p[0], p[1], p[2], p[3], a.length[idx], a.width[idx], others, own, gone,
                        self.beam_rel, self.max_range_m, self.feature_index, segments)
         self._segment[idx] = segments
+        self._gap[idx], self._leader_speed[idx] = seen.leader_gap_m, seen.leader_speed_mps
         n_bg = len(bg.ids)
         obs, infos = {}, {}
         t = scene.time_of(k)
@@ -542,7 +548,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                 "ego_action": self._action[i].copy(), "expert_action": a.actions[i, k].copy(),
                 "collision": coll, "offroad": offroad, "reversing": rev, "hard_brake": hb,
                 "hard_brake_smooth": hbs, "offroad_smooth": offs, "ttc_risk": risk,
-                "headway_risk": headway,
+                "headway_risk": headway, "safety_limited": bool(self._limited[i]),
                 "left_network": bool(gone[j]), "ended_by": None, "handed_back": False,
             }
         return obs, infos

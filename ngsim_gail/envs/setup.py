@@ -10,6 +10,7 @@ from .features import feature_index
 from .lanes import lane_map
 from .observation import observation_space
 from .replay import SimulationError
+from .safety import make_safety
 from .scene import MAX_OFFROAD_M, Trajectories
 from .sumo import SumoSession
 
@@ -19,7 +20,8 @@ class I80Setup:
     :class:`~ngsim_gail.envs.env.NgsimI80Env`)."""
 
     def _setup(self, trajectories, horizon: int, n_beams: int, max_range_m: float, fcd_output, render_mode,
-               net_file, sumo_options, accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags) -> None:
+               net_file, sumo_options, accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags,
+               safety=None) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if int(horizon) < 1:
@@ -32,6 +34,7 @@ class I80Setup:
         self.net_file = str(net_file)
         self.sumo_options = list(sumo_options or [])
         self.terminate_on_flags = bool(terminate_on_flags)
+        self.safety = make_safety(safety)
         self.lanes = lane_map(self.net_file)
         self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
         self.lanes.onto_road(0.0, 0.0)

@@ -151,6 +151,12 @@ def train_bc(expert: str | Path, out: str | Path, cfg: BCConfig = BCConfig(), n_
     return summary
 
 
+def trained_safety(path: str | Path) -> str | None:
+    """The env's safety bound (:mod:`~ngsim_gail.envs.safety`) a policy checkpoint was trained with
+    (``None``: none, as for every BC)."""
+    return load_checkpoint(path).get("config", {}).get("env_kwargs", {}).get("safety")
+
+
 def load_env_policy(path: str | Path, n_beams: int = 20) -> Policy:
     """A policy checkpoint (GAIL / WGAIL / WGAIL-GP / BC) checked against this env family, its
     features and its actions; :class:`NgsimInputError` names what differs."""

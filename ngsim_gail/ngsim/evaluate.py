@@ -172,7 +172,8 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
         table = pd.DataFrame([model_metrics(human, human)] + [model_metrics(human, sets[m.name]) for m in models])
         failed = [f for rs in sets.values() for f in rs.failed]
         write_json(stage / "config.json", {"evaluation": cfg.__dict__, "models": {m.name: {
-            "driver": m.driver_name, "source": m.source, "deterministic": m.deterministic} for m in models},
+            "driver": m.driver_name, "source": m.source, "deterministic": m.deterministic, "safety": m.safety}
+            for m in models},
             **(extra_config or {})})
         write_text(stage / "metrics.csv", table.to_csv(index=False))
         write_text(stage / "failed_rollouts.csv", failed_rollouts_frame(failed).to_csv(index=False))

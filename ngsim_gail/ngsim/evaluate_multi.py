@@ -53,12 +53,14 @@ KL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps")
 @dataclass(frozen=True)
 class MultiModel:
     """A model of the multi-agent evaluation: its name, env driver (``expert``, ``sumo`` or
-    ``policy``) and, for a policy, its checkpoint (mean actions when ``deterministic``)."""
+    ``policy``) and, for a policy, its checkpoint (mean actions when ``deterministic``) and the env's
+    safety bound on its acceleration (``None`` or ``"gipps"``, :mod:`~ngsim_gail.envs.safety`)."""
 
     name: str
     driver: str
     checkpoint: str | None = None
     deterministic: bool = False
+    safety: str | None = None
 
 
 @dataclass(frozen=True)
@@ -85,15 +87,16 @@ class MultiRunner:
         self.horizon, self.background = horizon, background
         self.envs: dict = {}
 
-    def _env(self, driver: str):
+    def _env(self, driver: str, safety: str | None):
         from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
 
-        if driver not in self.envs:
+        if (driver, safety) not in self.envs:
             for env in self.envs.values():
                 env.close()
-            self.envs = {driver: NgsimI80ParallelEnv(self.traj, agents="all", horizon=self.horizon, driver=driver,
-                                                     background=self.background, terminate_on_flags=False)}
-        return self.envs[driver]
+            self.envs = {(driver, safety): NgsimI80ParallelEnv(
+                self.traj, agents="all", horizon=self.horizon, driver=driver, background=self.background,
+                terminate_on_flags=False, safety=safety)}
+        return self.envs[(driver, safety)]
 
     def __call__(self, model: MultiModel, t_start_s: float, seed: int) -> dict[str, np.ndarray]:
         import torch
@@ -101,7 +104,7 @@ class MultiRunner:
         from ngsim_gail.core.policies import Actor, load_policy
         from ngsim_gail.envs.episode import drive_parallel_episode
 
-        env = self._env(model.driver)
+        env = self._env(model.driver, model.safety)
         policy = None if model.checkpoint is None else load_policy(model.checkpoint)
         torch.set_num_threads(1)  # small batches through a small net: more threads only contend
         torch.manual_seed(seed)

@@ -60,13 +60,15 @@ class Model:
     :class:`~ngsim_gail.envs.drivers.Driver`); ``act`` maps an observation to an action for the
     ``policy`` driver (both must pickle: they are sent to the worker process); ``deterministic``
     models are rolled out once per vehicle when the background is replayed (every rollout would
-    be identical)."""
+    be identical); ``safety`` is the env's safety bound on the model's acceleration (``None`` or
+    ``"gipps"``, :mod:`~ngsim_gail.envs.safety`)."""
 
     name: str
     driver: str | Driver
     act: Callable[[np.ndarray], np.ndarray] | None = None
     deterministic: bool = False
     source: str = ""
+    safety: str | None = None
 
     @property
     def driver_name(self) -> str:
@@ -190,7 +192,7 @@ class Rollouts:
         if fcd_dir is not None:
             Path(fcd_dir).mkdir(parents=True, exist_ok=True)
         env_kwargs = {"horizon": horizon, "driver": model.driver, "background": background, "n_beams": n_beams,
-                      "terminate_on_flags": terminate_on_events}
+                      "terminate_on_flags": terminate_on_events, "safety": model.safety}
         index, failed = [], []
 
         def clean_up(died) -> None:  # the dead worker's unfinished FCD files

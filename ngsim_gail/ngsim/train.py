@@ -33,6 +33,7 @@ from ngsim_gail.core.config import Config
 from ngsim_gail.core.rollout import Rollout, is_parallel_env
 from ngsim_gail.core.sweep import check_ray_address
 from ngsim_gail.core.trainer import Trainer
+from ngsim_gail.envs.safety import SAFETY_BOUNDS
 
 from .data import ENV_ID, PARALLEL_ENV_ID, NgsimInputError, check_egos, load_trajectories, log_range_inputs
 from .extract import load_experts_for_env
@@ -163,7 +164,7 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
                  expert_trajectories: int = 10**6, preset: str | None = None,
                  overrides: dict[str, Any] | None = None, init_policy: str | Path | None = None,
                  agents: int | str | None = None, rail: str | None = None,
-                 drive_through: bool = False, log_ranges: bool = False) -> Config:
+                 drive_through: bool = False, log_ranges: bool = False, safety: str | None = None) -> Config:
     """The core config of a training run on I-80: ``preset`` (default per algo) with
     :data:`NGSIM_DEFAULTS`, then ``overrides`` (config fields, typed values).
 
@@ -179,7 +180,9 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
     in the evaluations and in ngsim_env's PS-GAIL and RAIL training, and every step it spends in
     collision or off the road earns the ``reward_penalties`` again. ``log_ranges``: the policy and
     the discriminator see the log of the beam ranges (the core's ``log_inputs``,
-    :func:`~ngsim_gail.ngsim.data.log_range_inputs`); a BC start needs them too.
+    :func:`~ngsim_gail.ngsim.data.log_range_inputs`); a BC start needs them too. ``safety``: the env's
+    safety bound on the acceleration (:mod:`~ngsim_gail.envs.safety`, recorded in ``env_kwargs``; the
+    evaluations apply it to the trained model as well).
     """
     ids = [int(i) for i in ego_ids]
     if agents is None:
@@ -194,6 +197,10 @@ def ngsim_config(algo: str, trajectories: str | Path, ego_ids: list[int], seed: 
                       "horizon": int(horizon), "background": background}
     if drive_through:  # only when set: the configs of runs made before the option stay as they were
         env_kwargs["terminate_on_flags"] = False
+    if safety is not None:
+        if safety not in SAFETY_BOUNDS:
+            raise NgsimInputError(f"--safety must be one of {sorted(SAFETY_BOUNDS)}, got {safety!r}")
+        env_kwargs["safety"] = safety
     values = {"env_id": env_id, "seed": seed, "total_env_steps": steps, "num_envs": num_envs,
               "vector_env": "async", **NGSIM_DEFAULTS, "expert_trajectories": expert_trajectories}
     if init_policy is not None:
