@@ -185,7 +185,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     cfg = StudyConfig() if args.full else StudyConfig.quick()
     sizes = {"rollouts": args.rollouts, "max_test_vehicles": args.test_vehicles,
              "max_train_vehicles": args.train_vehicles, "train_steps": args.train_steps,
-             "num_envs": args.num_envs, "policy": args.policy}
+             "num_envs": args.num_envs, "policy": args.policy, "safety": args.safety}
     cfg = replace(cfg, **{k: v for k, v in sizes.items() if v is not None})
     run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg,
               progress=not args.quiet)
@@ -297,6 +297,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="WGAIL-GP env steps (quick 300000, full 1000000; the demo 120000)")
     p.add_argument("--num-envs", type=positive_int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--policy", choices=("mlp", "gru"), help="policy of BC and WGAIL-GP (default mlp)")
+    p.add_argument("--safety", choices=tuple(SAFETY_BOUNDS),
+                   help="WGAIL-GP trains and is evaluated with this safety bound on its acceleration; the "
+                        "tables add BC under it (default none)")
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_study)

@@ -70,6 +70,10 @@ class StudyConfig:
     length of the expert episodes and of the evaluated traces."""
     train_overrides: dict[str, Any] | None = None
     """Further core config fields for WGAIL-GP (e.g. ``{"gamma": 0.99}``), applied last."""
+    safety: str | None = None
+    """The env's safety bound on WGAIL-GP's acceleration in training and in the evaluations
+    (:mod:`~ngsim_gail.envs.safety`, ``ngsim train --safety``); the tables then add BC under the same
+    bound (``bc-SAFETY``) next to the plain BC, against which the targets are checked. None: no bound."""
     policy_hidden: tuple[int, ...] = (100, 100)
     train_steps: int = 1_000_000
     steps_per_iteration: int = 4000
@@ -180,6 +184,7 @@ def _training_options(cfg: StudyConfig) -> str:
     words = [f"windows of {cfg.train_horizon} steps" if cfg.train_horizon else "",
              "log beam ranges (from a BC fitted so; the BC row keeps plain ranges)" if cfg.log_ranges else "",
              "driving on through collisions and off-road" if cfg.drive_through else "",
+             f"acceleration capped by the {cfg.safety} safety bound" if cfg.safety else "",
              ", ".join(f"{k} {v}" for k, v in (cfg.train_overrides or {}).items())]
     return "".join(f", {w}" for w in words if w)
 
@@ -261,16 +266,19 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     core = ngsim_config("wgail-gp", clean_path, pool, seed, cfg.train_steps, cfg.num_envs,
                         cfg.train_horizon or cfg.horizon,
                         cfg.background, overrides=overrides, init_policy=start_path, agents=cfg.train_agents,
-                        drive_through=cfg.drive_through, log_ranges=cfg.log_ranges)
+                        drive_through=cfg.drive_through, log_ranges=cfg.log_ranges, safety=cfg.safety)
     trainer = train(core, out / "train", experts, force=True,
                     log=lambda line: log("    " + line))
     _stage(log, 6, n, f"evaluate on {len(test_ids)} held-out vehicles, {cfg.rollouts} rollouts each", t0)
-    policies = {"wgail-gp": (trainer.ckpt_path, load_env_policy(trainer.ckpt_path)),
-                "bc": (bc_path, load_env_policy(bc_path))}
+    # name: (checkpoint, policy, safety bound)
+    policies = {"wgail-gp": (trainer.ckpt_path, load_env_policy(trainer.ckpt_path), cfg.safety),
+                "bc": (bc_path, load_env_policy(bc_path), None)}
+    if cfg.safety:
+        policies[f"bc-{cfg.safety}"] = (bc_path, policies["bc"][1], cfg.safety)
 
     def learned(deterministic: bool) -> list[Model]:
         return [Model(name, "policy", PolicyActor(path, deterministic, policy), deterministic=deterministic,
-                      source=str(path)) for name, (path, policy) in policies.items()]
+                      source=str(path), safety=safety) for name, (path, policy, safety) in policies.items()]
 
     cv = Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline")
     models = learned(False) + [cv, Model("sumo", "sumo", source="SUMO Krauss car following + LC2013 lane changing")]
@@ -290,8 +298,9 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
             f"{cfg.multi_agent_duration_s:g} s (eval-multi/)")
         mcfg = MultiEvalConfig(str(clean_path), cfg.multi_agent_windows, cfg.multi_agent_duration_s, seed,
                                cfg.background)
-        table_multi = evaluate_multi(clean_path, [MultiModel(name, "policy", str(path)) for name, (path, _)
-                                                  in policies.items()] + [MultiModel("sumo", "sumo")],
+        table_multi = evaluate_multi(clean_path, [MultiModel(name, "policy", str(path), safety=safety)
+                                                  for name, (path, _, safety) in policies.items()]
+                                     + [MultiModel("sumo", "sumo")],
                                      mcfg, out / "eval-multi", force=True, progress=progress,
                                      log=lambda line: log("    " + line))
     _stage(log, 7, n, "report", t0)
