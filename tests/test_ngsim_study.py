@@ -86,11 +86,16 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
                       policy_hidden=(32,), train_steps=300, steps_per_iteration=300, num_envs=1,
                       multi_agent_windows=0, mean_action_table=False, write_fcd=False, train_agents=5,
                       reward_penalties=RAIL_PENALTIES["strong"], checkpoint_every=10, log_ranges=True,
-                      drive_through=True, train_horizon=60, train_overrides={"gamma": 0.99})
+                      drive_through=True, train_horizon=60, train_overrides={"gamma": 0.99}, safety="gipps")
     paths = run_study(tmp_path, seed=1, config=cfg, progress=False, log=lambda _line: None)
     config = json.loads((tmp_path / "train" / "config.json").read_text())
     assert config["env_id"].endswith("NgsimI80Parallel-v0") and config["env_kwargs"]["agents"] == 5
     assert config["env_kwargs"]["horizon"] == 60 and config["env_kwargs"]["terminate_on_flags"] is False
+    assert config["env_kwargs"]["safety"] == "gipps"
+    # WGAIL-GP evaluated under the bound it trained with; BC both without it (the targets' baseline) and with it
+    models = json.loads((tmp_path / "eval" / "config.json").read_text())["models"]
+    assert {n: m["safety"] for n, m in models.items() if m["driver"] == "policy"} == {
+        "wgail-gp": "gipps", "bc": None, "bc-gipps": "gipps", "constant-velocity": None}
     assert config["gamma"] == 0.99 and config["log_inputs"] == list(log_range_inputs())
     assert load_checkpoint(tmp_path / "bc-log-ranges.pt")["policy_spec"]["log_inputs"] == list(log_range_inputs())
     assert "log_inputs" not in load_checkpoint(tmp_path / "bc.pt")["policy_spec"]  # the baseline: plain ranges
@@ -101,4 +106,4 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
     report = paths["report"].read_text()
     assert "agent steps (5 agents per window, PS-GAIL)" in report and "## The driver targets" in report
     assert ("windows of 60 steps, log beam ranges (from a BC fitted so; the BC row keeps plain ranges), driving on "
-            "through collisions and off-road, gamma 0.99") in report
+            "through collisions and off-road, acceleration capped by the gipps safety bound, gamma 0.99") in report

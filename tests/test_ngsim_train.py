@@ -169,3 +169,23 @@ def test_log_ranges_reach_bc_the_policy_and_the_critic_and_a_mismatched_bc_start
         with pytest.raises(ConfigError, match="log of observation entries .* --log-ranges"):
             train(bad, tmp_path / f"bad-{flag}", tmp / "experts.npz", log=lambda s: None)
         assert not (tmp_path / f"bad-{flag}").exists()
+
+
+def test_a_run_with_the_safety_bound_records_it_and_its_envs_apply_it(setup, tmp_path):
+    from ngsim_gail.envs.safety import GippsBound
+    from ngsim_gail.ngsim.baselines import trained_safety
+
+    path, ids, tmp = setup
+    small = {"steps_per_iteration": 100, "policy_hidden": [32, 32], "value_hidden": [32, 32],
+             "discriminator_hidden": [32, 32], "disc_steps": 2, "policy_warmup_iterations": 0}
+    cfg = ngsim_config("wgail-gp", path, ids, steps=100, num_envs=1, horizon=50, overrides=small,
+                       init_policy=tmp / "bc.pt", safety="gipps")
+    assert cfg.env_kwargs["safety"] == "gipps"
+    assert "safety" not in ngsim_config("wgail-gp", path, ids, steps=100).env_kwargs  # older configs unchanged
+    env = make_env_fn(cfg.env_id, cfg.env_kwargs)()
+    assert isinstance(env.unwrapped.safety, GippsBound)
+    env.close()
+    trainer = train(cfg, tmp_path / "run", tmp / "experts.npz", log=lambda s: None)
+    assert trained_safety(trainer.ckpt_path) == "gipps" and trained_safety(tmp / "bc.pt") is None
+    with pytest.raises(NgsimInputError, match="--safety must be one of"):
+        ngsim_config("wgail-gp", path, ids, safety="idm")
