@@ -49,9 +49,17 @@ def test_policy_checkpoint_rollout(traffic, traffic_parquet, tmp_path):
     out = tmp_path / "policy.parquet"
     assert run("--trajectories", traffic_parquet, "--random", "--driver", ckpt, "--fcd-output", out,
                "--seed", 2, "--horizon", 20) == 0
-    summary = json.loads((tmp_path / "policy.parquet.rollout.json").read_text())["summary"]
+    record = json.loads((tmp_path / "policy.parquet.rollout.json").read_text())
     ego = read_fcd(out).query("vehicle_id == 'ego'")
-    assert len(ego) == summary["steps"] + 1
+    assert len(ego) == record["summary"]["steps"] + 1 and record["config"]["safety"] is None
+    # a checkpoint trained with the safety bound drives with it, unless --safety none
+    bounded = save_checkpoint(tmp_path / "bounded.pt", {"config": {"env_kwargs": {"safety": "gipps"}},
+                                                        "policy_spec": policy.spec(), "policy": policy.state_dict()})
+    for option, expected in (((), "gipps"), (("--safety", "none"), None)):
+        out = tmp_path / f"bounded-{expected}.xml"
+        assert run("--trajectories", traffic_parquet, "--random", "--driver", bounded, "--fcd-output", out,
+                   "--seed", 2, "--horizon", 20, *option) == 0
+        assert json.loads(out.with_name(out.name + ".rollout.json").read_text())["config"]["safety"] == expected
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -57,17 +57,18 @@ class RolloutRunner:
     a segmentation fault in SUMO ends the worker, not the command."""
 
     def __init__(self, trajectories: str, horizon: int, driver: str, background: str, fcd_output: str,
-                 deterministic: bool, *env_args):
+                 deterministic: bool, safety: str | None, *env_args):
         env_driver = driver if driver in ("expert", "sumo") else "policy"
-        self.env = self._make_env(trajectories, horizon, env_driver, background, fcd_output, *env_args)
+        self.env = self._make_env(trajectories, horizon, env_driver, background, fcd_output, safety, *env_args)
         try:
             self.policy = None if env_driver != "policy" else load_policy_driver(driver, self.env, deterministic)
         except BaseException:
             self.env.close()
             raise
 
-    def _make_env(self, trajectories, horizon, driver, background, fcd_output):
-        return NgsimI80Env(trajectories, horizon=horizon, driver=driver, background=background, fcd_output=fcd_output)
+    def _make_env(self, trajectories, horizon, driver, background, fcd_output, safety):
+        return NgsimI80Env(trajectories, horizon=horizon, driver=driver, background=background, fcd_output=fcd_output,
+                           safety=safety)
 
     def __call__(self, seed: int, ego_id: int | None, t_start_s: float | None) -> dict:
         return drive_episode(self.env, self.policy, seed, ego_id=ego_id, t_start_s=t_start_s)
@@ -79,12 +80,24 @@ class RolloutRunner:
 class ParallelRolloutRunner(RolloutRunner):
     """:class:`RolloutRunner` for one window of the multi-agent env (``--agents``; its extra argument)."""
 
-    def _make_env(self, trajectories, horizon, driver, background, fcd_output, agents):
+    def _make_env(self, trajectories, horizon, driver, background, fcd_output, safety, agents):
         return NgsimI80ParallelEnv(trajectories, agents=agents, horizon=horizon, driver=driver,
-                                   background=background, fcd_output=fcd_output)
+                                   background=background, fcd_output=fcd_output, safety=safety)
 
     def __call__(self, seed: int, ego_id: int | None, t_start_s: float | None) -> dict:
         return drive_parallel_episode(self.env, self.policy, seed, t_start_s=t_start_s)
+
+
+def _safety_of(driver: str, option: str | None) -> str | None:
+    """The safety bound of the rollout: none for the recording and SUMO's models; for a checkpoint the one
+    it was trained with, unless ``--safety`` names one (``none``: without)."""
+    if driver in ("expert", "sumo"):
+        return None
+    if option is not None:
+        return None if option == "none" else option
+    from ngsim_gail.ngsim.baselines import trained_safety
+
+    return trained_safety(driver)
 
 
 def _cmd_rollout(args: argparse.Namespace) -> int:
@@ -100,10 +113,11 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     # the env writes the FCD here; it becomes the output only once the episode has succeeded
     partial = fcd.with_name(f".{fcd.stem}.rollout-{os.getpid()}{fcd.suffix}")
     summary = None
+    safety = _safety_of(args.driver, args.safety)
     try:
         runner, extra = (RolloutRunner, ()) if args.agents is None else (ParallelRolloutRunner, (args.agents,))
         with Worker(runner, str(args.trajectories), args.horizon, args.driver, args.background,
-                    str(partial), not args.stochastic, *extra) as worker:
+                    str(partial), not args.stochastic, safety, *extra) as worker:
             summary, deaths = run_retried(worker, args.seed, None if args.random else args.ego, args.t_start,
                                           what=f"the rollout of {args.trajectories}",
                                           after_death=lambda died: remove_partial_fcd(partial.parent, died.pid))
@@ -116,6 +130,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     os.replace(partial, fcd)
     config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
               if k not in ("func", "command_prog")}
+    config["safety"] = safety  # as resolved: a checkpoint's own bound when --safety was not given
     write_json(record, {"config": config, "summary": summary, "fcd_output": str(fcd)})
     if args.agents is None:
         print(f"rollout: ego {summary['ego_id']} from t={summary['t0_s']:.1f} s, {summary['steps']} steps, "
@@ -148,5 +163,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=positive_int, default=100, help="steps of 0.1 s (default 100)")
     p.add_argument("--background", choices=("replay", "reactive"), default="replay")
     p.add_argument("--stochastic", action="store_true", help="sample the policy instead of its mean")
+    p.add_argument("--safety", choices=("none", "gipps"),
+                   help="the safety bound on a checkpoint's acceleration (default: the one it was trained with)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_rollout)
