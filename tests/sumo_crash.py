@@ -52,7 +52,7 @@ class CrashingRolloutRunner:
 
     crash_ego = 242
 
-    def __init__(self, trajectories, horizon, driver, background, fcd_output, deterministic):
+    def __init__(self, trajectories, horizon, driver, background, fcd_output, deterministic, safety=None):
         from ngsim_gail.envs.env import NgsimI80Env
         self.env = NgsimI80Env(trajectories, horizon=horizon, driver=SegfaultingDriver(self.crash_ego, "expert"),
                                background=background, fcd_output=fcd_output)
