@@ -53,7 +53,7 @@ bound): the winner of the ablations in docs/ngsim.md ("Why the drivers collide",
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 9 minutes on this shared two-core machine, 17-21 when the host is slow
+    """The embedded default: about 9 minutes on a free two-core machine, 17-23 when the host is shared or slow
     (docs/ngsim.md)."""
 
     seed: int = 0
