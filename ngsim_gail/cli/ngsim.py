@@ -98,7 +98,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _policy_models(specs: list[str], deterministic: bool, safety: str | None):
     """The checkpoints' models; ``safety``: ``None`` (each with the safety bound it was trained with),
     ``"none"`` or a bound's name (every one with it)."""
-    from ngsim_gail.ngsim.baselines import PolicyActor, load_env_policy, trained_safety
+    from ngsim_gail.ngsim.baselines import PolicyActor, load_env_policy, model_safety
     from ngsim_gail.ngsim.rollouts import Model
 
     models = []
@@ -107,8 +107,8 @@ def _policy_models(specs: list[str], deterministic: bool, safety: str | None):
         if not sep:
             name, path = "policy", spec
         actor = PolicyActor(path, deterministic, load_env_policy(path))  # checked here: bad input is exit 2
-        bound = trained_safety(path) if safety is None else (None if safety == "none" else safety)
-        models.append(Model(name, "policy", actor, deterministic=deterministic, source=path, safety=bound))
+        models.append(Model(name, "policy", actor, deterministic=deterministic, source=path,
+                            safety=model_safety(path, safety)))
     return models
 
 

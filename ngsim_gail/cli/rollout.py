@@ -27,6 +27,7 @@ from ngsim_gail.core.checkpoint import CheckpointError
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.episode import Driver, drive_episode, drive_parallel_episode
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
+from ngsim_gail.envs.safety import SAFETY_BOUNDS
 
 
 def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: bool = True) -> Driver:
@@ -93,11 +94,9 @@ def _safety_of(driver: str, option: str | None) -> str | None:
     it was trained with, unless ``--safety`` names one (``none``: without)."""
     if driver in ("expert", "sumo"):
         return None
-    if option is not None:
-        return None if option == "none" else option
-    from ngsim_gail.ngsim.baselines import trained_safety
+    from ngsim_gail.ngsim.baselines import model_safety
 
-    return trained_safety(driver)
+    return model_safety(driver, option)
 
 
 def _cmd_rollout(args: argparse.Namespace) -> int:
@@ -163,7 +162,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=positive_int, default=100, help="steps of 0.1 s (default 100)")
     p.add_argument("--background", choices=("replay", "reactive"), default="replay")
     p.add_argument("--stochastic", action="store_true", help="sample the policy instead of its mean")
-    p.add_argument("--safety", choices=("none", "gipps"),
+    p.add_argument("--safety", choices=("none", *SAFETY_BOUNDS),
                    help="the safety bound on a checkpoint's acceleration (default: the one it was trained with)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_rollout)

@@ -157,6 +157,14 @@ def trained_safety(path: str | Path) -> str | None:
     return load_checkpoint(path).get("config", {}).get("env_kwargs", {}).get("safety")
 
 
+def model_safety(path: str | Path, option: str | None) -> str | None:
+    """The safety bound a policy checkpoint's model drives with: the one it was trained with
+    (:func:`trained_safety`) when ``option`` is None, else the one ``option`` names (``"none"``: without)."""
+    if option is None:
+        return trained_safety(path)
+    return None if option == "none" else option
+
+
 def load_env_policy(path: str | Path, n_beams: int = 20) -> Policy:
     """A policy checkpoint (GAIL / WGAIL / WGAIL-GP / BC) checked against this env family, its
     features and its actions; :class:`NgsimInputError` names what differs."""
