@@ -1,5 +1,7 @@
-"""The envs' safety bound on the acceleration (Gipps' safe speed): what it lets through, what it caps,
-and that a driven vehicle that would run into its leader without it stops behind it with it."""
+"""The envs' safety bounds: Gipps' safe speed on the acceleration (what it lets through, what it caps, and
+that a driven vehicle that would run into its leader without it stops behind it with it), and the road
+bound (``gipps-road``): the end of the acceleration lane as a standing leader and the same rule sideways
+at the road's edges."""
 
 from __future__ import annotations
 
@@ -9,8 +11,9 @@ from env_fixtures import LANE
 from test_env_penalties import _run
 
 from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
-from ngsim_gail.envs.safety import GippsBound, make_safety
+from ngsim_gail.envs.safety import BoundInputs, GippsBound, RoadBound, make_safety
 from ngsim_gail.envs.scenes import straight_scene
 
 
@@ -78,3 +81,103 @@ def test_without_a_leader_the_bound_changes_nothing(which):
     plain, bounded = (_run(_envs(frame, 30, s)[which], actions) for s in (None, "gipps"))
     assert [i["ego_x_m"] for i in plain] == [i["ego_x_m"] for i in bounded]
     assert not any(i["safety_limited"] for i in bounded)
+
+
+def test_the_lane_map_knows_where_the_road_ends_sideways_and_where_the_acceleration_lane_ends():
+    lanes = lane_map()
+    seg = {name: int(np.flatnonzero(lanes.lane_names == name)[0])
+           for name in ("i80_up_5", "i80_up_0", "i80_merge_1", "i80_merge_0", "i80_main_3")}
+    width = 3.66
+    # lane 1 (i80_up_5) is the leftmost lane; lane 6 beside the ramp (i80_up_0) has the gore on its right
+    assert lanes.road_left_m[seg["i80_up_5"]] == 0.0
+    assert lanes.road_right_m[seg["i80_up_5"]] == pytest.approx(5 * width, abs=0.15)
+    assert lanes.road_right_m[seg["i80_up_0"]] == 0.0
+    # past the join, lane 6 has the acceleration lane (7) on its right; lane 7 ends 53.6 m on, without a continuation
+    assert lanes.road_right_m[seg["i80_merge_1"]] == pytest.approx(width, abs=0.15)
+    assert lanes.road_right_m[seg["i80_merge_0"]] == 0.0
+    assert lanes.lane_end_m[seg["i80_merge_0"]] == pytest.approx(53.6, abs=0.1)
+    assert np.isinf(lanes.lane_end_m[seg["i80_main_3"]]) and np.isinf(lanes.lane_end_m[seg["i80_merge_1"]])
+    ramp = np.flatnonzero(lanes.lane_names == "powell_ramp_0")
+    assert np.all(np.isfinite(lanes.lane_end_m[ramp])) and np.all(np.diff(lanes.lane_end_m[ramp]) < 0)
+    # a point 10 m into lane 7 (its centre line at y = -6.5 lane widths) has 43.6 m of lane ahead
+    start = lanes.ax[seg["i80_merge_0"]]
+    left, right, ahead = lanes.road_room([start + 10.0], [-6.5 * width], [seg["i80_merge_0"]])
+    assert ahead[0] == pytest.approx(43.6, abs=0.2) and right[0] == pytest.approx(width / 2, abs=0.05)
+    assert left[0] == pytest.approx(6.5 * width, abs=0.3)
+
+
+def _inputs(**kw):
+    base = BoundInputs.empty(1)
+    base.speed_mps[:], base.width_m[:] = 20.0, 1.8
+    for k, v in kw.items():
+        getattr(base, k)[:] = v
+    return base
+
+
+LOW, HIGH = [-5.0, -0.5], [5.0, 0.5]
+
+
+def test_the_road_bound_caps_the_yaw_rate_only_near_an_edge_and_towards_it():
+    bound = RoadBound()
+    act = np.array([[0.0, 0.1]])                                   # turning left at 0.1 rad/s
+    free, limited = bound.apply(act, _inputs(road_left_m=5.0, road_right_m=5.0), LOW, HIGH)
+    assert not limited[0] and free.tolist() == act.tolist()
+    # 0.2 m of room beside the body on the left, heading 0.05 rad to the left: the safe heading is
+    # w (-tau + sqrt(tau^2 + 2 d / (v w))) and the yaw rate is capped to reach it in one step
+    near = _inputs(road_left_m=0.9 + 0.2, road_right_m=8.0, relative_heading_rad=0.05)
+    capped, limited = bound.apply(act, near, LOW, HIGH)
+    psi_safe = 0.25 * (-0.1 + np.sqrt(0.01 + 2 * 0.2 / (20.0 * 0.25)))
+    assert limited[0] and capped[0, 1] == pytest.approx((psi_safe - 0.05) / 0.1)
+    # turning right (away from that edge) passes; beyond the edge the heading may not turn further out
+    away, limited = bound.apply(np.array([[0.0, -0.1]]), near, LOW, HIGH)
+    assert not limited[0] and away[0, 1] == -0.1
+    out, limited = bound.apply(np.array([[0.0, 0.0]]), _inputs(road_right_m=0.5, relative_heading_rad=-0.02),
+                               LOW, HIGH)
+    assert limited[0] and out[0, 1] == pytest.approx(0.2)          # back to parallel, 0.02 rad in 0.1 s
+    # the plain Gipps bound never touches the yaw rate
+    plain, limited = GippsBound().apply(act, near, LOW, HIGH)
+    assert not limited[0] and plain.tolist() == act.tolist()
+
+
+def test_the_road_bound_treats_the_end_of_the_lane_as_a_standing_leader():
+    bound = RoadBound()
+    act = np.array([[3.0, 0.0]])
+    capped, limited = bound.apply(act, _inputs(lane_end_m=55.0), LOW, HIGH)   # at 20 m/s: v_safe 20.2 m/s
+    v_safe = bound.safe_speed([55.0], [0.0])[0]
+    assert limited[0] and capped[0, 0] == pytest.approx((v_safe - 20.0) / 0.1) and 0 < capped[0, 0] < 3.0
+    late, _ = bound.apply(act, _inputs(lane_end_m=30.0), LOW, HIGH)
+    assert late[0, 0] == -5.0                                      # never below the action bound
+    far, limited = bound.apply(act, _inputs(lane_end_m=300.0), LOW, HIGH)
+    assert not limited[0] and far[0, 0] == 3.0
+
+
+def test_bad_road_bound_parameters_are_refused_and_the_name_makes_one():
+    with pytest.raises(ValueError, match="turn_back_radps"):
+        RoadBound(turn_back_radps=0.0)
+    assert isinstance(make_safety("gipps-road"), RoadBound)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_vehicle_steering_off_the_left_edge_stays_on_the_road_with_the_road_bound(which):
+    frame = straight_scene([{"id": 1, "x_m": 40.0, "y_m": LANE[1], "speed_mps": 20.0}], 60)
+    actions = [(0.0, 0.05)] * 50                                   # a slow, steady turn to the left
+    free = _run(_envs(frame, 50, None)[which], actions)
+    assert free[-1]["offroad"]
+    bounded = _run(_envs(frame, 50, "gipps-road")[which], actions)
+    assert len(bounded) == 50 and not any(i["offroad"] for i in bounded)
+    assert any(i["safety_limited"] for i in bounded) and not bounded[0]["safety_limited"]
+    # the centre stays about half the body's width (0.9 m) inside the left edge at y = 0
+    centre_y = [i["ego_y_m"] - 2.3 * np.sin(i["ego_heading_rad"]) for i in bounded]
+    assert max(centre_y) < -0.8 and bounded[-1]["ego_heading_rad"] < 0.01
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_vehicle_that_does_not_merge_stops_at_the_end_of_the_acceleration_lane_with_the_road_bound(which):
+    frame = straight_scene([{"id": 1, "x_m": 190.0, "y_m": LANE[7], "speed_mps": 15.0}], 110)
+    actions = [(0.0, 0.0)] * 100                                   # keeps its lane and speed
+    free = _run(_envs(frame, 100, None)[which], actions)
+    assert free[-1]["offroad"] and len(free) < 100                 # it drives off the lane's end
+    bounded = _run(_envs(frame, 100, "gipps-road")[which], actions)
+    assert len(bounded) == 100 and not any(i["offroad"] for i in bounded)
+    assert bounded[-1]["ego_speed_mps"] < 0.5 and bounded[-1]["ego_x_m"] < 234.6
+    assert GippsBound().safe_speed([np.inf], [np.nan])[0] == np.inf  # "gipps" alone has no lane end

@@ -106,4 +106,4 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
     report = paths["report"].read_text()
     assert "agent steps (5 agents per window, PS-GAIL)" in report and "## The driver targets" in report
     assert ("windows of 60 steps, log beam ranges (from a BC fitted so; the BC row keeps plain ranges), driving on "
-            "through collisions and off-road, acceleration capped by the gipps safety bound, gamma 0.99") in report
+            "through collisions and off-road, actions bounded by the gipps safety bound, gamma 0.99") in report

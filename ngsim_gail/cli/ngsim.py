@@ -247,8 +247,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="collisions, off-road and reversing do not end a training episode: the vehicle drives "
                         "on (as the evaluations drive) and the --rail penalties count every step in them")
     p.add_argument("--safety", choices=tuple(SAFETY_BOUNDS),
-                   help="cap the acceleration by a safety bound (gipps: Gipps' safe speed behind the leader) in "
-                        "training; the evaluations then apply it to this model too")
+                   help="bound the actions by a safety rule in training (gipps: the acceleration by Gipps' safe "
+                        "speed behind the leader; gipps-road: also the end of an acceleration lane and the "
+                        "road's edges); the evaluations then apply it to this model too")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")
     p.add_argument("--resume", action="store_true")
@@ -262,7 +263,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--deterministic", action="store_true", help="mean actions instead of sampling")
     p.add_argument("--no-fcd", action="store_true", help="do not write FCD files")
     p.add_argument("--safety", choices=("none", *SAFETY_BOUNDS),
-                   help="the safety bound on the acceleration of every checkpoint's model, BC's included "
+                   help="the safety bound on the actions of every checkpoint's model, BC's included "
                         "(default: each as it was trained; BC without)")
     p.add_argument("--workers", type=positive_int, default=1,
                    help="SUMO processes at once, the models split between them; the figures do not change "
@@ -298,7 +299,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--num-envs", type=positive_int, help="parallel SUMO processes for training (default 2)")
     p.add_argument("--policy", choices=("mlp", "gru"), help="policy of BC and WGAIL-GP (default mlp)")
     p.add_argument("--safety", choices=tuple(SAFETY_BOUNDS),
-                   help="WGAIL-GP trains and is evaluated with this safety bound on its acceleration; the "
+                   help="WGAIL-GP trains and is evaluated with this safety bound on its actions; the "
                         "tables add BC under it (default none)")
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

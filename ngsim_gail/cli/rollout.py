@@ -163,6 +163,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--background", choices=("replay", "reactive"), default="replay")
     p.add_argument("--stochastic", action="store_true", help="sample the policy instead of its mean")
     p.add_argument("--safety", choices=("none", *SAFETY_BOUNDS),
-                   help="the safety bound on a checkpoint's acceleration (default: the one it was trained with)")
+                   help="the safety bound on a checkpoint's actions (default: the one it was trained with)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.set_defaults(func=_cmd_rollout)

@@ -44,6 +44,7 @@ from .drivers import EGO, Driver, EgoState, make_driver
 from .features import FEATURE_NAMES, feature_names
 from .observation import Rectangles, brake_penalties, observe
 from .replay import SimulationError, add_routes
+from .safety import BoundInputs
 from .scene import Scene, check_egos, make_scene
 from .setup import I80Setup
 
@@ -98,8 +99,10 @@ class NgsimI80Env(I80Setup, gym.Env):
     safety:
         ``None`` (default: the action is applied as it is), ``"gipps"`` or a
         :class:`~ngsim_gail.envs.safety.GippsBound`: the acceleration is capped by Gipps' safe speed
-        behind the leader of the previous step (:mod:`~ngsim_gail.envs.safety`);
-        ``info["safety_limited"]`` says when the cap acted, ``info["ego_action"]`` is the action applied.
+        behind the leader of the previous step; ``"gipps-road"`` or a
+        :class:`~ngsim_gail.envs.safety.RoadBound`: also by the end of an acceleration lane, and
+        the yaw rate by the road's edges (:mod:`~ngsim_gail.envs.safety`);
+        ``info["safety_limited"]`` says when a cap acted, ``info["ego_action"]`` is the action applied.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / FRAME_S))}
@@ -165,9 +168,8 @@ class NgsimI80Env(I80Setup, gym.Env):
         act = self._checked_action(action, scene.time_of(self._k))
         limited = False
         if self.safety is not None:
-            gap, leader_speed = self._leader
-            accel, limited = self.safety.limit(act[0], self.ego.speed, gap, leader_speed, self._action_bounds[0][0])
-            act, limited = np.array([float(accel), act[1]]), bool(limited)
+            bounded, limits = self.safety.apply(act[None, :], self._bound_inputs, *self._action_bounds)
+            act, limited = bounded[0], bool(limits[0])
         self._ready = False  # until this step has fully succeeded
         self.ego = self.driver.next_pose(self.ego, scene, k, act)
         self._k = k
@@ -217,7 +219,7 @@ class NgsimI80Env(I80Setup, gym.Env):
                        [scene.ego_width], Rectangles(*bg[:7]), None, [gone], self.beam_rel, self.max_range_m,
                        self.feature_index, self._segment)
         obs = seen.obs[0]
-        self._leader = (float(seen.leader_gap_m[0]), float(seen.leader_speed_mps[0]))
+        self._bound_inputs = BoundInputs.of(seen, [ego.speed], [scene.ego_width])
         self._beams = (seen.origins[0], seen.ranges[0])
         lead = int(seen.leader[0])
         rec_x, rec_y = float(scene.ego_x[k]), float(scene.ego_y[k])

@@ -76,6 +76,73 @@ class LaneMap:
         self._segments = list(zip(ax, ay, self.ux.tolist(), self.uy.tolist(), self.seg_len.tolist(),
                                   self.half_width.tolist(), self.angle.tolist(), self.lane_id.tolist()))
         self._last = 0
+        self.road_left_m, self.road_right_m = self._road_beyond_markings()
+        self.lane_end_m = self._lane_ends(network, names)
+
+    def _road_beyond_markings(self, step_m: float = 0.1, reach_m: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+        """How far the road goes on beyond each segment's left and right lane markings (m; 0 for an
+        outermost lane), probed outwards from the segment's midpoint in steps of ``step_m`` up to
+        ``reach_m``: the width of the lanes beside it up to the first point off the road (a gore
+        between a ramp and the mainline ends the road as the road's outer edge does)."""
+        mid_x = self.ax + 0.5 * self.seg_len * self.ux
+        mid_y = self.ay + 0.5 * self.seg_len * self.uy
+        steps = np.arange(0.5 * step_m, reach_m, step_m)
+        out = []
+        for side in (1.0, -1.0):  # left, then right; the left normal is (-uy, ux)
+            lateral = side * (self.half_width[:, None] + steps[None, :])
+            px = mid_x[:, None] - lateral * self.uy[:, None]
+            py = mid_y[:, None] + lateral * self.ux[:, None]
+            off = (self.distance_outside(px.ravel(), py.ravel()) > 1e-9).reshape(px.shape)
+            first_off = np.where(off.any(axis=1), off.argmax(axis=1), steps.size)
+            out.append(np.maximum(steps[first_off.clip(max=steps.size - 1)] - 0.5 * step_m, 0.0)
+                       * (first_off < steps.size) + reach_m * (first_off >= steps.size))
+        return out[0], out[1]
+
+    def _lane_ends(self, network, names: list[str]) -> np.ndarray:
+        """For each segment, the distance (m) from its start along its lane, and the lanes it
+        continues into, to where that lane ends without a continuation (an acceleration lane's end);
+        ``inf`` where every lane ahead leads on to the network's exit."""
+        lanes = {lane.getID(): lane for edge in network.getEdges(withInternal=True) for lane in edge.getLanes()}
+        after: dict[str, float] = {}  # lane id -> distance from its end to the dead end ahead
+
+        def beyond(lane_id: str) -> float:
+            if lane_id not in after:
+                after[lane_id] = np.inf  # a cycle, were there one, counts as leading on
+                lane = lanes[lane_id]
+                nexts = []
+                for c in lane.getOutgoing():
+                    via, to = c.getViaLaneID(), c.getToLane()
+                    via_len = lanes[via].getLength() if via in lanes else 0.0
+                    nexts.append(via_len + to.getLength() + beyond(to.getID()))
+                if not nexts and lane.getEdge().getFunction() == "internal":
+                    after[lane_id] = np.inf
+                elif not nexts:   # a dead end, unless its road leaves the network here
+                    after[lane_id] = np.inf if not lane.getEdge().getToNode().getOutgoing() else 0.0
+                else:
+                    after[lane_id] = max(nexts)
+            return after[lane_id]
+
+        names_arr = np.asarray(names)
+        ends = np.empty(len(names))
+        for lane_id in dict.fromkeys(names):
+            segs = np.flatnonzero(names_arr == lane_id)            # in the order of the lane's shape
+            to_end = np.cumsum(self.seg_len[segs][::-1])[::-1]     # from each segment's start to the lane's end
+            ends[segs] = to_end + beyond(lane_id)
+        return ends
+
+    def road_room(self, x_m, y_m, segments) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(left_m, right_m, ahead_m)`` for points (the vehicles' centres, m) on the given
+        segments: the lateral distances to the road's left and right edges (the point's lane
+        markings plus :attr:`road_left_m` / :attr:`road_right_m`; negative beyond the edge) and the
+        distance along the lane to where it ends without a continuation (``inf`` where it leads on to
+        the network's exit)."""
+        seg = np.asarray(segments, dtype=np.int64)
+        rx, ry = np.asarray(x_m, dtype=float) - self.ax[seg], np.asarray(y_m, dtype=float) - self.ay[seg]
+        along = rx * self.ux[seg] + ry * self.uy[seg]
+        lateral = ry * self.ux[seg] - rx * self.uy[seg]
+        hw = self.half_width[seg]
+        return (hw - lateral + self.road_left_m[seg], hw + lateral + self.road_right_m[seg],
+                self.lane_end_m[seg] - along)
 
     def locate_point(self, x_m: float, y_m: float) -> tuple[float, float, float, float, int, bool]:
         """:meth:`locate` for one point, as ``(offset_m, left_m, right_m, lane_angle_rad,

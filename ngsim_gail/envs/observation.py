@@ -94,6 +94,16 @@ class Observed:
     """In [0, 1]: 0 without a leader, while the gap opens, or while the time to collision with the
     leader (gap over closing speed) is at least :data:`TTC_SAFE_S`; ramping, linear in inverse TTC,
     to 1 at :data:`TTC_CRITICAL_S` or less (:func:`ttc_risk`)."""
+    road_left_m: np.ndarray
+    """Lateral distance from the centre to the road's left edge (m; negative beyond it): the lane's
+    left marking plus the lanes beside it (:meth:`~ngsim_gail.envs.lanes.LaneMap.road_room`)."""
+    road_right_m: np.ndarray
+    """The same to the road's right edge (m)."""
+    lane_end_m: np.ndarray
+    """From the front bumper along the lane to where the lane ends without a continuation (m; an
+    acceleration lane's end; ``inf`` where the lane leads on to the network's exit)."""
+    relative_heading_rad: np.ndarray
+    """Heading relative to the lane (rad, in (-pi, pi], positive to the left)."""
     headway_risk: np.ndarray
     """In [0, 1]: 0 without a leader or while the time headway (gap over speed, the speed at least
     :data:`HEADWAY_MIN_SPEED_MPS`) is at least :data:`HEADWAY_SAFE_S`; ramping, linear in the
@@ -140,8 +150,10 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["beam_range_rate"]] = rates
     smooth = _offroad_ramp(lanes, ecx, ecy, heading, length, width, rel, left, right, offroad)
     leader_speed = _leader_speeds(leader, heading, others)
+    road_left, road_right, ahead = lanes.road_room(ecx, ecy, last_segments)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
-                    ranges, ttc_risk(gap, leader_speed, speed), headway_risk(gap, leader, speed))
+                    ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right,
+                    ahead - 0.5 * length * np.cos(rel), rel, headway_risk(gap, leader, speed))
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:

@@ -53,6 +53,7 @@ from .drivers import make_strategy
 from .multiscene import MultiScene, check_agents_spec, choose_agents, make_multi_scene, window_candidates
 from .observation import Rectangles, brake_penalties, observe
 from .replay import AGENT_TYPE, SimulationError, add_routes
+from .safety import BoundInputs
 from .scene import SceneError
 from .setup import I80Setup
 
@@ -248,7 +249,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         self._status = np.full(n, PENDING)
         self._pose = np.full((4, n), np.nan)         # x, y, heading, speed (front bumper, m, rad, m/s)
         self._action = np.zeros((n, 2))
-        self._gap, self._leader_speed = np.full(n, np.inf), np.full(n, np.nan)  # of the last step (m, m/s)
+        self._bound_inputs = BoundInputs.empty(n)   # what the safety bound sees: the last step's observation
         self._limited = np.zeros(n, dtype=bool)  # the safety bound acted in the last step
         self._segment = np.zeros(n, dtype=np.int64)
         order = np.argsort(scene.agents.entry, kind="stable")
@@ -273,8 +274,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         live = np.flatnonzero(self._status == LIVE)
         acts = self._checked_actions(actions, live)
         if self.safety is not None:
-            acts[:, 0], self._limited[live] = self.safety.limit(acts[:, 0], self._pose[3, live], self._gap[live],
-                                                                self._leader_speed[live], self._action_bounds[0][0])
+            acts, self._limited[live] = self.safety.apply(acts, self._bound_inputs.take(live), *self._action_bounds)
         self._ready = False  # until this step has fully succeeded
         k = self._k + 1
         self._pose[:, live], self._action[live] = self.driver.next_poses(scene, live, k, self._pose[:, live], acts)
@@ -522,7 +522,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         seen = observe(self.lanes, p[0], p[1], p[2], p[3], a.length[idx], a.width[idx], others, own, gone,
                        self.beam_rel, self.max_range_m, self.feature_index, segments)
         self._segment[idx] = segments
-        self._gap[idx], self._leader_speed[idx] = seen.leader_gap_m, seen.leader_speed_mps
+        self._bound_inputs.put(idx, BoundInputs.of(seen, p[3], a.width[idx]))
         n_bg = len(bg.ids)
         obs, infos = {}, {}
         t = scene.time_of(k)

@@ -1,4 +1,4 @@
-"""A safety bound on the acceleration of policy-driven vehicles: the env's ``safety`` option.
+"""Safety bounds on the actions of policy-driven vehicles: the env's ``safety`` option.
 
 A driver model may be a learned policy alone, or a learned policy whose acceleration is capped by
 a car-following safety rule, as traffic simulators cap every driver model they run. The bound here
@@ -16,15 +16,75 @@ space's lower bound. The bound only acts when the gap is short for the speeds: i
 the recorded drivers' gaps the policy's action passes unchanged. It does nothing about the sides
 (a lane change into a vehicle) or about followers. The env reports each step's intervention in
 ``info["safety_limited"]``; the policy's own action is what the learner sees.
+
+``"gipps-road"`` (:class:`RoadBound`) adds the road to Gipps' bound, as SUMO keeps every model it
+runs on the road:
+
+* the end of an acceleration lane is a standing leader (``g`` the distance to the lane's end,
+  ``v_l = 0``), so a vehicle that has not merged stops at the end of its lane instead of driving
+  off it;
+* the same rule sideways keeps the body on the road: with ``d`` the lateral room between the body's
+  side and the road's edge, ``v`` the speed and ``w_b`` the yaw rate planned for turning back, the
+  heading relative to the lane may be at most ``psi_safe``, where ::
+
+    v psi tau + v psi^2 / (2 w_b)  <=  d
+    psi_safe = w_b (-tau + sqrt(tau^2 + 2 d / (v w_b)))
+
+  (one step of reaction, then a turn back at ``w_b``, small angles), and the yaw rate applied is
+  capped at ``(psi_safe - psi) / dt`` towards each edge, within the action space's bounds. Lane
+  changes between lanes are untouched: only the road's outer edges (and a gore between a ramp and
+  the mainline) bound the heading.
+
+The bounds read what the env observed at the previous step (:class:`BoundInputs`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from ngsim_gail.base.schema import FRAME_S
+
+
+@dataclass
+class BoundInputs:
+    """What the bounds see of N agents: the observation of the previous step (arrays of N, SI
+    units; :class:`~ngsim_gail.envs.observation.Observed` has the definitions)."""
+
+    speed_mps: np.ndarray
+    leader_gap_m: np.ndarray
+    """``inf`` without a leader."""
+    leader_speed_mps: np.ndarray
+    """NaN without a leader."""
+    lane_end_m: np.ndarray
+    """``inf`` where the lane leads on to the network's exit."""
+    road_left_m: np.ndarray
+    road_right_m: np.ndarray
+    relative_heading_rad: np.ndarray
+    width_m: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> BoundInputs:
+        """N agents not observed yet: no leader, no lane end, an open road."""
+        inf, zero = np.full(n, np.inf), np.zeros(n)
+        return cls(zero.copy(), inf.copy(), np.full(n, np.nan), inf.copy(), inf.copy(), inf.copy(), zero.copy(),
+                   zero.copy())
+
+    @classmethod
+    def of(cls, seen, speed_mps, width_m) -> BoundInputs:
+        """From an :class:`~ngsim_gail.envs.observation.Observed` and the agents' speeds and widths."""
+        return cls(np.asarray(speed_mps, dtype=float), seen.leader_gap_m, seen.leader_speed_mps, seen.lane_end_m,
+                   seen.road_left_m, seen.road_right_m, seen.relative_heading_rad, np.asarray(width_m, dtype=float))
+
+    def take(self, idx) -> BoundInputs:
+        """The inputs of agents ``idx``."""
+        return BoundInputs(*(getattr(self, f.name)[idx] for f in fields(self)))
+
+    def put(self, idx, other: BoundInputs) -> None:
+        """Store ``other``'s inputs as those of agents ``idx``."""
+        for f in fields(self):
+            getattr(self, f.name)[idx] = getattr(other, f.name)
 
 
 @dataclass(frozen=True)
@@ -74,8 +134,58 @@ class GippsBound:
         limited = accel > cap
         return np.where(limited, cap, accel), limited
 
+    def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
+        """``(actions, limited)``: actions (N, 2) ``(accel_mps2, turn_rate_radps)`` with the bound
+        applied, within the action space's ``low`` and ``high``; ``limited`` (N,): where it acted."""
+        out = np.array(actions, dtype=float, copy=True).reshape(-1, 2)
+        out[:, 0], limited = self.limit(out[:, 0], inputs.speed_mps, inputs.leader_gap_m, inputs.leader_speed_mps,
+                                        low[0], dt_s)
+        return out, limited
 
-SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound}
+
+@dataclass(frozen=True)
+class RoadBound(GippsBound):
+    """Gipps' bound, the end of an acceleration lane as a standing leader, and the same rule sideways
+    at the road's edges (module doc). turn_back_radps: the yaw rate planned for turning back from
+    an edge (w_b, rad/s, positive; half the action space's bound)."""
+
+    turn_back_radps: float = 0.25
+    name: str = "gipps-road"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not (np.isfinite(self.turn_back_radps) and self.turn_back_radps > 0):
+            raise ValueError("RoadBound.turn_back_radps must be a positive finite number, "
+                             f"got {self.turn_back_radps!r}")
+
+    def safe_heading(self, room_m, speed_mps) -> np.ndarray:
+        """The largest heading towards an edge (rad, at least 0) from which the body, ``room_m``
+        (m) from that edge, turns back before it at :attr:`turn_back_radps`."""
+        room = np.maximum(np.asarray(room_m, dtype=float), 0.0)
+        v = np.maximum(np.asarray(speed_mps, dtype=float), 1e-3)
+        w, tau = self.turn_back_radps, self.reaction_s
+        return w * (-tau + np.sqrt(tau * tau + 2.0 * room / (v * w)))
+
+    def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
+        out, limited = super().apply(actions, inputs, low, high, dt_s)
+        # the lane's end: a standing leader
+        at_end, lane_limited = self.limit(out[:, 0], inputs.speed_mps, inputs.lane_end_m, np.zeros_like(out[:, 0]),
+                                          low[0], dt_s)
+        out[:, 0] = at_end
+        # the road's edges, for the body (half its width, turned by the heading, beside the centre)
+        psi = inputs.relative_heading_rad
+        half = 0.5 * inputs.width_m
+        left_cap = (self.safe_heading(inputs.road_left_m - half, inputs.speed_mps) - psi) / dt_s
+        right_floor = (-self.safe_heading(inputs.road_right_m - half, inputs.speed_mps) - psi) / dt_s
+        turn = out[:, 1]
+        to_left, to_right = turn > np.maximum(left_cap, low[1]), turn < np.minimum(right_floor, high[1])
+        turn = np.where(to_left, np.clip(left_cap, low[1], high[1]), turn)
+        turn = np.where(to_right, np.clip(right_floor, low[1], high[1]), turn)
+        out[:, 1] = turn
+        return out, limited | lane_limited | to_left | to_right
+
+
+SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound}
 """The envs' ``safety`` strings and their classes (``None``: no bound)."""
 
 

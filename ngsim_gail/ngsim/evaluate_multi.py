@@ -54,7 +54,7 @@ KL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps")
 class MultiModel:
     """A model of the multi-agent evaluation: its name, env driver (``expert``, ``sumo`` or
     ``policy``) and, for a policy, its checkpoint (mean actions when ``deterministic``) and the env's
-    safety bound on its acceleration (``None`` or ``"gipps"``, :mod:`~ngsim_gail.envs.safety`)."""
+    safety bound on its actions (``None`` or a name of :data:`~ngsim_gail.envs.safety.SAFETY_BOUNDS`)."""
 
     name: str
     driver: str

@@ -60,8 +60,8 @@ class Model:
     :class:`~ngsim_gail.envs.drivers.Driver`); ``act`` maps an observation to an action for the
     ``policy`` driver (both must pickle: they are sent to the worker process); ``deterministic``
     models are rolled out once per vehicle when the background is replayed (every rollout would
-    be identical); ``safety`` is the env's safety bound on the model's acceleration (``None`` or
-    ``"gipps"``, :mod:`~ngsim_gail.envs.safety`)."""
+    be identical); ``safety`` is the env's safety bound on the model's actions (``None`` or a name
+    of :data:`~ngsim_gail.envs.safety.SAFETY_BOUNDS`)."""
 
     name: str
     driver: str | Driver

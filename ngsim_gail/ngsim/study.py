@@ -71,7 +71,7 @@ class StudyConfig:
     train_overrides: dict[str, Any] | None = None
     """Further core config fields for WGAIL-GP (e.g. ``{"gamma": 0.99}``), applied last."""
     safety: str | None = None
-    """The env's safety bound on WGAIL-GP's acceleration in training and in the evaluations
+    """The env's safety bound on WGAIL-GP's actions in training and in the evaluations
     (:mod:`~ngsim_gail.envs.safety`, ``ngsim train --safety``); the tables then add BC under the same
     bound (``bc-SAFETY``) next to the plain BC, against which the targets are checked. None: no bound."""
     policy_hidden: tuple[int, ...] = (100, 100)
@@ -184,7 +184,7 @@ def _training_options(cfg: StudyConfig) -> str:
     words = [f"windows of {cfg.train_horizon} steps" if cfg.train_horizon else "",
              "log beam ranges (from a BC fitted so; the BC row keeps plain ranges)" if cfg.log_ranges else "",
              "driving on through collisions and off-road" if cfg.drive_through else "",
-             f"acceleration capped by the {cfg.safety} safety bound" if cfg.safety else "",
+             f"actions bounded by the {cfg.safety} safety bound" if cfg.safety else "",
              ", ".join(f"{k} {v}" for k, v in (cfg.train_overrides or {}).items())]
     return "".join(f", {w}" for w in words if w)
 
