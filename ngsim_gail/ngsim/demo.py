@@ -47,10 +47,10 @@ keeps the plain ranges), γ 0.99 and 1,920,000 agent steps (120 iterations), the
 the last fifth of the run to 0.6 m/s² and 0.006 rad/s (``final_std``), and its actions bounded by the
 road bound (``safety="gipps-road"``: Gipps' safe speed behind the leader and before the end of the
 acceleration lane, and the yaw rate at the road's edges; in training and in the evaluations; the
-tables add BC under the same bound): the winner of the ablations in docs/ngsim.md ("Why the drivers collide", "The driver's noise",
-"The demo since 20 Dec, third session", "The safety bound on the demo's three seeds", "The road
-bound"). The quick study
-(``ngsim study``) trains the single-ego WGAIL-GP for 300,000 env steps."""
+tables add BC under the same bound): the winner of the ablations in docs/ngsim.md ("Why the drivers
+collide", "The driver's noise", "The demo since 20 Dec, third session", "The safety bound on the
+demo's three seeds", "The road bound"). The quick study (``ngsim study``) trains the single-ego
+WGAIL-GP for 300,000 env steps."""
 
 
 @dataclass(frozen=True)
