@@ -106,8 +106,8 @@ def test_the_lane_map_knows_where_the_road_ends_sideways_and_where_the_accelerat
     assert left[0] == pytest.approx(6.5 * width, abs=0.3)
 
 
-def _inputs(**kw):
-    base = BoundInputs.empty(1)
+def _inputs(n=1, **kw):
+    base = BoundInputs.empty(n)
     base.speed_mps[:], base.width_m[:] = 20.0, 1.8
     for k, v in kw.items():
         getattr(base, k)[:] = v
@@ -151,6 +151,16 @@ def test_the_road_bound_treats_the_end_of_the_lane_as_a_standing_leader():
     assert not limited[0] and far[0, 0] == 3.0
 
 
+def test_the_road_bound_never_lets_a_vehicle_reverse():
+    bound = RoadBound()
+    out, limited = bound.apply(np.array([[-5.0, 0.0], [-5.0, 0.0], [-5.0, 0.0]]),
+                               _inputs(3, speed_mps=[0.0, 0.3, 20.0]), LOW, HIGH)
+    np.testing.assert_allclose(out[:, 0], [0.0, -3.0, -5.0])        # to a standstill, no further
+    assert limited.tolist() == [True, True, False]
+    plain, limited = GippsBound().apply(np.array([[-5.0, 0.0]]), _inputs(speed_mps=0.0), LOW, HIGH)
+    assert plain[0, 0] == -5.0 and not limited[0]                  # "gipps" alone does not floor the speed
+
+
 def test_bad_road_bound_parameters_are_refused_and_the_name_makes_one():
     with pytest.raises(ValueError, match="turn_back_radps"):
         RoadBound(turn_back_radps=0.0)
@@ -174,10 +184,10 @@ def test_a_vehicle_steering_off_the_left_edge_stays_on_the_road_with_the_road_bo
 @pytest.mark.parametrize("which", [0, 1])
 def test_a_vehicle_that_does_not_merge_stops_at_the_end_of_the_acceleration_lane_with_the_road_bound(which):
     frame = straight_scene([{"id": 1, "x_m": 190.0, "y_m": LANE[7], "speed_mps": 15.0}], 110)
-    actions = [(0.0, 0.0)] * 100                                   # keeps its lane and speed
+    actions = [(0.0, 0.0)] * 80 + [(-5.0, 0.0)] * 20               # keeps its lane and speed, then brakes on
     free = _run(_envs(frame, 100, None)[which], actions)
     assert free[-1]["offroad"] and len(free) < 100                 # it drives off the lane's end
     bounded = _run(_envs(frame, 100, "gipps-road")[which], actions)
-    assert len(bounded) == 100 and not any(i["offroad"] for i in bounded)
-    assert bounded[-1]["ego_speed_mps"] < 0.5 and bounded[-1]["ego_x_m"] < 234.6
+    assert len(bounded) == 100 and not any(i["offroad"] or i["reversing"] for i in bounded)
+    assert bounded[-1]["ego_speed_mps"] == 0.0 and bounded[-1]["ego_x_m"] < 234.6  # stopped, not backing off
     assert GippsBound().safe_speed([np.inf], [np.nan])[0] == np.inf  # "gipps" alone has no lane end

@@ -23,6 +23,9 @@ runs on the road:
 * the end of an acceleration lane is a standing leader (``g`` the distance to the lane's end,
   ``v_l = 0``), so a vehicle that has not merged stops at the end of its lane instead of driving
   off it;
+* a standing vehicle stays standing: the acceleration is at least ``-v / dt``, so the speed never
+  goes below 0 (SUMO's models do not reverse on a freeway either, and a stopped policy that keeps
+  braking would otherwise back off the road);
 * the same rule sideways keeps the body on the road: with ``d`` the lateral room between the body's
   side and the road's edge, ``v`` the speed and ``w_b`` the yaw rate planned for turning back, the
   heading relative to the lane may be at most ``psi_safe``, where ::
@@ -145,8 +148,8 @@ class GippsBound:
 
 @dataclass(frozen=True)
 class RoadBound(GippsBound):
-    """Gipps' bound, the end of an acceleration lane as a standing leader, and the same rule sideways
-    at the road's edges (module doc). turn_back_radps: the yaw rate planned for turning back from
+    """Gipps' bound, the end of an acceleration lane as a standing leader, no reversing, and the same
+    rule sideways at the road's edges (module doc). turn_back_radps: the yaw rate planned for turning back from
     an edge (w_b, rad/s, positive; half the action space's bound)."""
 
     turn_back_radps: float = 0.25
@@ -171,7 +174,11 @@ class RoadBound(GippsBound):
         # the lane's end: a standing leader
         at_end, lane_limited = self.limit(out[:, 0], inputs.speed_mps, inputs.lane_end_m, np.zeros_like(out[:, 0]),
                                           low[0], dt_s)
-        out[:, 0] = at_end
+        # no reversing: Gipps' cap is at least -v / dt (its safe speed is at least 0), so this never
+        # conflicts with it
+        floor = np.minimum(-np.maximum(inputs.speed_mps, 0.0) / dt_s, high[0])
+        reversing = at_end < floor
+        out[:, 0] = np.where(reversing, floor, at_end)
         # the road's edges, for the body (half its width, turned by the heading, beside the centre)
         psi = inputs.relative_heading_rad
         half = 0.5 * inputs.width_m
@@ -182,7 +189,7 @@ class RoadBound(GippsBound):
         turn = np.where(to_left, np.clip(left_cap, low[1], high[1]), turn)
         turn = np.where(to_right, np.clip(right_floor, low[1], high[1]), turn)
         out[:, 1] = turn
-        return out, limited | lane_limited | to_left | to_right
+        return out, limited | lane_limited | reversing | to_left | to_right
 
 
 SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound}
