@@ -149,6 +149,13 @@ def test_the_road_bound_treats_the_end_of_the_lane_as_a_standing_leader():
     assert late[0, 0] == -5.0                                      # never below the action bound
     far, limited = bound.apply(act, _inputs(lane_end_m=300.0), LOW, HIGH)
     assert not limited[0] and far[0, 0] == 3.0
+    # a gentler stop planned for the lane's end starts earlier: 100 m ahead at 20 m/s, b = 4 lets 3 m/s^2
+    # through, b = 2 caps it by Gipps' rule with that deceleration
+    plain, limited = bound.apply(act, _inputs(lane_end_m=100.0), LOW, HIGH)
+    assert not limited[0] and plain[0, 0] == 3.0
+    gentle, limited = RoadBound(lane_end_decel_mps2=2.0).apply(act, _inputs(lane_end_m=100.0), LOW, HIGH)
+    v_gentle = GippsBound(decel_mps2=2.0).safe_speed([100.0], [0.0])[0]
+    assert limited[0] and gentle[0, 0] == pytest.approx((v_gentle - 20.0) / 0.1) and -5.0 < gentle[0, 0] < 0
 
 
 def test_the_road_bound_never_lets_a_vehicle_reverse():
@@ -164,6 +171,8 @@ def test_the_road_bound_never_lets_a_vehicle_reverse():
 def test_bad_road_bound_parameters_are_refused_and_the_name_makes_one():
     with pytest.raises(ValueError, match="turn_back_radps"):
         RoadBound(turn_back_radps=0.0)
+    with pytest.raises(ValueError, match="lane_end_decel_mps2"):
+        RoadBound(lane_end_decel_mps2=float("inf"))
     assert isinstance(make_safety("gipps-road"), RoadBound)
 
 

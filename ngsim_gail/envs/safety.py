@@ -149,10 +149,12 @@ class GippsBound:
 @dataclass(frozen=True)
 class RoadBound(GippsBound):
     """Gipps' bound, the end of an acceleration lane as a standing leader, no reversing, and the same
-    rule sideways at the road's edges (module doc). turn_back_radps: the yaw rate planned for turning back from
-    an edge (w_b, rad/s, positive; half the action space's bound)."""
+    rule sideways at the road's edges (module doc). turn_back_radps: the yaw rate planned for turning
+    back from an edge (w_b, rad/s, positive; half the action space's bound); lane_end_decel_mps2: the
+    deceleration planned for stopping at the lane's end (m/s^2, positive; None: ``decel_mps2``)."""
 
     turn_back_radps: float = 0.25
+    lane_end_decel_mps2: float | None = None
     name: str = "gipps-road"
 
     def __post_init__(self):
@@ -160,6 +162,9 @@ class RoadBound(GippsBound):
         if not (np.isfinite(self.turn_back_radps) and self.turn_back_radps > 0):
             raise ValueError("RoadBound.turn_back_radps must be a positive finite number, "
                              f"got {self.turn_back_radps!r}")
+        end = self.lane_end_decel_mps2
+        if end is not None and not (np.isfinite(end) and end > 0):
+            raise ValueError(f"RoadBound.lane_end_decel_mps2 must be None or a positive finite number, got {end!r}")
 
     def safe_heading(self, room_m, speed_mps) -> np.ndarray:
         """The largest heading towards an edge (rad, at least 0) from which the body, ``room_m``
@@ -171,9 +176,11 @@ class RoadBound(GippsBound):
 
     def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         out, limited = super().apply(actions, inputs, low, high, dt_s)
-        # the lane's end: a standing leader
-        at_end, lane_limited = self.limit(out[:, 0], inputs.speed_mps, inputs.lane_end_m, np.zeros_like(out[:, 0]),
-                                          low[0], dt_s)
+        # the lane's end: a standing leader, stopped for at the planned lane-end deceleration
+        end_rule = self if self.lane_end_decel_mps2 is None else GippsBound(
+            self.lane_end_decel_mps2, self.leader_decel_mps2, self.min_gap_m, self.reaction_s)
+        at_end, lane_limited = end_rule.limit(out[:, 0], inputs.speed_mps, inputs.lane_end_m,
+                                              np.zeros_like(out[:, 0]), low[0], dt_s)
         # no reversing: Gipps' cap is at least -v / dt (its safe speed is at least 0), so this never
         # conflicts with it
         floor = np.minimum(-np.maximum(inputs.speed_mps, 0.0) / dt_s, high[0])
