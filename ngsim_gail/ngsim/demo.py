@@ -55,8 +55,8 @@ WGAIL-GP for 300,000 env steps."""
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 9 minutes on a free two-core machine, 17-23 when the host is shared or slow
-    (docs/ngsim.md)."""
+    """The embedded default: 11-12 minutes alone on a two-core host, up to 1.7 times that when the host is
+    slow or shared (docs/ngsim.md)."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
