@@ -186,7 +186,7 @@ class RoadBound(GippsBound):
         floor = np.minimum(-np.maximum(inputs.speed_mps, 0.0) / dt_s, high[0])
         reversing = at_end < floor
         out[:, 0] = np.where(reversing, floor, at_end)
-        # the road's edges, for the body (half its width, turned by the heading, beside the centre)
+        # the road's edges, for the body's sides (half its width beside the centre)
         psi = inputs.relative_heading_rad
         half = 0.5 * inputs.width_m
         left_cap = (self.safe_heading(inputs.road_left_m - half, inputs.speed_mps) - psi) / dt_s
