@@ -101,7 +101,11 @@ def test_the_lane_map_knows_where_the_road_ends_sideways_and_where_the_accelerat
     assert np.all(np.isfinite(lanes.lane_end_m[ramp])) and np.all(np.diff(lanes.lane_end_m[ramp]) < 0)
     # a point 10 m into lane 7 (its centre line at y = -6.5 lane widths) has 43.6 m of lane ahead
     start = lanes.ax[seg["i80_merge_0"]]
-    left, right, ahead = lanes.road_room([start + 10.0], [-6.5 * width], [seg["i80_merge_0"]])
+    x, y = [start + 10.0], [-6.5 * width]
+    p = lanes.locate(x, y)
+    assert p.segment[0] == seg["i80_merge_0"]
+    ahead = lanes.lane_end_ahead(x, y, p.segment)
+    right, left = p.right_m + lanes.road_right_m[p.segment], p.left_m + lanes.road_left_m[p.segment]
     assert ahead[0] == pytest.approx(43.6, abs=0.2) and right[0] == pytest.approx(width / 2, abs=0.05)
     assert left[0] == pytest.approx(6.5 * width, abs=0.3)
 

@@ -93,9 +93,8 @@ class LaneMap:
             px = mid_x[:, None] - lateral * self.uy[:, None]
             py = mid_y[:, None] + lateral * self.ux[:, None]
             off = (self.distance_outside(px.ravel(), py.ravel()) > 1e-9).reshape(px.shape)
-            first_off = np.where(off.any(axis=1), off.argmax(axis=1), steps.size)
-            out.append(np.maximum(steps[first_off.clip(max=steps.size - 1)] - 0.5 * step_m, 0.0)
-                       * (first_off < steps.size) + reach_m * (first_off >= steps.size))
+            # the last probe on the road is half a step before the first one off it
+            out.append(np.where(off.any(axis=1), steps[off.argmax(axis=1)] - 0.5 * step_m, reach_m))
         return out[0], out[1]
 
     def _lane_ends(self, network, names: list[str]) -> np.ndarray:
@@ -130,19 +129,15 @@ class LaneMap:
             ends[segs] = to_end + beyond(lane_id)
         return ends
 
-    def road_room(self, x_m, y_m, segments) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(left_m, right_m, ahead_m)`` for points (the vehicles' centres, m) on the given
-        segments: the lateral distances to the road's left and right edges (the point's lane
-        markings plus :attr:`road_left_m` / :attr:`road_right_m`; negative beyond the edge) and the
-        distance along the lane to where it ends without a continuation (``inf`` where it leads on to
-        the network's exit)."""
+    def lane_end_ahead(self, x_m, y_m, segments) -> np.ndarray:
+        """The distance (m) from points on the given segments along their lanes to where the lane
+        ends without a continuation (``inf`` where it leads on to the network's exit). The road's
+        edges beside a point are its lane markings (:meth:`locate`'s ``left_m`` / ``right_m``) plus
+        :attr:`road_left_m` / :attr:`road_right_m` of its segment."""
         seg = np.asarray(segments, dtype=np.int64)
-        rx, ry = np.asarray(x_m, dtype=float) - self.ax[seg], np.asarray(y_m, dtype=float) - self.ay[seg]
-        along = rx * self.ux[seg] + ry * self.uy[seg]
-        lateral = ry * self.ux[seg] - rx * self.uy[seg]
-        hw = self.half_width[seg]
-        return (hw - lateral + self.road_left_m[seg], hw + lateral + self.road_right_m[seg],
-                self.lane_end_m[seg] - along)
+        along = ((np.asarray(x_m, dtype=float) - self.ax[seg]) * self.ux[seg]
+                 + (np.asarray(y_m, dtype=float) - self.ay[seg]) * self.uy[seg])
+        return self.lane_end_m[seg] - along
 
     def locate_point(self, x_m: float, y_m: float) -> tuple[float, float, float, float, int, bool]:
         """:meth:`locate` for one point, as ``(offset_m, left_m, right_m, lane_angle_rad,

@@ -96,7 +96,7 @@ class Observed:
     to 1 at :data:`TTC_CRITICAL_S` or less (:func:`ttc_risk`)."""
     road_left_m: np.ndarray
     """Lateral distance from the centre to the road's left edge (m; negative beyond it): the lane's
-    left marking plus the lanes beside it (:meth:`~ngsim_gail.envs.lanes.LaneMap.road_room`)."""
+    left marking plus the lanes beside it (:attr:`~ngsim_gail.envs.lanes.LaneMap.road_left_m`)."""
     road_right_m: np.ndarray
     """The same to the road's right edge (m)."""
     lane_end_m: np.ndarray
@@ -150,10 +150,12 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["beam_range_rate"]] = rates
     smooth = _offroad_ramp(lanes, ecx, ecy, heading, length, width, rel, left, right, offroad)
     leader_speed = _leader_speeds(leader, heading, others)
-    road_left, road_right, ahead = lanes.road_room(ecx, ecy, last_segments)
+    # left/right are the markings of the lane segment locate_near found (last_segments, updated in place)
+    road_left, road_right = left + lanes.road_left_m[last_segments], right + lanes.road_right_m[last_segments]
+    lane_end = lanes.lane_end_ahead(ecx, ecy, last_segments) - 0.5 * length * np.cos(rel)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
-                    ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right,
-                    ahead - 0.5 * length * np.cos(rel), rel, headway_risk(gap, leader, speed))
+                    ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
+                    headway_risk(gap, leader, speed))
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:
