@@ -7,17 +7,19 @@ from env_fixtures import LANE, three_car_scene
 
 from ngsim_gail.envs import FEATURE_INDEX, FEATURE_NAMES, geometry
 from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
 from ngsim_gail.envs.scenes import straight_scene
 
 F = {name: i for i, name in enumerate(FEATURE_NAMES)}
 
 
 def test_feature_vector_layout():
-    assert len(FEATURE_NAMES) == 51
+    assert len(FEATURE_NAMES) == 52
     assert FEATURE_NAMES[:8] == ("speed_mps", "length_m", "width_m", "lane_offset_m", "relative_heading_rad",
                                  "lane_angle_rad", "left_marking_m", "right_marking_m")
     assert FEATURE_NAMES[8] == "beam0_range_m" and FEATURE_NAMES[28] == "beam0_range_rate_mps"
-    assert FEATURE_NAMES[-3:] == ("collision", "offroad", "reversing")
+    assert FEATURE_NAMES[48:51] == ("collision", "offroad", "reversing")  # the last of Table 4.1's 51
+    assert FEATURE_NAMES[51:] == ("lane_end_m",)
 
 
 def test_core_and_beam_features_of_a_three_car_scene():
@@ -39,6 +41,7 @@ def test_core_and_beam_features_of_a_three_car_scene():
         assert obs[F["beam10_range_m"]] == pytest.approx(100.0)  # nothing behind
         assert obs[F["beam15_range_m"]] == pytest.approx(100.0)  # nothing to the right
         assert not obs[FEATURE_INDEX["flags"]].any()
+        assert obs[F["lane_end_m"]] == pytest.approx(100.0)  # lane 3 leads on to the exit
         assert info["lane_id"] == 3 and info["leader_id"] == 2
         assert info["leader_gap_m"] == pytest.approx(25.4, abs=1e-6)
         # one policy step with +2 m/s^2 and no turn: speed 10.2, leader 1.8 m farther... minus ego gain
@@ -140,3 +143,27 @@ def test_lane_angle_follows_the_curved_on_ramp():
     assert obs[F["relative_heading_rad"]] == pytest.approx(0.0, abs=2e-3)
     assert obs[F["lane_offset_m"]] == pytest.approx(0.0, abs=0.02)
     assert info["lane_id"] == 7 and not obs[F["offroad"]]
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_the_distance_to_the_lane_end_counts_down_in_the_acceleration_lane_and_is_clipped_elsewhere(parallel):
+    # lane 7 ends 53.6 m past the join, at x = 236.0 m; the vehicle's front bumper starts 46.0 m before it
+    frame = straight_scene([{"id": 1, "x_m": 190.0, "y_m": LANE[7], "speed_mps": 15.0},
+                            {"id": 2, "x_m": 100.0, "y_m": LANE[3], "speed_mps": 15.0}], 30)
+    if parallel:
+        env = NgsimI80ParallelEnv(frame, agents=[1, 2], horizon=20, t_start_s=0.0, driver="policy")
+        obs, _ = env.reset(seed=0)
+        ramp, main = obs["1"], obs["2"]
+        nxt, *_ = env.step({"1": np.zeros(2, np.float32), "2": np.zeros(2, np.float32)})
+        ramp_next = nxt["1"]
+    else:
+        env = NgsimI80Env(frame, ego_id=1, horizon=20, driver="policy")
+        ramp, _ = env.reset(seed=0)
+        ramp_next, *_ = env.step(np.zeros(2, np.float32))
+        main, _ = env.reset(seed=0, options={"ego_id": 2})
+    space = env.observation_space("1") if parallel else env.observation_space
+    env.close()
+    assert ramp[F["lane_end_m"]] == pytest.approx(46.0, abs=0.05)
+    assert ramp[F["lane_end_m"]] - ramp_next[F["lane_end_m"]] == pytest.approx(1.5, abs=1e-3)  # 15 m/s x 0.1 s
+    assert main[F["lane_end_m"]] == pytest.approx(100.0)  # lane 3 leads on to the exit: the clip
+    assert space.contains(ramp) and space.contains(main)

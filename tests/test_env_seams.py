@@ -22,6 +22,7 @@ from ngsim_gail.envs import (
 )
 from ngsim_gail.envs.drivers import EgoState
 from ngsim_gail.envs.env import NgsimI80Env
+from ngsim_gail.envs.features import FEATURE_GROUPS
 from ngsim_gail.envs.scenes import straight_scene
 
 ZERO = np.zeros(2, dtype=np.float32)
@@ -30,14 +31,16 @@ ZERO = np.zeros(2, dtype=np.float32)
 @pytest.mark.parametrize("n_beams", [20, 7])
 def test_feature_index_covers_every_feature_exactly_once(n_beams):
     names, index = feature_names(n_beams), feature_index(n_beams)
-    groups = [index[g] for g in ("core", "beam_range", "beam_range_rate", "flags")]
+    groups = [index[g] for g in FEATURE_GROUPS]
     covered = np.concatenate([np.arange(len(names))[s] for s in groups])
     assert covered.tolist() == list(range(len(names)))
-    assert set(index) == set(names) | {"core", "beam_range", "beam_range_rate", "flags"}
+    assert FEATURE_GROUPS == ("core", "beam_range", "beam_range_rate", "flags", "road")
+    assert set(index) == set(names) | set(FEATURE_GROUPS)
     for i, name in enumerate(names):
         assert index[name] == slice(i, i + 1)
     assert names[index["beam_range"]][0] == "beam0_range_m" and names[index["flags"]] == ["collision", "offroad",
                                                                                           "reversing"]
+    assert names[index["road"]] == ["lane_end_m"] and len(names) == 8 + 2 * n_beams + 3 + 1
     assert tuple(feature_names()) == FEATURE_NAMES and feature_index() == FEATURE_INDEX
 
 

@@ -20,7 +20,7 @@ def test_async_vector_env_runs_one_sumo_per_process(traffic_parquet):
     envs = gym.vector.AsyncVectorEnv([_make(traffic_parquet)] * 3, context="spawn")
     try:
         obs, info = envs.reset(seed=[1, 2, 3])
-        assert obs.shape == (3, 51) and obs.dtype == np.float32
+        assert obs.shape == (3, 52) and obs.dtype == np.float32
         egos = info["ego_id"]
         assert len(set(egos.tolist())) > 1  # three processes, three seeds, not one shared SUMO
         for _ in range(12):  # past the horizon: autoreset starts new episodes

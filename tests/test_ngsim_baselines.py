@@ -38,7 +38,7 @@ def test_behavioural_cloning_fits_the_expert_actions_and_loads_with_the_core(exp
     held_out = train_bc(expert, tmp_path / "bc-val.pt", BCConfig(epochs=5, validation_fraction=0.25),
                         progress=False)
     assert 1 <= held_out["best_epoch"] <= 5 and np.isfinite(held_out["validation_log_likelihood"])
-    assert load_env_policy(tmp_path / "bc.pt").obs_dim == 51
+    assert load_env_policy(tmp_path / "bc.pt").obs_dim == 52
     with pytest.raises(FileExistsError):
         train_bc(expert, tmp_path / "bc.pt", BCConfig(epochs=1), progress=False)
 

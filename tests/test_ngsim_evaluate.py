@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from ngsim_gail.core.checkpoint import save_checkpoint
 from ngsim_gail.core.policies import make_policy
-from ngsim_gail.envs import read_fcd
+from ngsim_gail.envs import FEATURE_NAMES, read_fcd
 from ngsim_gail.envs.kinematics import action_space
 from ngsim_gail.ngsim.baselines import PolicyActor, constant_velocity
 from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
@@ -60,7 +60,7 @@ def test_two_workers_give_the_same_figures_as_one(evaluated, tmp_path):
     # Each model's rollouts draw from their own seeded stream, whichever SUMO worker runs them.
     traj, cfg, _, _ = evaluated
     torch.manual_seed(0)
-    policy = make_policy(spaces.Box(-np.inf, np.inf, (51,)), action_space())
+    policy = make_policy(spaces.Box(-np.inf, np.inf, (len(FEATURE_NAMES),)), action_space())
     ckpt = save_checkpoint(tmp_path / "random.pt", {"config": {"env_id": ENV_ID}, "policy_spec": policy.spec(),
                                                     "policy": policy.state_dict()})
     models = [Model("random", "policy", PolicyActor(ckpt)), Model("sumo", "sumo"),

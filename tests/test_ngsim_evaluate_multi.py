@@ -14,6 +14,7 @@ from ngsim_fixtures import study_parquet  # noqa: F401  (fixture)
 from ngsim_gail.cli import main
 from ngsim_gail.core.checkpoint import save_checkpoint
 from ngsim_gail.core.policies import make_policy
+from ngsim_gail.envs import FEATURE_NAMES
 from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError
 from ngsim_gail.ngsim.evaluate_multi import MultiEvalConfig, MultiModel, evaluate_multi
 
@@ -23,7 +24,7 @@ def policy(tmp_path_factory):
     """An untrained policy for the env (small initial σ): it drifts, brakes and collides."""
     torch = pytest.importorskip("torch")
     torch.manual_seed(0)
-    pol = make_policy(spaces.Box(-np.inf, np.inf, (51,)), spaces.Box(np.array([-5, -0.5], np.float32),
+    pol = make_policy(spaces.Box(-np.inf, np.inf, (len(FEATURE_NAMES),)), spaces.Box(np.array([-5, -0.5], np.float32),
                                                                       np.array([5, 0.5], np.float32)),
                       (16,), -1.5, 10.0)
     path = tmp_path_factory.mktemp("pol") / "policy.pt"

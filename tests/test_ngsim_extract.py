@@ -67,8 +67,8 @@ def test_trajectory_too_short_for_the_horizon_is_named(study_parquet, tmp_path):
 
 def test_expert_file_of_other_features_is_rejected(experts, tmp_path):
     _, _, out, _ = experts
-    assert load_experts_for_env(out, n_beams=20).obs_shape == (51,)
-    with pytest.raises(NgsimInputError, match=r"does not match the env's features.*10 beams observes \(31,\)"):
+    assert load_experts_for_env(out, n_beams=20).obs_shape == (len(FEATURE_NAMES),)
+    with pytest.raises(NgsimInputError, match=r"does not match the env's features.*10 beams observes \(32,\)"):
         load_experts_for_env(out, n_beams=10)
     bad = tmp_path / "hopper.npz"
     write_expert_data(bad, np.zeros((3, 11)), np.zeros((3, 3)), [3], "Hopper-v5")

@@ -102,7 +102,7 @@ def test_wgail_gp_trains_in_parallel_sumo_processes_and_logs_throughput(setup, c
     assert (timing["env_share"] <= timing["sampling_share"] + 0.05).all()  # the envs run inside sampling
     assert np.allclose(timing["sampling_share"] + timing["learning_share"], 1.0)
     policy = load_env_policy(trainer.ckpt_path)
-    assert policy.obs_dim == 51 and policy.hidden == (32, 32)
+    assert policy.obs_dim == 52 and policy.hidden == (32, 32)
     bc = load_env_policy(tmp / "bc.pt")  # started from BC: its observation statistics stay fixed
     assert trainer.cfg.init_policy == str((tmp / "bc.pt").resolve()) and not trainer.cfg.update_obs_stats
     assert trainer.cfg.init_std_floor == (0.0, 0.03) and trainer.cfg.policy_warmup_iterations == 1
@@ -137,7 +137,7 @@ def test_bc_start_of_another_shape_and_expert_of_other_features_are_refused(setu
 def test_log_ranges_reach_bc_the_policy_and_the_critic_and_a_mismatched_bc_start_is_refused(setup, tmp_path):
     path, ids, tmp = setup
     ranges = FEATURE_INDEX["beam_range"]
-    assert log_range_inputs() == tuple(range(ranges.start, ranges.stop))
+    assert log_range_inputs() == (*range(ranges.start, ranges.stop), FEATURE_INDEX["lane_end_m"].start)
     train_bc(tmp / "experts.npz", tmp_path / "bc-log.pt", BCConfig(hidden=(32, 32), epochs=3, log_ranges=True),
              progress=False)
     bc = load_env_policy(tmp_path / "bc-log.pt")  # the checkpoint keeps its inputs
@@ -145,7 +145,8 @@ def test_log_ranges_reach_bc_the_policy_and_the_critic_and_a_mismatched_bc_start
         tmp / "bc.pt").spec()
     expert = np.load(tmp / "experts.npz", allow_pickle=False)["observations"]
     logged = expert.astype(np.float64)
-    logged[:, ranges] = np.log(np.maximum(logged[:, ranges], 0.1))
+    logs = list(log_range_inputs())
+    logged[:, logs] = np.log(np.maximum(logged[:, logs], 0.1))
     np.testing.assert_allclose(bc.obs_rms.mean.numpy(), logged.mean(0), rtol=1e-6, atol=1e-9)  # statistics of logs
     z = bc.normalize(torch.as_tensor(expert[:5]))
     np.testing.assert_allclose(z.numpy(), ((logged[:5] - bc.obs_rms.mean.numpy()) /

@@ -18,8 +18,8 @@ vehicle recorded at the first frame, the ego at its recorded pose. Each ``step``
    ``"reactive"`` inserts each vehicle at its recorded time, position and speed and then leaves it
    to SUMO's models, so it reacts to the ego;
 3. SUMO advances 0.1 s, the env checks that no vehicle teleported, vanished or failed to insert,
-   and computes the 51 features of Table 4.1 (:data:`FEATURE_NAMES`, positions in
-   :data:`~ngsim_gail.envs.features.FEATURE_INDEX`).
+   and computes the 51 features of Table 4.1 and the distance to the lane's end
+   (:data:`FEATURE_NAMES`, positions in :data:`~ngsim_gail.envs.features.FEATURE_INDEX`).
 
 Any of the collision, off-road and reversing flags terminates the episode; reaching ``horizon``
 steps truncates it. The env gives no reward (always 0.0): the learner supplies it.

@@ -131,9 +131,7 @@ class LaneMap:
 
     def lane_end_ahead(self, x_m, y_m, segments) -> np.ndarray:
         """The distance (m) from points on the given segments along their lanes to where the lane
-        ends without a continuation (``inf`` where it leads on to the network's exit). The road's
-        edges beside a point are its lane markings (:meth:`locate`'s ``left_m`` / ``right_m``) plus
-        :attr:`road_left_m` / :attr:`road_right_m` of its segment."""
+        ends without a continuation (``inf`` where it leads on to the network's exit)."""
         seg = np.asarray(segments, dtype=np.int64)
         along = ((np.asarray(x_m, dtype=float) - self.ax[seg]) * self.ux[seg]
                  + (np.asarray(y_m, dtype=float) - self.ay[seg]) * self.uy[seg])

@@ -1,5 +1,6 @@
-"""The 51 features of Table 4.1 for any number of driven vehicles at once: one code path for the
-single ego of ``NgsimI80-v0`` (N = 1) and the agents of ``NgsimI80Parallel-v0``.
+"""The features (Table 4.1's 51 and the distance to the lane's end) for any number of driven
+vehicles at once: one code path for the single ego of ``NgsimI80-v0`` (N = 1) and the agents of
+``NgsimI80Parallel-v0``.
 
 Every driven vehicle ("agent" here) sees all rectangles of the step (the background, and the
 other agents): one distance cull over the (agent, rectangle) pairs serves the lidar
@@ -140,7 +141,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     offroad = ~on_road | np.asarray(gone, dtype=bool)
     reversing = speed < 0.0
     fi = feature_index
-    obs = np.empty((n, fi["flags"].stop), dtype=np.float32)
+    obs = np.empty((n, fi["road"].stop), dtype=np.float32)
     for name, value in (("speed_mps", speed), ("length_m", length), ("width_m", width), ("lane_offset_m", off),
                         ("relative_heading_rad", rel), ("lane_angle_rad", lane_angle), ("left_marking_m", left),
                         ("right_marking_m", right), ("collision", collision), ("offroad", offroad),
@@ -153,6 +154,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     # left/right are the markings of the lane segment locate_near found (last_segments, updated in place)
     road_left, road_right = left + lanes.road_left_m[last_segments], right + lanes.road_right_m[last_segments]
     lane_end = lanes.lane_end_ahead(ecx, ecy, last_segments) - 0.5 * length * np.cos(rel)
+    obs[:, fi["lane_end_m"].start] = np.clip(lane_end, 0.0, max_range_m)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
                     ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
                     headway_risk(gap, leader, speed))
@@ -245,12 +247,13 @@ def _leaders(pairs: geometry.Pairs, n: int, lane_angle, offset, half_width, leng
 
 def observation_space(feature_index: dict[str, slice], max_range_m: float) -> spaces.Box:
     """The observation's Box: sizes non-negative, beam ranges within ``[0, max_range_m]``, flags
-    within ``[0, 1]``, the rest unbounded."""
+    within ``[0, 1]``, the distance to the lane's end within ``[0, max_range_m]``, the rest unbounded."""
     fi = feature_index
-    n_obs = fi["flags"].stop
+    n_obs = fi["road"].stop
     low = np.full(n_obs, -np.inf, dtype=np.float32)
     high = np.full(n_obs, np.inf, dtype=np.float32)
     low[fi["length_m"]] = low[fi["width_m"]] = 0.0
     low[fi["beam_range"]], high[fi["beam_range"]] = 0.0, max_range_m
     low[fi["flags"]], high[fi["flags"]] = 0.0, 1.0
+    low[fi["road"]], high[fi["road"]] = 0.0, max_range_m
     return spaces.Box(low, high, dtype=np.float32)

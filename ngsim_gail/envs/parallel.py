@@ -15,7 +15,7 @@ Each ``step(actions)`` takes one action per live agent (``(accel_mps2, turn_rate
 single-ego env's kinematic model; with ``driver="expert"`` the agents follow their recordings and
 the actions are checked, then ignored), moves the background exactly as ``NgsimI80-v0`` does
 (``"replay"`` or ``"reactive"``), inserts the agents whose recording starts at this step, steps
-SUMO once for all, and computes every live agent's 51 features with the single-ego env's own code
+SUMO once for all, and computes every live agent's 52 features with the single-ego env's own code
 (:func:`~ngsim_gail.envs.observation.observe`, one array operation for all agents: each sees the
 background and the other agents).
 

@@ -32,12 +32,15 @@ PARALLEL_ENV_ID = f"ngsim_gail.envs:{envs.PARALLEL_ENV_ID}"
 
 
 def log_range_inputs(n_beams: int = 20) -> tuple[int, ...]:
-    """The observation indices of the beam ranges, which ``--log-ranges`` hands the core as its
-    ``log_inputs``: the policy and the discriminator then see log(range). A leader 3 m ahead and
-    one 9 m ahead (the closest the recorded drivers come) lie 0.2 std apart in the range itself,
-    whose std (28 m) the empty beams at 100 m set; their logs lie 1.4 std apart."""
-    beams = envs.feature_index(n_beams)["beam_range"]
-    return tuple(range(beams.start, beams.stop))
+    """The observation indices of the beam ranges and of the distance to the lane's end, which
+    ``--log-ranges`` hands the core as its ``log_inputs``: the policy and the discriminator then
+    see their logs. A leader 3 m ahead and one 9 m ahead (the closest the recorded drivers come)
+    lie 0.2 std apart in the range itself, whose std (28 m) the empty beams at 100 m set; their
+    logs lie 1.4 std apart. The lane's end is nearly always at its clip (100 m), and its log
+    spreads the last metres before an end the same way."""
+    fi = envs.feature_index(n_beams)
+    beams = fi["beam_range"]
+    return tuple(range(beams.start, beams.stop)) + (fi["lane_end_m"].start,)
 
 
 def is_ngsim_env(env_id: str) -> bool:
