@@ -55,7 +55,7 @@ WGAIL-GP for 300,000 env steps."""
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: 11-12 minutes alone on a two-core host, up to 1.7 times that when the host is
+    """The embedded default: under 10 minutes alone on a two-core host, up to 1.7 times that when the host is
     slow or shared (docs/ngsim.md)."""
 
     seed: int = 0
