@@ -62,6 +62,23 @@ def test_policy_checkpoint_rollout(traffic, traffic_parquet, tmp_path):
         assert json.loads(out.with_name(out.name + ".rollout.json").read_text())["config"]["safety"] == expected
 
 
+def test_a_checkpoint_of_table_4_1_features_alone_is_refused_with_the_reason(traffic_parquet, tmp_path, capsys):
+    from gymnasium import spaces
+
+    from ngsim_gail.core.checkpoint import save_checkpoint
+    from ngsim_gail.core.policies import make_policy
+    from ngsim_gail.envs.kinematics import action_space
+
+    old = make_policy(spaces.Box(-float("inf"), float("inf"), (51,)), action_space(), hidden=(8,))
+    ckpt = save_checkpoint(tmp_path / "old.pt", {"policy_spec": old.spec(), "policy": old.state_dict()})
+    out = tmp_path / "old.parquet"
+    assert run("--trajectories", traffic_parquet, "--random", "--driver", ckpt, "--fcd-output", out,
+               "--seed", 2, "--horizon", 20) == 2
+    err = capsys.readouterr().err
+    assert "maps 51 observations" in err and "this env has 52" in err and "Table 4.1's features alone" in err
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--ego", "99999"], "ego vehicle 99999 is not in the data"),
     (["--random", "--t-start", "900"], "holds no frames"),

@@ -54,6 +54,12 @@ def test_policy_checkpoint_of_another_env_is_refused(tmp_path):
                                             "policy": narrow.state_dict()})
     with pytest.raises(NgsimInputError, match="policy observes 31 values"):
         load_env_policy(tmp_path / "narrow.pt")
+    # a checkpoint from before the lane's end joined the observation: Table 4.1's 51 features
+    table41 = make_policy(spaces.Box(-np.inf, np.inf, (51,)), action_space())
+    save_checkpoint(tmp_path / "table41.pt", {"config": {"env_id": ENV_ID}, "policy_spec": table41.spec(),
+                                             "policy": table41.state_dict()})
+    with pytest.raises(NgsimInputError, match=r"gives 52 features .*51 is Table 4.1's features alone.*lane_end_m"):
+        load_env_policy(tmp_path / "table41.pt")
 
 
 def test_constant_velocity_and_sumo_drivers_in_the_same_env(expert_file):

@@ -70,6 +70,10 @@ def test_expert_file_of_other_features_is_rejected(experts, tmp_path):
     assert load_experts_for_env(out, n_beams=20).obs_shape == (len(FEATURE_NAMES),)
     with pytest.raises(NgsimInputError, match=r"does not match the env's features.*10 beams observes \(32,\)"):
         load_experts_for_env(out, n_beams=10)
+    old = tmp_path / "table41.npz"   # from before the lane's end joined the observation
+    write_expert_data(old, np.zeros((3, 51)), np.zeros((3, 2)), [3], ENV_ID)
+    with pytest.raises(NgsimInputError, match=r"observes \(52,\).*Table 4.1's features alone.*train again"):
+        load_experts_for_env(old)
     bad = tmp_path / "hopper.npz"
     write_expert_data(bad, np.zeros((3, 11)), np.zeros((3, 3)), [3], "Hopper-v5")
     with pytest.raises(NgsimInputError, match="expert data is for env 'Hopper-v5'"):

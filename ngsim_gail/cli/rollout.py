@@ -26,6 +26,7 @@ from ngsim_gail.base.outputs import refuse_existing, write_json
 from ngsim_gail.core.checkpoint import CheckpointError
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.episode import Driver, drive_episode, drive_parallel_episode
+from ngsim_gail.envs.features import missing_features_hint
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
 from ngsim_gail.envs.safety import SAFETY_BOUNDS
 
@@ -49,7 +50,8 @@ def load_policy_driver(checkpoint: str | Path, env: NgsimI80Env, deterministic: 
     n_obs, n_act = obs_space.shape[0], act_space.shape[0]
     if policy.obs_dim != n_obs or getattr(policy, "act_dim", None) != n_act:
         raise CheckpointError(f"--driver {checkpoint}: the policy maps {policy.obs_dim} observations to "
-                              f"{getattr(policy, 'act_dim', '?')} actions; this env has {n_obs} and {n_act}")
+                              f"{getattr(policy, 'act_dim', '?')} actions; this env has {n_obs} and {n_act}"
+                              + missing_features_hint(policy.obs_dim, env.n_beams))
     return Actor(policy, deterministic)
 
 

@@ -49,6 +49,16 @@ def feature_index(n_beams: int = 20) -> dict[str, slice]:
     return index
 
 
+def missing_features_hint(n_obs: int, n_beams: int = 20) -> str:
+    """For an error message about data or a policy with ``n_obs`` observation entries: a sentence
+    when they are Table 4.1's features alone (made before ``ROAD_FEATURES`` joined the
+    observation), else ``""``."""
+    if n_obs != len(feature_names(n_beams)) - len(ROAD_FEATURES):
+        return ""
+    return (f" ({n_obs} is Table 4.1's features alone: it was made before the observation gained "
+            f"{', '.join(ROAD_FEATURES)}; extract the experts, fit BC and train again)")
+
+
 FEATURE_NAMES = tuple(feature_names())
 """The 52 features with 20 beams: Table 4.1's 51, then ``lane_end_m``."""
 

@@ -23,6 +23,7 @@ from ngsim_gail.core.checkpoint import load_checkpoint, save_checkpoint
 from ngsim_gail.core.policies import Actor, Policy, load_policy, make_policy
 from ngsim_gail.core.sequences import episode_segments
 from ngsim_gail.envs.env import feature_names
+from ngsim_gail.envs.features import missing_features_hint
 from ngsim_gail.envs.kinematics import action_space
 
 from .data import ENV_ID, NgsimInputError, is_ngsim_env, log_range_inputs
@@ -177,5 +178,6 @@ def load_env_policy(path: str | Path, n_beams: int = 20) -> Policy:
     act_dim = getattr(policy, "act_dim", None)
     if policy.obs_dim != n_obs or act_dim != 2:
         raise NgsimInputError(f"{path}: policy observes {policy.obs_dim} values and acts with {act_dim}; "
-                              f"the env with {n_beams} beams gives {n_obs} features and takes 2 actions")
+                              f"the env with {n_beams} beams gives {n_obs} features and takes 2 actions"
+                              + missing_features_hint(policy.obs_dim, n_beams))
     return policy

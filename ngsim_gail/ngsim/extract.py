@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 from ngsim_gail.base.outputs import refuse_existing, write_json
 from ngsim_gail.core.expert_data import ExpertData, load_expert_data, write_expert_data
 from ngsim_gail.envs.env import NgsimI80Env, feature_names
+from ngsim_gail.envs.features import missing_features_hint
 from ngsim_gail.envs.replay import SimulationError
 
 from .data import ENV_ID, NgsimInputError, check_egos, is_ngsim_env, load_trajectories, window_start_s
@@ -136,5 +137,6 @@ def load_experts_for_env(path: str | Path, n_beams: int = 20) -> ExpertData:
     if tuple(data.obs_shape) != (n_obs,) or tuple(data.action_shape) != (2,):
         raise NgsimInputError(f"{path}: expert data does not match the env's features: observations "
                               f"{tuple(data.obs_shape)} and actions {tuple(data.action_shape)}, the env "
-                              f"with {n_beams} beams observes ({n_obs},) and acts with (2,)")
+                              f"with {n_beams} beams observes ({n_obs},) and acts with (2,)"
+                              + missing_features_hint(int(np.prod(data.obs_shape)), n_beams))
     return data
