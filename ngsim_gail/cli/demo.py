@@ -19,9 +19,10 @@ def register(subparsers) -> None:
         "demo", help="run the main job on embedded synthetic I-80 data",
         description="Synthesise I-80-like NGSIM data with SUMO, clean it, write the quality report "
                     "and SUMO routes, check that sumo loads them, then extract expert driving, fit "
-                    "behavioural cloning, train WGAIL-GP briefly in SUMO and evaluate it against "
-                    "baselines on held-out vehicles (report, plots, FCD files). About 5 minutes on "
-                    "two cores.",
+                    "behavioural cloning, train WGAIL-GP in SUMO with 50 policy-driven vehicles "
+                    "per window and evaluate it against baselines on held-out vehicles, alone and "
+                    "with every vehicle driven (report, plots, FCD files). Under 10 minutes alone "
+                    "on two cores, up to 1.7 times that on a slow or shared host.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--out", type=Path, required=True, help="output folder, e.g. runs/demo")
     p.add_argument("--seed", type=seed, default=0, help="seed of the simulation and the corruption")
