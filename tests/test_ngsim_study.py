@@ -86,7 +86,8 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
                       policy_hidden=(32,), train_steps=300, steps_per_iteration=300, num_envs=1,
                       multi_agent_windows=0, mean_action_table=False, write_fcd=False, train_agents=5,
                       reward_penalties=RAIL_PENALTIES["strong"], checkpoint_every=10, log_ranges=True,
-                      drive_through=True, train_horizon=60, train_overrides={"gamma": 0.99}, safety="gipps")
+                      drive_through=True, train_horizon=60, train_overrides={"gamma": 0.99}, safety="gipps",
+                      policy="gru", baseline_policy="mlp")
     paths = run_study(tmp_path, seed=1, config=cfg, progress=False, log=lambda _line: None)
     config = json.loads((tmp_path / "train" / "config.json").read_text())
     assert config["env_id"].endswith("NgsimI80Parallel-v0") and config["env_kwargs"]["agents"] == 5
@@ -100,6 +101,10 @@ def test_run_study_trains_ps_gail_with_rail_when_asked(tmp_path):
     assert load_checkpoint(tmp_path / "bc-log-ranges.pt")["policy_spec"]["log_inputs"] == list(log_range_inputs())
     assert "log_inputs" not in load_checkpoint(tmp_path / "bc.pt")["policy_spec"]  # the baseline: plain ranges
     assert config["init_policy"] == str((tmp_path / "bc-log-ranges.pt").resolve())
+    # a GRU WGAIL-GP from a GRU BC, against the MLP BC baseline
+    assert config["policy"] == "gru" and load_checkpoint(tmp_path / "bc-log-ranges.pt")["policy_spec"]["kind"] == \
+        load_checkpoint(tmp_path / "train" / "checkpoint.pt")["policy_spec"]["kind"] == "gaussian_gru"
+    assert load_checkpoint(tmp_path / "bc.pt")["policy_spec"]["kind"] == "gaussian"  # the MLP
     # any training vehicle may be an agent, not only the 4 whose driving are the experts
     assert len(config["env_kwargs"]["agent_pool"]) > 4
     assert config["reward_penalties"] == RAIL_PENALTIES["strong"] and config["checkpoint_every"] == 10

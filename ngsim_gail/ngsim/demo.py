@@ -37,10 +37,12 @@ from preprocessing.synth import SynthConfig, output_paths, synthesise
 from .study import StudyConfig, run_study
 
 DEMO_TRAINING = {"train_steps": 1_920_000, "steps_per_iteration": 16_000, "train_agents": 50,
-                 "reward_penalties": None, "checkpoint_every": 10, "log_ranges": True,
+                 "policy": "gru", "baseline_policy": "mlp", "reward_penalties": None, "checkpoint_every": 10,
+                 "log_ranges": True,
                  "train_overrides": {"gamma": 0.99, "final_std": [0.6, 0.006], "final_std_from": 0.8},
                  "safety": "gipps-road"}
-"""The demo's WGAIL-GP: PS-GAIL with 50 agents per SUMO window, no RAIL penalties (under the road
+"""The demo's WGAIL-GP: a GRU policy (32 units, from a GRU BC; the BC baseline stays the MLP), PS-GAIL
+with 50 agents per SUMO window, no RAIL penalties (under the road
 bound they no longer pay: docs/ngsim.md, "The ablation of the demo's winner"), the logs of the beam
 ranges and of the distance to the lane's end as inputs (from a BC fitted so; the BC baseline keeps the
 plain values), γ 0.99 and 1,920,000 agent steps (120 iterations), the policy's σ lowered in the last

@@ -51,7 +51,10 @@ class StudyConfig:
     rollouts: int = 20
     bc_epochs: int = 300
     policy: str = "mlp"
-    """``mlp`` (``policy_hidden``) or ``gru`` (a GRU of 32 units) for BC and WGAIL-GP."""
+    """``mlp`` (``policy_hidden``) or ``gru`` (a GRU of 32 units) for WGAIL-GP and the BC it starts from."""
+    baseline_policy: str | None = None
+    """The BC baseline's policy (``mlp`` or ``gru``); None: ``policy``. When it differs, WGAIL-GP
+    starts from a BC of its own kind, fitted on the same pairs."""
     train_agents: int | None = None
     """PS-GAIL: WGAIL-GP trains on the multi-agent env with this many vehicles per window driven at
     once, drawn among all the training vehicles (the experts stay those of ``max_train_vehicles``);
@@ -244,16 +247,17 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                            progress=progress)
     _stage(log, 4, n, f"behavioural cloning on {len(data.observations)} pairs", t0)
     bc_path = out / "bc.pt"
-    bc_config = BCConfig(hidden=cfg.policy_hidden, policy=cfg.policy, epochs=cfg.bc_epochs, seed=seed)
+    bc_config = BCConfig(hidden=cfg.policy_hidden, policy=cfg.baseline_policy or cfg.policy, epochs=cfg.bc_epochs,
+                         seed=seed)
     bc = train_bc(experts, bc_path, bc_config, force=True, progress=progress)
-    log(f"    BC: train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
+    log(f"    BC ({bc_config.policy}): train log-likelihood {bc['train_log_likelihood']:.3f}, validation "
         f"{bc['validation_log_likelihood']:.3f} (best epoch {bc['best_epoch']})")
-    start_path = bc_path
-    if cfg.log_ranges:  # the baseline keeps the plain inputs; WGAIL-GP starts from a BC that sees its inputs
-        start_path = out / "bc-log-ranges.pt"
-        start = train_bc(experts, start_path, replace(bc_config, log_ranges=True), force=True, progress=progress)
-        log(f"    BC with log beam ranges (WGAIL-GP's start): validation log-likelihood "
-            f"{start['validation_log_likelihood']:.3f} (best epoch {start['best_epoch']})")
+    start_path, start_config = bc_path, replace(bc_config, policy=cfg.policy, log_ranges=cfg.log_ranges)
+    if start_config != bc_config:  # the baseline keeps its inputs and kind; WGAIL-GP starts from a BC of its own
+        start_path = out / ("bc-log-ranges.pt" if cfg.log_ranges else f"bc-{cfg.policy}.pt")
+        start = train_bc(experts, start_path, start_config, force=True, progress=progress)
+        log(f"    BC ({cfg.policy}{', log beam ranges' if cfg.log_ranges else ''}; WGAIL-GP's start): validation "
+            f"log-likelihood {start['validation_log_likelihood']:.3f} (best epoch {start['best_epoch']})")
     how = (f"{cfg.train_steps} agent steps, {cfg.train_agents} agents per window (PS-GAIL)" if cfg.train_agents
            else f"{cfg.train_steps} env steps") + (", RAIL penalties" if cfg.reward_penalties else "")
     _stage(log, 5, n, f"train WGAIL-GP for {how}, started from BC", t0)
@@ -346,11 +350,11 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         f"(split by vehicle id); {len(train_ids)} used for experts / training, {len(test_ids)} evaluated with "
         f"{cfg.rollouts} rollouts of {cfg.horizon} steps each (learned policies sample their actions). "
         f"Total wall time {wall_s:.0f} s.\n",
-        f"BC: validation log-likelihood {bc['validation_log_likelihood']:.3f} per pair (best epoch "
-        f"{bc['best_epoch']}). WGAIL-GP: {cfg.train_steps} "
+        f"BC ({cfg.baseline_policy or cfg.policy}): validation log-likelihood {bc['validation_log_likelihood']:.3f} "
+        f"per pair (best epoch {bc['best_epoch']}). WGAIL-GP ({cfg.policy}): {cfg.train_steps} "
         f"{f'agent steps ({cfg.train_agents} agents per window, PS-GAIL)' if cfg.train_agents else 'env steps'}"
         f"{f', RAIL penalties {cfg.reward_penalties}' if cfg.reward_penalties else ''}{_training_options(cfg)} "
-        "from the BC policy, "
+        f"from a BC policy ({cfg.policy}), "
         f"{timing['env_steps_per_s'].mean():.0f} env steps/s over {cfg.num_envs} SUMO processes, "
         f"of the training wall time {100 * timing['env_share'].mean():.0f}% inside SUMO + features (workers), "
         f"{100 * timing['sampling_share'].mean():.0f}% sampling in all, {100 * timing['learning_share'].mean():.0f}% "
