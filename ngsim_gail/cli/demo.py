@@ -21,7 +21,7 @@ def register(subparsers) -> None:
                     "and SUMO routes, check that sumo loads them, then extract expert driving, fit "
                     "behavioural cloning, train WGAIL-GP in SUMO with 50 policy-driven vehicles "
                     "per window and evaluate it against baselines on held-out vehicles, alone and "
-                    "with every vehicle driven (report, plots, FCD files). Under 10 minutes alone "
+                    "with every vehicle driven (report, plots, FCD files). About 10 minutes alone "
                     "on two cores, up to 1.7 times that on a slow or shared host.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--out", type=Path, required=True, help="output folder, e.g. runs/demo")

@@ -57,7 +57,7 @@ demo's three seeds", "The road bound", "The ablation of the demo's winner"). The
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: under 10 minutes alone on a two-core host, up to 1.7 times that when the host is
+    """The embedded default: about 10 minutes alone on a two-core host, up to 1.7 times that when the host is
     slow or shared (docs/ngsim.md)."""
 
     seed: int = 0
