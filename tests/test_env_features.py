@@ -167,3 +167,29 @@ def test_the_distance_to_the_lane_end_counts_down_in_the_acceleration_lane_and_i
     assert ramp[F["lane_end_m"]] - ramp_next[F["lane_end_m"]] == pytest.approx(1.5, abs=1e-3)  # 15 m/s x 0.1 s
     assert main[F["lane_end_m"]] == pytest.approx(100.0)  # lane 3 leads on to the exit: the clip
     assert space.contains(ramp) and space.contains(main)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_the_neighbours_in_the_lanes_beside_are_found_ahead_and_behind(parallel):
+    """What the lane bound reads (``BoundInputs``, from ``Observed.side``): vehicle 3 alongside in
+    lane 2 is the left lane's follower with a negative gap, vehicle 4 ahead in lane 2 its leader,
+    vehicle 5 behind in lane 4 the right lane's follower; nobody ahead on the right."""
+    frame = straight_scene([{"id": 1, "x_m": 100.0, "y_m": LANE[3], "speed_mps": 10.0},
+                            {"id": 3, "x_m": 100.0, "y_m": LANE[2], "speed_mps": 10.0},
+                            {"id": 4, "x_m": 140.0, "y_m": LANE[2], "speed_mps": 14.0},
+                            {"id": 5, "x_m": 80.0, "y_m": LANE[4], "speed_mps": 12.0}], 30)
+    if parallel:
+        env = NgsimI80ParallelEnv(frame, agents=[1], horizon=20, t_start_s=0.0, driver="policy")
+        env.reset(seed=0)
+    else:
+        env = NgsimI80Env(frame, ego_id=1, horizon=20, driver="policy")
+        env.reset(seed=0)
+    seen = env._bound_inputs
+    env.close()
+    # left: the leader's rear bumper 140 - 4.6 m, the ego's front at 100 m; the follower alongside
+    np.testing.assert_allclose(seen.side_leader_gap_m[0], [140.0 - 4.6 - 100.0, np.inf], atol=1e-6)
+    np.testing.assert_allclose(seen.side_leader_speed_mps[0], [14.0, np.nan], atol=1e-6)
+    # behind: from the follower's front bumper to the ego's rear bumper (100 - 4.6 m); 3 overlaps by 4.6 m
+    np.testing.assert_allclose(seen.side_follower_gap_m[0], [-4.6, 100.0 - 4.6 - 80.0], atol=1e-6)
+    np.testing.assert_allclose(seen.side_follower_speed_mps[0], [10.0, 12.0], atol=1e-6)
+    np.testing.assert_allclose([seen.left_marking_m[0], seen.right_marking_m[0]], [1.83, 1.83], atol=1e-6)

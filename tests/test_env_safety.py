@@ -13,7 +13,7 @@ from test_env_penalties import _run
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
-from ngsim_gail.envs.safety import BoundInputs, GippsBound, RoadBound, make_safety
+from ngsim_gail.envs.safety import BoundInputs, GippsBound, LaneBound, RoadBound, make_safety
 from ngsim_gail.envs.scenes import straight_scene
 
 
@@ -204,3 +204,55 @@ def test_a_vehicle_that_does_not_merge_stops_at_the_end_of_the_acceleration_lane
     assert len(bounded) == 100 and not any(i["offroad"] or i["reversing"] for i in bounded)
     assert bounded[-1]["ego_speed_mps"] == 0.0 and bounded[-1]["ego_x_m"] < 234.6  # stopped, not backing off
     assert GippsBound().safe_speed([np.inf], [np.nan])[0] == np.inf  # "gipps" alone has no lane end
+
+
+def test_the_lane_bound_keeps_the_body_in_its_lane_only_towards_an_unsafe_gap():
+    bound, road = LaneBound(), RoadBound()
+    act = np.array([[0.0, 0.1]])                                   # turning left at 0.1 rad/s
+    # 0.2 m between the body's left side and the left marking, heading 0.06 rad towards it
+    lane = {"left_marking_m": 1.1, "right_marking_m": 2.56, "road_left_m": 1.1 + 3.66, "road_right_m": 2.56 + 7.32,
+            "relative_heading_rad": 0.06}
+    free, limited = bound.apply(act, _inputs(**lane), LOW, HIGH)   # nobody beside it: the road bound's answer
+    assert not limited[0] and free.tolist() == road.apply(act, _inputs(**lane), LOW, HIGH)[0].tolist()
+    as_edge = road.apply(act, _inputs(**{**lane, "road_left_m": 1.1}), LOW, HIGH)[0]
+    assert as_edge[0, 1] < 0.0
+    unsafe = [{"side_leader_gap_m": [[3.0, np.inf]], "side_leader_speed_mps": [[15.0, np.nan]]},  # short gap ahead
+              {"side_follower_gap_m": [[2.0, np.inf]], "side_follower_speed_mps": [[25.0, np.nan]]},  # fast behind
+              {"side_leader_gap_m": [[-1.0, np.inf]], "side_leader_speed_mps": [[20.0, np.nan]]}]  # alongside
+    for beside in unsafe:
+        inputs = _inputs(**lane)
+        for k, v in beside.items():
+            getattr(inputs, k)[:] = v
+        capped, limited = bound.apply(act, inputs, LOW, HIGH)
+        assert limited[0] and capped.tolist() == as_edge.tolist()  # the left marking is the edge
+        assert not bound.lane_change_safe(inputs)[0, 0] and bound.lane_change_safe(inputs)[0, 1]
+        mirrored = _inputs(**{**lane, "left_marking_m": 2.56, "right_marking_m": 1.1, "road_left_m": 2.56 + 7.32,
+                              "road_right_m": 1.1 + 3.66, "relative_heading_rad": -0.06})  # the same on the right
+        for k, v in beside.items():
+            getattr(mirrored, k)[:] = np.asarray(v)[:, ::-1]
+        right, limited = bound.apply(-act, mirrored, LOW, HIGH)
+        assert limited[0] and right[0, 1] == pytest.approx(-as_edge[0, 1])
+        away, limited = bound.apply(-act, inputs, LOW, HIGH)      # turning away from the unsafe side passes
+        assert not limited[0] and away[0, 1] == -0.1
+    # a gap that Gipps' rule finds safe: 40 m to a leader at 20 m/s, 30 m to a follower at 20 m/s
+    safe = _inputs(**lane)
+    safe.side_leader_gap_m[:], safe.side_leader_speed_mps[:] = [[40.0, np.inf]], [[20.0, np.nan]]
+    safe.side_follower_gap_m[:], safe.side_follower_speed_mps[:] = [[30.0, np.inf]], [[20.0, np.nan]]
+    assert bound.lane_change_safe(safe)[0].tolist() == [True, True]
+    assert bound.apply(act, safe, LOW, HIGH)[0].tolist() == free.tolist()
+    assert isinstance(make_safety("gipps-lanes"), LaneBound)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_vehicle_steering_into_one_alongside_keeps_its_lane_with_the_lane_bound(which):
+    frame = straight_scene([{"id": 1, "x_m": 40.0, "y_m": LANE[3], "speed_mps": 20.0},
+                            {"id": 2, "x_m": 41.0, "y_m": LANE[2], "speed_mps": 20.0}], 60)
+    actions = [(0.0, 0.05)] * 10 + [(0.0, 0.0)] * 30               # steer left, into vehicle 2's lane
+    road = _run(_envs(frame, 40, "gipps-road")[which], actions)
+    assert road[-1]["lane_id"] == 2 and any(i["collision"] for i in road)
+    lanes = _run(_envs(frame, 40, "gipps-lanes")[which], actions)
+    assert len(lanes) == 40 and all(i["lane_id"] == 3 for i in lanes) and not any(i["collision"] for i in lanes)
+    assert any(i["safety_limited"] for i in lanes)
+    # with the lane beside it empty, the same actions change lanes under either bound
+    alone = straight_scene([{"id": 1, "x_m": 40.0, "y_m": LANE[3], "speed_mps": 20.0}], 60)
+    assert _run(_envs(alone, 40, "gipps-lanes")[which], actions)[-1]["lane_id"] == 2

@@ -49,6 +49,10 @@ def test_recording_scores_zero_against_itself_and_constant_velocity_does_not(eva
         assert r.loc["human", col] == pytest.approx(0.0, abs=1e-9) or not np.isfinite(r.loc["human", col]), col
     for col in ("collision_rate", "offroad_rate", "hard_brake_rate", "lane_changes_per_rollout"):
         assert r.loc["human", col] == pytest.approx(r.loc["replay", col]), col
+    # the collision rate's interval over the vehicles brackets it (0 to 0 where nothing collided)
+    assert (r["collision_rate_ci_low"] <= r["collision_rate"]).all()
+    assert (r["collision_rate"] <= r["collision_rate_ci_high"]).all()
+    assert (r.loc["replay", "collision_rate_ci_low"], r.loc["replay", "collision_rate_ci_high"]) == (0.0, 0.0)
     # lateral position across the road (y): one component of the position error, 0 for the recording
     for h in ("0.5", "1", "2", "3", "4", "5"):
         assert r.loc["replay", f"rwse_lateral_{h}s"] == pytest.approx(0.0, abs=1e-9)

@@ -62,3 +62,24 @@ def test_event_rates():
     assert r.collision == 0.5 and r.offroad == 0.0
     assert r.hard_brake == pytest.approx(0.25)
     assert r.lane_changes_per_rollout == pytest.approx(0.5)
+
+
+def test_the_collision_interval_resamples_vehicles_not_rollouts():
+    from ngsim_gail.ngsim.metrics import vehicle_bootstrap_ci
+    ran = np.ones((50, 5), dtype=bool)
+    together = np.zeros((50, 5), dtype=bool)
+    together[:4] = True                                   # 4 vehicles collide in all their rollouts: rate 0.08
+    spread = np.zeros((50, 5), dtype=bool)
+    spread[:20, 0] = True                                 # 20 vehicles collide once each: rate 0.08 too
+    lo_t, hi_t = vehicle_bootstrap_ci(together, ran)
+    lo_s, hi_s = vehicle_bootstrap_ci(spread, ran)
+    assert lo_t < 0.08 < hi_t and lo_s < 0.08 < hi_s
+    assert hi_t - lo_t > 1.5 * (hi_s - lo_s)              # correlated rollouts: a wider interval
+    assert lo_t == pytest.approx(0.0, abs=0.021) and hi_t == pytest.approx(0.16, abs=0.041)  # ~ binomial(50, 0.08)
+    assert vehicle_bootstrap_ci(together, ran) == (lo_t, hi_t)               # seeded: the same every time
+    assert vehicle_bootstrap_ci(np.zeros((50, 5), bool), ran) == (0.0, 0.0)
+    # a rollout that did not run counts neither way; no rollout at all: no interval
+    part = ran.copy()
+    part[:4] = False
+    assert vehicle_bootstrap_ci(together, part) == (0.0, 0.0)
+    assert all(np.isnan(vehicle_bootstrap_ci(together, np.zeros((50, 5), bool))))

@@ -101,7 +101,9 @@ class NgsimI80Env(I80Setup, gym.Env):
         :class:`~ngsim_gail.envs.safety.GippsBound`: the acceleration is capped by Gipps' safe speed
         behind the leader of the previous step; ``"gipps-road"`` or a
         :class:`~ngsim_gail.envs.safety.RoadBound`: also by the end of an acceleration lane, and
-        the yaw rate by the road's edges (:mod:`~ngsim_gail.envs.safety`);
+        the yaw rate by the road's edges; ``"gipps-lanes"`` or a
+        :class:`~ngsim_gail.envs.safety.LaneBound`: also by the lane's markings towards a gap
+        beside it that is unsafe to change into (:mod:`~ngsim_gail.envs.safety`);
         ``info["safety_limited"]`` says when a cap acted, ``info["ego_action"]`` is the action applied.
     """
 

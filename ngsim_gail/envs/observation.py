@@ -67,6 +67,25 @@ class Rectangles(NamedTuple):
     vy: np.ndarray
 
 
+class SideNeighbours(NamedTuple):
+    """Per agent, arrays of shape (N, 2), column 0 the lane to the left and column 1 the lane to the
+    right (each as wide as the agent's own lane, beside it): the bumper gap (m) to the nearest vehicle
+    whose centre lies ahead in that lane, its velocity along the agent's heading (m/s), and the same for
+    the nearest vehicle behind (the gap from its front bumper to the agent's rear bumper). Gaps are
+    ``inf`` and speeds NaN where no vehicle is in range; a vehicle alongside has a negative gap."""
+
+    leader_gap_m: np.ndarray
+    leader_speed_mps: np.ndarray
+    follower_gap_m: np.ndarray
+    follower_speed_mps: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> SideNeighbours:
+        """No vehicle beside any of ``n`` agents."""
+        inf, nan = np.full((n, 2), np.inf), np.full((n, 2), np.nan)
+        return cls(inf, nan, inf.copy(), nan.copy())
+
+
 @dataclass
 class Observed:
     """What :func:`observe` finds for each of N agents (arrays over agents)."""
@@ -109,6 +128,12 @@ class Observed:
     """In [0, 1]: 0 without a leader or while the time headway (gap over speed, the speed at least
     :data:`HEADWAY_MIN_SPEED_MPS`) is at least :data:`HEADWAY_SAFE_S`; ramping, linear in the
     headway, to 1 at :data:`HEADWAY_CRITICAL_S` or less (:func:`headway_risk`)."""
+    left_marking_m: np.ndarray
+    """Lateral distance from the centre to the lane's left marking (m; the ``left_marking_m`` feature)."""
+    right_marking_m: np.ndarray
+    """The same to the lane's right marking (m)."""
+    side: SideNeighbours
+    """The nearest vehicles ahead and behind in the lanes to the left and right (:func:`side_neighbours`)."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
@@ -135,7 +160,9 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     ranges, rates = geometry.lidar_pairs(pairs, heading, ev, others.heading, others.length, others.width,
                                          others.vx, others.vy, beam_rel, max_range_m)
     collision = _collisions(pairs, n, heading, length, width, others)
-    gap, leader = _leaders(pairs, n, lane_angle, off, 0.5 * (left + right), length, others.length)
+    lon, lat = _lane_frame(pairs, lane_angle, off)
+    gap, leader = _leaders(pairs, n, lon, lat, 0.5 * (left + right), length, others.length)
+    side = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others)
     rel = heading - lane_angle
     rel = np.arctan2(np.sin(rel), np.cos(rel))
     offroad = ~on_road | np.asarray(gone, dtype=bool)
@@ -157,7 +184,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["lane_end_m"].start] = np.clip(lane_end, 0.0, max_range_m)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
                     ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
-                    headway_risk(gap, leader, speed))
+                    headway_risk(gap, leader, speed), left, right, side)
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:
@@ -221,28 +248,62 @@ def _collisions(pairs: geometry.Pairs, n: int, heading, length, width, others: R
     return out
 
 
-def _leaders(pairs: geometry.Pairs, n: int, lane_angle, offset, half_width, length, other_length):
-    """Gap (m, ``inf`` for none) and rectangle index (-1 for none) of each agent's leader: the
-    nearest rectangle in range whose centre lies ahead in the agent's lane (ties to the lowest index)."""
-    gap = np.full(n, np.inf)
-    leader = np.full(n, -1, dtype=np.int64)
-    if pairs.origin.size == 0:
-        return gap, leader
+def _lane_frame(pairs: geometry.Pairs, lane_angle, offset) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair's rectangle centre along the origin's lane (m, ahead positive) and across it from the
+    lane's centre line (m, left positive)."""
     o = pairs.origin
     c, s = np.cos(lane_angle)[o], np.sin(lane_angle)[o]
-    lon = pairs.relx * c + pairs.rely * s
-    lat = pairs.rely * c - pairs.relx * s + offset[o]   # relative to the agent lane's centre line
-    ahead = (lon > 0.0) & (np.abs(lat) < half_width[o])
-    if not ahead.any():
-        return gap, leader
-    gaps = np.where(ahead, lon - 0.5 * other_length[pairs.rect] - 0.5 * length[o], np.inf)
+    return pairs.relx * c + pairs.rely * s, pairs.rely * c - pairs.relx * s + offset[o]
+
+
+def _nearest(o: np.ndarray, n: int, candidate: np.ndarray, gaps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per origin, the smallest of the ``candidate`` pairs' gaps (``inf`` for none) and that pair's
+    position among the pairs (-1 for none; ties to the first)."""
+    gap = np.full(n, np.inf)
+    at = np.full(n, -1, dtype=np.int64)
+    if not candidate.any():
+        return gap, at
+    gaps = np.where(candidate, gaps, np.inf)
     np.minimum.at(gap, o, gaps)
-    best = ahead & (gaps == gap[o])
+    best = candidate & (gaps == gap[o])
     first = np.full(n, o.size)
     np.minimum.at(first, o[best], np.flatnonzero(best))
     has = first < o.size
-    leader[has] = pairs.rect[first[has]]
-    return gap, leader
+    at[has] = first[has]
+    return gap, at
+
+
+def _leaders(pairs: geometry.Pairs, n: int, lon, lat, half_width, length, other_length):
+    """Gap (m, ``inf`` for none) and rectangle index (-1 for none) of each agent's leader: the
+    nearest rectangle in range whose centre lies ahead in the agent's lane (ties to the lowest index)."""
+    if pairs.origin.size == 0:
+        return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+    o = pairs.origin
+    ahead = (lon > 0.0) & (np.abs(lat) < half_width[o])
+    gap, at = _nearest(o, n, ahead, lon - 0.5 * other_length[pairs.rect] - 0.5 * length[o])
+    return gap, np.where(at >= 0, pairs.rect[np.maximum(at, 0)], -1)
+
+
+def side_neighbours(pairs: geometry.Pairs, n: int, lon, lat, lane_width, heading, length,
+                    others: Rectangles) -> SideNeighbours:
+    """The :class:`SideNeighbours` of ``n`` agents from their pairs in the lane frame (``lon``, ``lat``:
+    :func:`_lane_frame`), their lanes' widths (m), headings (rad) and lengths (m)."""
+    out = SideNeighbours.empty(n)
+    if pairs.origin.size == 0:
+        return out
+    o, r = pairs.origin, pairs.rect
+    w = lane_width[o]
+    reach = 0.5 * (others.length[r] + length[o])
+    along = others.vx[r] * np.cos(heading[o]) + others.vy[r] * np.sin(heading[o])
+    for col, beside in enumerate(((lat > 0.5 * w) & (lat < 1.5 * w), (lat < -0.5 * w) & (lat > -1.5 * w))):
+        for gaps, speeds, candidate, gap_of_pair in (
+                (out.leader_gap_m, out.leader_speed_mps, beside & (lon > 0.0), lon - reach),
+                (out.follower_gap_m, out.follower_speed_mps, beside & (lon <= 0.0), -lon - reach)):
+            gap, at = _nearest(o, n, candidate, gap_of_pair)
+            has = at >= 0
+            gaps[:, col] = gap
+            speeds[has, col] = along[at[has]]
+    return out
 
 
 def observation_space(feature_index: dict[str, slice], max_range_m: float) -> spaces.Box:

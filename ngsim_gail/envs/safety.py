@@ -38,6 +38,15 @@ runs on the road:
   changes between lanes are untouched: only the road's outer edges (and a gore between a ramp and
   the mainline) bound the heading.
 
+``"gipps-lanes"`` (:class:`LaneBound`) adds the safety criterion of a lane change, as SUMO's
+lane-change models have one: a vehicle may move into the lane beside it only where Gipps' rule holds
+in that lane, both behind the lane's leader (``v <= v_safe(g_l, v_l) + b dt``) and ahead of its
+follower (``v_f <= v_safe(g_f, v) + b dt``: the follower, with the same ``b``, ``b_l`` and ``tau``,
+need not brake harder than ``b`` for one step). Towards a side where it fails, the lane's marking
+takes the place of the road's edge in the sideways rule, so the body stays in its lane; a lane
+change already under way when the gap closes stops where it is (the heading may not turn further
+towards that side) rather than turning back.
+
 The bounds read what the env observed at the previous step (:class:`BoundInputs`).
 """
 
@@ -66,19 +75,32 @@ class BoundInputs:
     road_right_m: np.ndarray
     relative_heading_rad: np.ndarray
     width_m: np.ndarray
+    left_marking_m: np.ndarray
+    """Lateral distance from the centre to the lane's left marking (m)."""
+    right_marking_m: np.ndarray
+    side_leader_gap_m: np.ndarray
+    """(N, 2), the lanes to the left (column 0) and right (column 1):
+    :class:`~ngsim_gail.envs.observation.SideNeighbours`."""
+    side_leader_speed_mps: np.ndarray
+    side_follower_gap_m: np.ndarray
+    side_follower_speed_mps: np.ndarray
 
     @classmethod
     def empty(cls, n: int) -> BoundInputs:
-        """N agents not observed yet: no leader, no lane end, an open road."""
+        """N agents not observed yet: no leader, no lane end, an open road, nobody beside them."""
         inf, zero = np.full(n, np.inf), np.zeros(n)
+        inf2, nan2 = np.full((n, 2), np.inf), np.full((n, 2), np.nan)
         return cls(zero.copy(), inf.copy(), np.full(n, np.nan), inf.copy(), inf.copy(), inf.copy(), zero.copy(),
-                   zero.copy())
+                   zero.copy(), inf.copy(), inf.copy(), inf2, nan2, inf2.copy(), nan2.copy())
 
     @classmethod
     def of(cls, seen, speed_mps, width_m) -> BoundInputs:
         """From an :class:`~ngsim_gail.envs.observation.Observed` and the agents' speeds and widths."""
+        side = seen.side
         return cls(np.asarray(speed_mps, dtype=float), seen.leader_gap_m, seen.leader_speed_mps, seen.lane_end_m,
-                   seen.road_left_m, seen.road_right_m, seen.relative_heading_rad, np.asarray(width_m, dtype=float))
+                   seen.road_left_m, seen.road_right_m, seen.relative_heading_rad, np.asarray(width_m, dtype=float),
+                   seen.left_marking_m, seen.right_marking_m, side.leader_gap_m, side.leader_speed_mps,
+                   side.follower_gap_m, side.follower_speed_mps)
 
     def take(self, idx) -> BoundInputs:
         """The inputs of agents ``idx``."""
@@ -189,8 +211,9 @@ class RoadBound(GippsBound):
         # the road's edges, for the body's sides (half its width beside the centre)
         psi = inputs.relative_heading_rad
         half = 0.5 * inputs.width_m
-        left_cap = (self.safe_heading(inputs.road_left_m - half, inputs.speed_mps) - psi) / dt_s
-        right_floor = (-self.safe_heading(inputs.road_right_m - half, inputs.speed_mps) - psi) / dt_s
+        edge_left, edge_right = self.edges(inputs)
+        left_cap = (self.safe_heading(edge_left - half, inputs.speed_mps) - psi) / dt_s
+        right_floor = (-self.safe_heading(edge_right - half, inputs.speed_mps) - psi) / dt_s
         turn = out[:, 1]
         to_left, to_right = turn > np.maximum(left_cap, low[1]), turn < np.minimum(right_floor, high[1])
         turn = np.where(to_left, np.clip(left_cap, low[1], high[1]), turn)
@@ -198,8 +221,40 @@ class RoadBound(GippsBound):
         out[:, 1] = turn
         return out, limited | lane_limited | reversing | to_left | to_right
 
+    def edges(self, inputs: BoundInputs) -> tuple[np.ndarray, np.ndarray]:
+        """The lateral distances (m) from the centre to the edges the body must stay within, left and
+        right: the road's."""
+        return inputs.road_left_m, inputs.road_right_m
 
-SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound}
+
+@dataclass(frozen=True)
+class LaneBound(RoadBound):
+    """The road bound, and a lane change only into a gap that is safe by Gipps' rule (module doc):
+    towards a lane beside it whose leader the vehicle could not follow safely, or whose follower could
+    not follow the vehicle safely, braking at most ``decel_mps2`` for one step, the lane's marking is
+    the edge the body stays within instead of the road's."""
+
+    name: str = "gipps-lanes"
+
+    def lane_change_safe(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> np.ndarray:
+        """(N, 2) bools, left and right: the gap beside the vehicle is safe to change into."""
+        v = np.asarray(inputs.speed_mps, dtype=float)[:, None]
+        slack = self.decel_mps2 * dt_s
+        with np.errstate(invalid="ignore"):
+            behind_leader = v <= self.safe_speed(inputs.side_leader_gap_m, inputs.side_leader_speed_mps) + slack
+            follower = np.nan_to_num(inputs.side_follower_speed_mps)
+            ahead_of_follower = follower <= self.safe_speed(inputs.side_follower_gap_m, np.broadcast_to(
+                v, follower.shape)) + slack
+        return behind_leader & ahead_of_follower
+
+    def edges(self, inputs: BoundInputs) -> tuple[np.ndarray, np.ndarray]:
+        safe = self.lane_change_safe(inputs)
+        return (np.where(safe[:, 0], inputs.road_left_m, np.minimum(inputs.road_left_m, inputs.left_marking_m)),
+                np.where(safe[:, 1], inputs.road_right_m, np.minimum(inputs.road_right_m, inputs.right_marking_m)))
+
+
+SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound,
+                                               "gipps-lanes": LaneBound}
 """The envs' ``safety`` strings and their classes (``None``: no bound)."""
 
 

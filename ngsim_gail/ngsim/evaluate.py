@@ -7,7 +7,10 @@ construction, and the recorded drivers' own event rates, e.g. their hard-brake r
 * RWSE of position, speed and lane offset at 0.5, 1, 2, 3, 4, 5 s (:mod:`.metrics`), and of the
   lateral position across the road (``y_m``; the lane offset is measured from the current lane's
   centre, so it jumps by a lane width where a rollout changes lanes and the human did not);
-* collision and off-road rates (share of rollouts in which it happened at any step; the share whose
+* collision and off-road rates (share of rollouts in which it happened at any step, the collision
+  rate with a 95 % interval, ``collision_rate_ci_low`` / ``_high``, from a bootstrap over the
+  vehicles (:func:`~.metrics.vehicle_bootstrap_ci`: a vehicle's rollouts share its scene and mostly
+  collide or not together, so the vehicles, not the rollouts, are the independent draws); the share whose
   first collision ran into the ego's leader, ``collision_into_leader_rate``: the rest were hit from
   behind or the side, which a replayed background cannot avoid), off-road
   duration (share of steps off the road), hard-brake rate (share of steps with a < -3 m/s^2),
@@ -101,7 +104,9 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
     rates = M.event_rates(ever["collision"], ever["offroad"],
                           [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])[ran]],
                           [lane[np.isfinite(lane)] for lane in lanes[ran]])
-    row.update({"collision_rate": rates.collision,
+    collided = np.nan_to_num(rs.series["collision"]).max(axis=-1) > 0    # (vehicles, rollouts)
+    low, high = M.vehicle_bootstrap_ci(collided, rs.ran)
+    row.update({"collision_rate": rates.collision, "collision_rate_ci_low": low, "collision_rate_ci_high": high,
                 "collision_into_leader_rate": float(np.mean(into_leader(rs.series)[rs.ran])),
                 "offroad_rate": rates.offroad,
                 "offroad_duration": float(np.nanmean(rs.series["offroad"])),
@@ -222,10 +227,11 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRol
         parts.append(f"\n## RWSE of {name.replace('_', ' ')} ({unit})\n\n"
                      + markdown_table(table, ["model"] + cols, ["model"] + [f"{h} s" for h in hs]) + "\n")
     parts.append("\n## Event rates\n\n" + markdown_table(
-        table, ["model", "collision_rate", "collision_into_leader_rate", "offroad_rate", "offroad_duration",
-                "hard_brake_rate", "lane_changes_per_rollout"],
-        ["model", "collision (per rollout)", "of which into the leader", "off-road (per rollout)",
-         "off-road (per step)", "hard brake (per step)", "lane changes per rollout"]) + "\n")
+        table, ["model", "collision_rate", "collision_rate_ci_low", "collision_rate_ci_high",
+                "collision_into_leader_rate", "offroad_rate", "offroad_duration", "hard_brake_rate",
+                "lane_changes_per_rollout"],
+        ["model", "collision (per rollout)", "95 % from", "95 % to", "of which into the leader",
+         "off-road (per rollout)", "off-road (per step)", "hard brake (per step)", "lane changes per rollout"]) + "\n")
     parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
         table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")
     parts.append(_failed_lines(failed))

@@ -135,3 +135,25 @@ def event_rates(collided: np.ndarray, offroad: np.ndarray, accel_mps2: list[np.n
         hard_brake=float(np.mean(steps < HARD_BRAKE_MPS2)) if steps.size else float("nan"),
         lane_changes_per_rollout=float(np.mean(changes)) if changes else float("nan"),
     )
+
+
+BOOTSTRAP_RESAMPLES = 2000
+"""Resamples of :func:`vehicle_bootstrap_ci`."""
+
+
+def vehicle_bootstrap_ci(hits: np.ndarray, ran: np.ndarray, level: float = 0.95,
+                         resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> tuple[float, float]:
+    """Percentile-bootstrap interval of a rate over rollouts, resampling *vehicles* (the rollouts of
+    one vehicle share its scene, so they are not independent draws). ``hits`` and ``ran``: (vehicles,
+    rollouts) bools, the event happened in the rollout and the rollout ran; the rate is
+    ``hits.sum() / ran.sum()`` over the resampled vehicles. ``(nan, nan)`` without a rollout."""
+    hits = np.asarray(hits, dtype=bool) & np.asarray(ran, dtype=bool)
+    per_hits, per_ran = hits.sum(axis=1).astype(float), np.asarray(ran, dtype=bool).sum(axis=1).astype(float)
+    if per_ran.sum() == 0:
+        return float("nan"), float("nan")
+    pick = np.random.default_rng(seed).integers(0, per_ran.size, size=(resamples, per_ran.size))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rates = per_hits[pick].sum(axis=1) / per_ran[pick].sum(axis=1)
+    rates = rates[np.isfinite(rates)]
+    tail = 50.0 * (1.0 - level)
+    return float(np.percentile(rates, tail)), float(np.percentile(rates, 100.0 - tail))

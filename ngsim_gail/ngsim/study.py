@@ -159,8 +159,11 @@ def driver_targets_of(table: pd.DataFrame, table_multi: pd.DataFrame | None,
     out = [("position RWSE at 5 s at least 10 % below BC's", bool(rwse <= 0.9 * rwse_bc),
             f"{rwse:.3f} m vs BC {rwse_bc:.3f} m, {100 * (rwse / rwse_bc - 1):+.1f} %"),
            ("collision rate per trace <= 0.05", bool(g["collision_rate"] <= 0.05),
-            f"{g['collision_rate']:.3f}" + (f", of which {g['collision_into_leader_rate']:.3f} into its leader"
-                                            if "collision_into_leader_rate" in r.columns else "")),
+            f"{g['collision_rate']:.3f}"
+            + (f" (95 % interval over the vehicles {g['collision_rate_ci_low']:.3f}-{g['collision_rate_ci_high']:.3f})"
+               if "collision_rate_ci_low" in r.columns else "")
+            + (f", of which {g['collision_into_leader_rate']:.3f} into its leader"
+               if "collision_into_leader_rate" in r.columns else "")),
            ("off-road rate per trace <= 0.01", bool(g["offroad_rate"] <= 0.01), f"{g['offroad_rate']:.3f}"),
            ("hard-brake rate within ±0.02 of the human row", bool(abs(brake - brake_human) <= 0.02),
             f"{brake:.4f} vs human {brake_human:.4f}"),
