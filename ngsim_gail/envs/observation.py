@@ -133,17 +133,20 @@ class Observed:
     right_marking_m: np.ndarray
     """The same to the lane's right marking (m)."""
     side: SideNeighbours
-    """The nearest vehicles ahead and behind in the lanes to the left and right (:func:`side_neighbours`)."""
+    """The nearest vehicles ahead and behind in the lanes to the left and right (:func:`side_neighbours`;
+    empty unless :func:`observe` was asked for them)."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
             beam_rel: np.ndarray, max_range_m: float, feature_index: dict[str, slice],
-            last_segments: np.ndarray) -> Observed:
+            last_segments: np.ndarray, side: bool = False) -> Observed:
     """Features of N agents (front-bumper poses ``x, y`` in m, ``heading`` in rad, ``speed`` in
     m/s, sizes in m; arrays of N) among ``others``; ``own`` (N,) is each agent's own index among
     the rectangles (-1 when it is not one of them); ``gone`` (N,): the agent has left the
     network (reported off-road). ``last_segments`` (N,) holds each agent's lane segment of the
     previous step and is updated in place (:meth:`~ngsim_gail.envs.lanes.LaneMap.locate_near`).
+    ``side``: find the neighbours in the lanes beside (:attr:`Observed.side`; only the lane bound
+    reads them, so they are left empty otherwise).
     """
     x, y, heading, speed, length, width = (np.asarray(a, dtype=float) for a in (x, y, heading, speed, length, width))
     n = x.shape[0]
@@ -162,7 +165,8 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     collision = _collisions(pairs, n, heading, length, width, others)
     lon, lat = _lane_frame(pairs, lane_angle, off)
     gap, leader = _leaders(pairs, n, lon, lat, 0.5 * (left + right), length, others.length)
-    side = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others)
+    beside = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others) if side else \
+        SideNeighbours.empty(n)
     rel = heading - lane_angle
     rel = np.arctan2(np.sin(rel), np.cos(rel))
     offroad = ~on_road | np.asarray(gone, dtype=bool)
@@ -184,7 +188,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["lane_end_m"].start] = np.clip(lane_end, 0.0, max_range_m)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
                     ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
-                    headway_risk(gap, leader, speed), left, right, side)
+                    headway_risk(gap, leader, speed), left, right, beside)
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:

@@ -520,7 +520,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         segments = self._segment[idx]
         p = self._pose[:, idx]
         seen = observe(self.lanes, p[0], p[1], p[2], p[3], a.length[idx], a.width[idx], others, own, gone,
-                       self.beam_rel, self.max_range_m, self.feature_index, segments)
+                       self.beam_rel, self.max_range_m, self.feature_index, segments, side=self._reads_side)
         self._segment[idx] = segments
         self._bound_inputs.put(idx, BoundInputs.of(seen, p[3], a.width[idx]))
         n_bg = len(bg.ids)

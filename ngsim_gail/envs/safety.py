@@ -127,6 +127,8 @@ class GippsBound:
     min_gap_m: float = 2.0
     reaction_s: float = FRAME_S
     name: str = "gipps"
+    reads_side_neighbours = False
+    """Whether :meth:`apply` reads the ``side_*`` inputs (the env finds them only then)."""
 
     def __post_init__(self):
         for field in ("decel_mps2", "leader_decel_mps2"):
@@ -235,6 +237,7 @@ class LaneBound(RoadBound):
     the edge the body stays within instead of the road's."""
 
     name: str = "gipps-lanes"
+    reads_side_neighbours = True
 
     def lane_change_safe(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> np.ndarray:
         """(N, 2) bools, left and right: the gap beside the vehicle is safe to change into."""

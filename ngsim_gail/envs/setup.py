@@ -35,6 +35,7 @@ class I80Setup:
         self.sumo_options = list(sumo_options or [])
         self.terminate_on_flags = bool(terminate_on_flags)
         self.safety = make_safety(safety)
+        self._reads_side = bool(getattr(self.safety, "reads_side_neighbours", False))
         self.lanes = lane_map(self.net_file)
         self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
         self.lanes.onto_road(0.0, 0.0)
