@@ -15,7 +15,7 @@ from ngsim_gail.envs import FEATURE_NAMES, read_fcd
 from ngsim_gail.envs.kinematics import action_space
 from ngsim_gail.ngsim.baselines import PolicyActor, constant_velocity
 from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
-from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
+from ngsim_gail.ngsim.evaluate import COLLISION_CAUSES, EvalConfig, evaluate
 from ngsim_gail.ngsim.rollouts import Model
 
 
@@ -53,6 +53,11 @@ def test_recording_scores_zero_against_itself_and_constant_velocity_does_not(eva
     assert (r["collision_rate_ci_low"] <= r["collision_rate"]).all()
     assert (r["collision_rate"] <= r["collision_rate_ci_high"]).all()
     assert (r.loc["replay", "collision_rate_ci_low"], r.loc["replay", "collision_rate_ci_high"]) == (0.0, 0.0)
+    # every collided rollout has one cause of its first collision
+    causes = r[[f"collision_{kind}_rate" for kind in COLLISION_CAUSES]]
+    np.testing.assert_allclose(causes.sum(axis=1), r["collision_rate"], atol=1e-12)
+    np.testing.assert_allclose(r[["collision_rear_end_rate", "collision_cut_in_rate",
+                                  "collision_own_lane_change_rate"]].sum(axis=1), r["collision_into_leader_rate"])
     # lateral position across the road (y): one component of the position error, 0 for the recording
     for h in ("0.5", "1", "2", "3", "4", "5"):
         assert r.loc["replay", f"rwse_lateral_{h}s"] == pytest.approx(0.0, abs=1e-9)

@@ -83,3 +83,39 @@ def test_the_collision_interval_resamples_vehicles_not_rollouts():
     part[:4] = False
     assert vehicle_bootstrap_ci(together, part) == (0.0, 0.0)
     assert all(np.isnan(vehicle_bootstrap_ci(together, np.zeros((50, 5), bool))))
+
+
+def test_each_first_collision_gets_exactly_one_cause():
+    from ngsim_gail.ngsim.evaluate import COLLISION_CAUSES, collision_causes
+    T = 101
+    human_x = np.tile(np.arange(T) * 2.0, (8, 1))              # (vehicles, steps): 20 m/s along the road
+    s = {"x_m": np.repeat(human_x[:, None, :], 1, axis=1).copy(), "lane_id": np.full((8, 1, T), 3.0),
+         "leader_id": np.full((8, 1, T), 7.0), "leader_gap_m": np.full((8, 1, T), 20.0),
+         "collision": np.zeros((8, 1, T))}
+
+    def crash(v, k, gap):
+        s["collision"][v, 0, k:] = 1.0
+        s["leader_gap_m"][v, 0, k:] = gap
+
+    crash(0, 50, -0.5)                                          # into the leader it always had: rear-end
+    s["leader_id"][1, 0, 45:] = 8.0
+    crash(1, 48, -0.2)                                          # into one that arrived 0.3 s before: cut-in
+    s["lane_id"][2, 0, 44:], s["leader_id"][2, 0, 44:] = 2.0, 8.0
+    crash(2, 47, -0.1)                                          # behind the one it changed lanes to
+    crash(3, 60, 15.0)
+    s["x_m"][3, 0] -= 5.0                                       # hit while 5 m behind its human
+    crash(4, 60, 15.0)
+    s["x_m"][4, 0] += 5.0                                       # hit while 5 m ahead
+    crash(5, 60, 15.0)
+    s["x_m"][5, 0] += 1.0                                       # hit on its track
+    s["leader_id"][7, 0, 10:] = 9.0
+    crash(7, 60, -0.3)                                          # a leader that arrived 5 s before: rear-end
+    causes = collision_causes(s, human_x)
+    assert set(causes) == set(COLLISION_CAUSES)
+    kinds = {v: [k for k in COLLISION_CAUSES if causes[k][v, 0]] for v in range(8)}
+    assert kinds == {0: ["rear_end"], 1: ["cut_in"], 2: ["own_lane_change"], 3: ["hit_lagging"],
+                     4: ["hit_ahead"], 5: ["hit_on_track"], 6: [], 7: ["rear_end"]}
+    # a human that left the network before the ego's collision was ahead of it
+    human_x[3, 55:] = np.nan
+    s["x_m"][3, 0] += 10.0
+    assert collision_causes(s, human_x)["hit_lagging"][3, 0]

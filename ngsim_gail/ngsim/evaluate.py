@@ -10,7 +10,10 @@ construction, and the recorded drivers' own event rates, e.g. their hard-brake r
 * collision and off-road rates (share of rollouts in which it happened at any step, the collision
   rate with a 95 % interval, ``collision_rate_ci_low`` / ``_high``, from a bootstrap over the
   vehicles (:func:`~.metrics.vehicle_bootstrap_ci`: a vehicle's rollouts share its scene and mostly
-  collide or not together, so the vehicles, not the rollouts, are the independent draws); the share whose
+  collide or not together, so the vehicles, not the rollouts, are the independent draws), and the
+  kind of each rollout's first collision (:func:`collision_causes`, ``collision_<kind>_rate``: a
+  rear-end, a cut-in, the ego's own lane change, or hit from behind or the side while lagging,
+  ahead of or on its human's track); the share whose
   first collision ran into the ego's leader, ``collision_into_leader_rate``: the rest were hit from
   behind or the side, which a replayed background cannot avoid), off-road
   duration (share of steps off the road), hard-brake rate (share of steps with a < -3 m/s^2),
@@ -83,6 +86,49 @@ def into_leader(series: dict[str, np.ndarray]) -> np.ndarray:
     return hit.any(axis=-1) & (gap <= 0.0)
 
 
+CAUSE_WINDOW_S = 3.0
+"""How far back :func:`collision_causes` looks for the ego's lane change or its leader's arrival (s)."""
+ON_TRACK_M = 2.0
+"""Within this distance along the road of the recorded human's position the ego is on its track (m)."""
+COLLISION_CAUSES = ("rear_end", "cut_in", "own_lane_change", "hit_lagging", "hit_ahead", "hit_on_track")
+"""The kinds of :func:`collision_causes`, in the order of ``metrics.csv``'s ``collision_<kind>_rate``."""
+
+
+def collision_causes(series: dict[str, np.ndarray], human_x_m: np.ndarray) -> dict[str, np.ndarray]:
+    """(vehicles, rollouts) bools per kind of each rollout's first collision (every collided rollout
+    has exactly one kind), from the series of a :class:`RolloutSet` and the recorded humans' ``x_m``
+    (vehicles, steps; along the road on I-80's straight mainline):
+
+    * into the leader (the front bumper past its rear bumper, :func:`into_leader`):
+      ``own_lane_change`` when the ego changed lanes in the last :data:`CAUSE_WINDOW_S` and has had
+      this leader since; else ``cut_in`` when the leader arrived in that time (a vehicle that
+      changed lanes in front of the ego); else ``rear_end``, a leader it had followed longer;
+    * hit from behind or from the side (a replayed vehicle does not brake or steer for the ego):
+      ``hit_lagging`` / ``hit_ahead`` when the ego was more than :data:`ON_TRACK_M` behind / ahead of
+      where its human was at that step, else ``hit_on_track``."""
+    hit = np.nan_to_num(series["collision"]) > 0
+    collided = hit.any(axis=-1)
+    first = hit.argmax(axis=-1)
+    window = int(round(CAUSE_WINDOW_S / FRAME_S))
+    lane, leader = series["lane_id"], np.nan_to_num(series["leader_id"])
+    steps = np.arange(lane.shape[-1])
+    before = (steps <= first[..., None]) & (steps > first[..., None] - window) & (steps > 0)
+    changed_lane = before & (np.diff(lane, axis=-1, prepend=lane[..., :1]) != 0)
+    new_leader = before & (np.diff(leader, axis=-1, prepend=leader[..., :1]) != 0)
+    last_change = np.where(changed_lane, steps, -1).max(axis=-1)
+    last_arrival = np.where(new_leader, steps, -1).max(axis=-1)
+    rear = into_leader(series)
+    own = rear & (last_change >= 0) & (last_arrival <= last_change)
+    cut_in = rear & ~own & (last_arrival >= 0)
+    ahead = (np.take_along_axis(series["x_m"], first[..., None], axis=-1)[..., 0]
+             - np.take_along_axis(human_x_m, first, axis=-1))
+    ahead = np.where(np.isnan(ahead), -np.inf, ahead)   # the human had already left the network ahead of it
+    side = collided & ~rear
+    return {"rear_end": rear & ~own & ~cut_in, "cut_in": cut_in, "own_lane_change": own,
+            "hit_lagging": side & (ahead < -ON_TRACK_M), "hit_ahead": side & (ahead > ON_TRACK_M),
+            "hit_on_track": side & (np.abs(ahead) <= ON_TRACK_M)}
+
+
 def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
     """One row of the results table (see module doc), over the rollouts that ran."""
     ran = rs.ran.reshape(-1)
@@ -106,8 +152,10 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
                           [lane[np.isfinite(lane)] for lane in lanes[ran]])
     collided = np.nan_to_num(rs.series["collision"]).max(axis=-1) > 0    # (vehicles, rollouts)
     low, high = M.vehicle_bootstrap_ci(collided, rs.ran)
+    causes = collision_causes(rs.series, ref["x_m"])
     row.update({"collision_rate": rates.collision, "collision_rate_ci_low": low, "collision_rate_ci_high": high,
                 "collision_into_leader_rate": float(np.mean(into_leader(rs.series)[rs.ran])),
+                **{f"collision_{kind}_rate": float(np.mean(causes[kind][rs.ran])) for kind in COLLISION_CAUSES},
                 "offroad_rate": rates.offroad,
                 "offroad_duration": float(np.nanmean(rs.series["offroad"])),
                 "hard_brake_rate": rates.hard_brake, "lane_changes_per_rollout": rates.lane_changes_per_rollout})
@@ -232,6 +280,14 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRol
                 "lane_changes_per_rollout"],
         ["model", "collision (per rollout)", "95 % from", "95 % to", "of which into the leader",
          "off-road (per rollout)", "off-road (per step)", "hard brake (per step)", "lane changes per rollout"]) + "\n")
+    parts.append("\n## What the first collision was (share of rollouts)\n\nInto the leader: one followed for longer "
+                 f"than {CAUSE_WINDOW_S:g} s, one that arrived in front in that time (a cut-in), or one the ego "
+                 "changed lanes behind. Hit from behind or the side (a replayed vehicle neither brakes nor steers "
+                 f"for the ego) with the ego more than {ON_TRACK_M:g} m behind or ahead of its human, or on "
+                 "its track.\n\n" + markdown_table(
+                     table, ["model"] + [f"collision_{kind}_rate" for kind in COLLISION_CAUSES],
+                     ["model", "rear-end", "cut-in", "own lane change", "hit, lagging", "hit, ahead",
+                      "hit, on track"]) + "\n")
     parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
         table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")
     parts.append(_failed_lines(failed))
