@@ -78,7 +78,8 @@ def emergent(rs: RolloutSet) -> dict[str, np.ndarray]:
 
 def into_leader(series: dict[str, np.ndarray]) -> np.ndarray:
     """(vehicles, rollouts) bools: the rollout's first collision has the ego's front bumper past its
-    leader's rear bumper (``leader_gap_m <= 0`` at that step), a rear-end the ego drove into. The other
+    leader's rear bumper (``leader_gap_m <= 0`` at that step): a rear-end, a vehicle that cut in, or
+    the leader of the ego's own lane change (:func:`collision_causes` tells them apart). The other
     collisions hit the ego from behind (a replayed follower does not brake for it) or from the side."""
     hit = np.nan_to_num(series["collision"]) > 0
     first = hit.argmax(axis=-1)[..., None]
