@@ -213,7 +213,7 @@ class RoadBound(GippsBound):
         # the road's edges, for the body's sides (half its width beside the centre)
         psi = inputs.relative_heading_rad
         half = 0.5 * inputs.width_m
-        edge_left, edge_right = self.edges(inputs)
+        edge_left, edge_right = self.edges(inputs, dt_s)
         left_cap = (self.safe_heading(edge_left - half, inputs.speed_mps) - psi) / dt_s
         right_floor = (-self.safe_heading(edge_right - half, inputs.speed_mps) - psi) / dt_s
         turn = out[:, 1]
@@ -223,9 +223,9 @@ class RoadBound(GippsBound):
         out[:, 1] = turn
         return out, limited | lane_limited | reversing | to_left | to_right
 
-    def edges(self, inputs: BoundInputs) -> tuple[np.ndarray, np.ndarray]:
+    def edges(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         """The lateral distances (m) from the centre to the edges the body must stay within, left and
-        right: the road's."""
+        right, for a step of ``dt_s``: the road's."""
         return inputs.road_left_m, inputs.road_right_m
 
 
@@ -250,8 +250,8 @@ class LaneBound(RoadBound):
                 v, follower.shape)) + slack
         return behind_leader & ahead_of_follower
 
-    def edges(self, inputs: BoundInputs) -> tuple[np.ndarray, np.ndarray]:
-        safe = self.lane_change_safe(inputs)
+    def edges(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
+        safe = self.lane_change_safe(inputs, dt_s)
         return (np.where(safe[:, 0], inputs.road_left_m, np.minimum(inputs.road_left_m, inputs.left_marking_m)),
                 np.where(safe[:, 1], inputs.road_right_m, np.minimum(inputs.road_right_m, inputs.right_marking_m)))
 

@@ -146,16 +146,16 @@ def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
             row[f"rwse_{name}_{h:g}s"] = v
     accel = emergent(rs)["accel_mps2"]
     lanes = rs.series["lane_id"].reshape(-1, rs.series["lane_id"].shape[-1])
-    ever = {k: (np.nan_to_num(rs.series[k]).max(axis=-1) > 0).reshape(-1)[ran]  # at any step of the rollout
+    ever = {k: np.nan_to_num(rs.series[k]).max(axis=-1) > 0  # (vehicles, rollouts): at any step of the rollout
             for k in ("collision", "offroad")}
-    rates = M.event_rates(ever["collision"], ever["offroad"],
+    rates = M.event_rates(ever["collision"].reshape(-1)[ran], ever["offroad"].reshape(-1)[ran],
                           [a[np.isfinite(a)] for a in accel.reshape(-1, accel.shape[-1])[ran]],
                           [lane[np.isfinite(lane)] for lane in lanes[ran]])
-    collided = np.nan_to_num(rs.series["collision"]).max(axis=-1) > 0    # (vehicles, rollouts)
-    low, high = M.vehicle_bootstrap_ci(collided, rs.ran)
+    low, high = M.vehicle_bootstrap_ci(ever["collision"], rs.ran)
     causes = collision_causes(rs.series, ref["x_m"])
+    leader = causes["rear_end"] | causes["cut_in"] | causes["own_lane_change"]   # :func:`into_leader`, split
     row.update({"collision_rate": rates.collision, "collision_rate_ci_low": low, "collision_rate_ci_high": high,
-                "collision_into_leader_rate": float(np.mean(into_leader(rs.series)[rs.ran])),
+                "collision_into_leader_rate": float(np.mean(leader[rs.ran])),
                 **{f"collision_{kind}_rate": float(np.mean(causes[kind][rs.ran])) for kind in COLLISION_CAUSES},
                 "offroad_rate": rates.offroad,
                 "offroad_duration": float(np.nanmean(rs.series["offroad"])),
