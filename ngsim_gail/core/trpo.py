@@ -6,7 +6,8 @@ by a quadratic approximation of the constraint around θ_old:
 
 1. g = ∇_θ L at θ_old;
 2. x ≈ F⁻¹ g by conjugate gradient, where F v = ∇_θ (∇_θ D̄_KL · v) + damping · v is the
-   Fisher-vector product (the Hessian of the mean KL, never formed as a matrix);
+   Fisher-vector product (the Hessian of the mean KL, never formed as a matrix; ∇_θ D̄_KL is built
+   once per update and each product differentiates it again);
 3. the full step β·x with β = sqrt(2δ / xᵀF x) puts the quadratic KL exactly on the bound;
 4. a backtracking line search on β·x·0.5^k accepts the first step whose *measured* KL is within δ
    and whose surrogate improved; if none qualifies the policy is left unchanged.
@@ -69,14 +70,29 @@ def conjugate_gradient(Avp: Callable[[torch.Tensor], torch.Tensor], b: torch.Ten
     return x
 
 
-def fisher_vector_product(policy: Policy, obs: torch.Tensor, v: torch.Tensor, damping: float,
-                          segments: Segments | None = None) -> torch.Tensor:
-    """(F + damping·I) v with F the Hessian of D̄_KL(π_old ‖ π_θ) at θ = θ_old (= the Fisher matrix)."""
+def fisher_product(policy: Policy, obs: torch.Tensor, damping: float,
+                   segments: Segments | None = None) -> Callable[[torch.Tensor], torch.Tensor]:
+    """v ↦ (F + damping·I) v, with F the Hessian of D̄_KL(π_old ‖ π_θ) at θ = θ_old (= the Fisher matrix).
+
+    π_θ, the KL and its gradient ∇_θ D̄_KL are built once, with their graph kept; each product is then
+    one backward pass of ∇_θ D̄_KL · v through that graph. Conjugate gradient needs ten or so products
+    per update, and for a recurrent policy re-running the unrolled sequences for each would cost more
+    than the products themselves."""
     params = [p for p in policy.parameters() if p.requires_grad]
     dist = policy.distribution(obs, segments)
     kl = kl_divergence(_detached(dist), dist).mean()  # π_old = π_θ in value, but held fixed
     grad_kl = flat_grad(kl, params, create_graph=True)
-    return flat_grad(grad_kl.dot(v), params) + damping * v
+
+    def product(v: torch.Tensor) -> torch.Tensor:
+        return flat_grad(grad_kl.dot(v), params, retain_graph=True) + damping * v
+
+    return product
+
+
+def fisher_vector_product(policy: Policy, obs: torch.Tensor, v: torch.Tensor, damping: float,
+                          segments: Segments | None = None) -> torch.Tensor:
+    """(F + damping·I) v for one vector ``v`` (:func:`fisher_product`)."""
+    return fisher_product(policy, obs, damping, segments)(v)
 
 
 def _detached(dist: Distribution) -> Distribution:
@@ -125,8 +141,10 @@ def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantag
     if g.abs().max() == 0:  # nothing to improve (e.g. all advantages 0)
         return TRPOStats(0.0, old_dist.entropy().mean().item(), 0.0, 0.0, 0, False)
 
-    x = conjugate_gradient(lambda v: fisher_vector_product(policy, obs, v, cg_damping, segments), g, cg_iters)
-    xFx = x.dot(fisher_vector_product(policy, obs, x, cg_damping, segments))
+    fisher = fisher_product(policy, obs, cg_damping, segments)
+    x = conjugate_gradient(fisher, g, cg_iters)
+    xFx = x.dot(fisher(x))
+    del fisher  # its graph is not needed in the line search
     beta = torch.sqrt(2.0 * max_kl / xFx.clamp_min(1e-12))  # ½ (βx)ᵀF(βx) = δ
     full_step = beta * x
     expected = g.dot(full_step).item()
