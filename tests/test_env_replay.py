@@ -9,6 +9,8 @@ from gymnasium.utils.env_checker import check_env
 import ngsim_gail.envs  # noqa: F401  (registers NgsimI80-v0)
 from ngsim_gail.envs import FEATURE_INDEX, read_fcd
 from ngsim_gail.envs.env import EGO, NgsimI80Env
+from ngsim_gail.envs.episode import start_episode, warm_up
+from ngsim_gail.envs.scene import SceneError
 
 
 def busy_ego(df, horizon):
@@ -174,3 +176,62 @@ def test_random_ego_fits_a_given_window(traffic):
             assert info["time_s"] == pytest.approx(3.0) and env.scene.t0_s == pytest.approx(3.0)
             rec = traffic[traffic["vehicle_id"] == info["ego_id"]]
             assert rec["time_s"].min() <= 3.0 + 1e-9 and rec["time_s"].max() >= 7.0 - 1e-9
+
+
+def test_a_warm_up_replays_the_recording_then_hands_the_ego_over(traffic):
+    ego, warm, horizon = busy_ego(traffic, 50), 20, 30
+    with NgsimI80Env(traffic, ego_id=ego, t_start_s=0.0, horizon=warm + horizon, driver="expert") as env:
+        recorded = [env.reset(seed=0)[0]]
+        recorded += [env.step(np.zeros(2, dtype=np.float32))[0] for _ in range(warm)]
+    for driver in ("policy", "sumo"):
+        with NgsimI80Env(traffic, ego_id=ego, t_start_s=0.0, horizon=horizon, driver=driver,
+                         warm_up_steps=warm) as env:
+            obs, info = env.reset(seed=0)
+            # the hand-over step's observation and the warm-up's are the recording's own
+            np.testing.assert_allclose(info["warm_up_obs"], np.stack(recorded[:warm]), atol=1e-9)
+            np.testing.assert_allclose(obs, recorded[warm], atol=1e-6)
+            assert info["step"] == warm and info["time_s"] == pytest.approx(warm * 0.1)
+            assert info["position_error_m"] == 0.0
+            # SUMO's own models take the ego over at its recorded speed, not from a standstill
+            assert libsumo.vehicle.getSpeed(EGO) == pytest.approx(info["recorded_speed_mps"], abs=0.05)
+            steps, done = 0, False
+            while not done:
+                _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+                steps, done = steps + 1, term or trunc
+            assert trunc and steps == horizon and info["step"] == warm + horizon
+
+
+def test_a_warm_up_needs_a_recording_that_covers_it_and_a_whole_number_of_steps(traffic):
+    first = traffic.groupby("vehicle_id")["frame"].agg(["min", "max"])
+    short = int(first[(first["max"] - first["min"]).between(40, 60)].index[0])
+    with NgsimI80Env(traffic, ego_id=short, horizon=30, warm_up_steps=40) as env:
+        with pytest.raises(SceneError, match=f"ego vehicle {short} is recorded at"):
+            env.reset(seed=0)
+    with pytest.raises(SceneError, match=f"vehicle {short} is too short for the horizon"):
+        NgsimI80Env(traffic, ego_ids=[short], horizon=30, warm_up_steps=40)
+    for bad in (-1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="warm_up_steps must be a whole number of steps >= 0"):
+            NgsimI80Env(traffic, horizon=30, warm_up_steps=bad)
+
+
+def test_a_driver_with_memory_reads_the_warm_up_and_one_without_is_not_called():
+    class Remembering:
+        def __init__(self):
+            self.seen = []
+
+        def reset(self):
+            self.seen = []
+
+        def __call__(self, obs):
+            self.seen.append(obs)
+            return np.zeros(2)
+
+    observations = np.arange(12.0).reshape(4, 3)
+    driver = Remembering()
+    start_episode(driver)
+    warm_up(driver, observations)
+    np.testing.assert_array_equal(np.stack(driver.seen), observations)
+    calls = []
+    warm_up(lambda obs: calls.append(obs), observations)  # no memory: nothing to read it
+    warm_up(driver, None)  # no warm-up
+    assert calls == [] and len(driver.seen) == 4

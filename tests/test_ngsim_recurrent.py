@@ -4,6 +4,8 @@ it with a state per agent, and a GRU checkpoint refused where an MLP run is aske
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -14,7 +16,7 @@ from ngsim_gail.core.checkpoint import load_checkpoint
 from ngsim_gail.core.expert_data import load_expert_data
 from ngsim_gail.core.policies import load_policy
 from ngsim_gail.ngsim.baselines import BCConfig, train_bc
-from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories
+from ngsim_gail.ngsim.data import eligible_vehicles, load_trajectories, split_vehicles
 from ngsim_gail.ngsim.extract import extract_experts
 
 SMALL = ["--set", "steps_per_iteration=600", "--set", "disc_steps=2", "--set", "value_hidden=[32, 32]",
@@ -89,3 +91,40 @@ def test_a_gru_checkpoint_is_refused_by_an_mlp_run(study_parquet, gru_bc, tmp_pa
     err = capsys.readouterr().err
     assert "recurrent (GRU) policy checkpoint cannot start a run whose policy is a feed-forward" in err
     assert not (tmp_path / "mlp").exists()
+
+
+def test_a_warm_up_evaluation_passes_over_short_recordings_and_says_so(study_parquet, gru_bc, tmp_path,  # noqa: F811
+                                                                       capsys):
+    _, bc = gru_bc
+    traj = load_trajectories(study_parquet)
+    split = split_vehicles(traj, 50, 0)
+    long_enough = set(eligible_vehicles(traj, 50 + 30).tolist())
+    chosen = [i for i in split.test if i in long_enough][:4]
+    passed_over = [i for i in split.test[:split.test.index(chosen[-1])] if i not in long_enough]
+    assert passed_over, "the scene must hold held-out vehicles too short for the warm-up"
+    out = tmp_path / "eval"
+    assert main(["ngsim", "evaluate", "--trajectories", str(study_parquet), "--vehicle-set", "test",
+                 "--max-vehicles", "4", "--horizon", "50", "--warm-up-s", "3", "--rollouts", "1", "--deterministic",
+                 "--no-fcd", "--policy", f"gru={bc}", "--out", str(out)]) == 0
+    assert f"passed over, recorded for less than the warm-up and the horizon: {passed_over}" in capsys.readouterr().out
+    cfg = json.loads((out / "config.json").read_text())["evaluation"]
+    assert cfg["ego_ids"] == chosen and cfg["warm_up_steps"] == 30 and cfg["left_out_for_warm_up"] == passed_over
+    report = (out / "report.md").read_text()
+    assert "after a warm-up of 30 steps (3 s)" in report
+    assert f"{len(passed_over)} vehicle(s) of the chosen set left out" in report
+    table = pd.read_csv(out / "metrics.csv").set_index("model")
+    assert table.loc["human", "rwse_position_5s"] == 0.0 and table.loc["gru", "rwse_position_5s"] > 0.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--warm-up-s", "0.25"], "argument --warm-up-s: expected seconds >= 0 in whole frames of 0.1 s, got '0.25'"),
+    (["--warm-up-s", "1", "--multi-agent"], "the multi-agent evaluation has no warm-up"),
+    (["--warm-up-s", "12", "--egos", "EGO"], "is too short for the horizon"),
+])
+def test_a_bad_warm_up_exits_2_and_writes_nothing(study_parquet, gru_bc, tmp_path, capsys, args, message):  # noqa: F811
+    _, bc = gru_bc
+    ego = str(eligible_vehicles(load_trajectories(study_parquet), 50)[0])
+    rc = main(["ngsim", "evaluate", "--trajectories", str(study_parquet), "--horizon", "50", "--rollouts", "1",
+               "--policy", f"gru={bc}", "--out", str(tmp_path / "eval"), *[ego if a == "EGO" else a for a in args]])
+    assert rc == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "eval").exists()

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable
 
 from .errors import NgsimGailError
+from .schema import FRAME_S
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -92,6 +93,9 @@ positive_int = _number(int, lambda v: v >= 1, "an integer >= 1")
 non_negative_int = _number(int, lambda v: v >= 0, "an integer >= 0")
 positive_float = _number(float, lambda v: 0.0 < v < float("inf"), "a finite number > 0")
 fraction = _number(float, lambda v: 0.0 < v < 1.0, "a number in (0, 1)")
+frames_s = _number(float, lambda v: 0.0 <= v < float("inf") and abs(v / FRAME_S - round(v / FRAME_S)) < 1e-6,
+                   f"seconds >= 0 in whole frames of {FRAME_S:g} s")
+"""Seconds that must be a whole number of the data's frames (``round(value / FRAME_S)`` steps)."""
 
 
 def agents_count(text: str) -> int | str:

@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import argparse
 
-from ngsim_gail.base.guard import agents_count, file_name, fraction, positive_float, positive_int, seed, sizes
+from ngsim_gail.base.guard import agents_count, file_name, fraction, frames_s, positive_float, positive_int, seed, sizes
+from ngsim_gail.base.schema import FRAME_S
 from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.envs.safety import SAFETY_BOUNDS
-from ngsim_gail.ngsim.data import SETS, NgsimInputError, load_trajectories, split_vehicles
+from ngsim_gail.ngsim.data import SETS, NgsimInputError, eligible_vehicles, load_trajectories, split_vehicles
 
 
 def agents_stages(text: str) -> list:
@@ -36,6 +37,21 @@ def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
             raise NgsimInputError(f"--egos expects comma-separated vehicle ids, got {args.egos!r}") from exc
     split = split_vehicles(traj, args.horizon, args.seed, args.test_fraction)
     return split.ids(which, args.max_vehicles)
+
+
+def warm_up_egos(args: argparse.Namespace, traj, warm_up_steps: int) -> tuple[list[int], list[int]]:
+    """The evaluation's egos (:func:`chosen_egos`) when each must also be recorded through a warm-up of
+    ``warm_up_steps``: from the split's set, the first ``--max-vehicles`` that are, and the ids of those
+    passed over for it; ``--egos`` are taken as given (and refused later when too short)."""
+    if not warm_up_steps or getattr(args, "egos", None):
+        return chosen_egos(args, traj, args.vehicle_set), []
+    long_enough = set(eligible_vehicles(traj, args.horizon + warm_up_steps).tolist())
+    kept, passed_over = [], []
+    for ego in split_vehicles(traj, args.horizon, args.seed, args.test_fraction).ids(args.vehicle_set):
+        if args.max_vehicles is not None and len(kept) == args.max_vehicles:
+            break
+        (kept if ego in long_enough else passed_over).append(ego)
+    return kept, passed_over
 
 
 def _add_common(p: argparse.ArgumentParser, default_set: str | None) -> None:
@@ -123,19 +139,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from ngsim_gail.ngsim.evaluate import EvalConfig, evaluate
     from ngsim_gail.ngsim.rollouts import Model
 
+    warm_up_steps = int(round(args.warm_up_s / FRAME_S))
     if args.multi_agent:
+        if warm_up_steps:
+            raise NgsimInputError(f"--warm-up-s {args.warm_up_s:g}: the multi-agent evaluation has no warm-up (its "
+                                  "agents enter the window as recorded); it is for the single-ego evaluation")
         return _evaluate_multi(args)
     traj = load_trajectories(args.trajectories)
-    ids = chosen_egos(args, traj, args.vehicle_set)
+    ids, passed_over = warm_up_egos(args, traj, warm_up_steps)
+    if passed_over:
+        print(f"evaluate: {len(passed_over)} vehicle(s) of the {args.vehicle_set} set passed over, recorded for "
+              f"less than the warm-up and the horizon: {passed_over}")
     models = _policy_models(list(args.policy or []) + ([f"bc={args.bc}"] if args.bc else []), args.deterministic,
                             args.safety)
     models += [Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline"),
                Model("sumo", "sumo", source="SUMO's car-following and lane-change models")]
     from ngsim_gail.ngsim.data import check_egos
 
-    check_egos(traj, ids, args.horizon)
+    check_egos(traj, ids, args.horizon + warm_up_steps)
     cfg = EvalConfig(args.trajectories, tuple(ids), args.rollouts, args.horizon, args.background, args.seed,
-                     not args.no_fcd)
+                     not args.no_fcd, warm_up_steps=warm_up_steps, left_out_for_warm_up=tuple(passed_over))
     table = evaluate(traj, models, cfg, args.out, force=args.force, workers=args.workers)
     cols = ["model", "rwse_position_5s", "offroad_rate", "collision_rate", "kl_speed_mps", "kl_accel_mps2"]
     print(table[cols].to_string(index=False))
@@ -269,6 +292,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=positive_int, default=1,
                    help="SUMO processes at once, the models split between them; the figures do not change "
                         "(default 1; single-ego only)")
+    p.add_argument("--warm-up-s", type=frames_s, default=0.0,
+                   help="seconds each ego follows its recording before the model drives; a model with memory "
+                        "(a GRU) reads them, and the horizon's metrics start after them. Vehicles recorded for "
+                        "less than the warm-up and the horizon are passed over (default 0; single-ego only)")
     p.add_argument("--multi-agent", action="store_true",
                    help="drive every vehicle of --windows windows by each model at once (the multi-agent env)")
     p.add_argument("--windows", type=positive_int, default=3, help="with --multi-agent: windows (default 3)")

@@ -23,6 +23,16 @@ vehicle recorded at the first frame, the ego at its recorded pose. Each ``step``
 
 Any of the collision, off-road and reversing flags terminates the episode; reaching ``horizon``
 steps truncates it. The env gives no reward (always 0.0): the learner supplies it.
+
+Warm-up
+-------
+With ``warm_up_steps`` P > 0 the scene is P steps longer, and ``reset`` first replays the ego on its
+recording for P steps (placed at its recorded pose, whatever the driver) before handing it over:
+the episode's first observation is that of step P, its ``horizon`` steps follow, and
+``info["warm_up_obs"]`` holds the observations of steps 0..P-1 (shape (P, features)), for a driver
+with memory to read before it drives (:func:`~ngsim_gail.envs.episode.warm_up`). Flags raised during
+the warm-up are the recording's and end nothing. The ego's features at the hand-over then carry
+its recorded history (its last action, for one) instead of a standing start.
 """
 
 from __future__ import annotations
@@ -96,6 +106,9 @@ class NgsimI80Env(I80Setup, gym.Env):
         Whether a collision, off-road or reversing flag terminates the episode (default, as in
         the thesis). ``False`` keeps the flags in the observation but runs to the horizon, e.g.
         to extract expert data through NGSIM's recorded tracking overlaps.
+    warm_up_steps:
+        Steps of 0.1 s that the ego follows its recording before the episode starts (default 0;
+        see "Warm-up" above). The ego's recording must cover ``warm_up_steps + horizon + 1`` frames.
     safety:
         ``None`` (default: the action is applied as it is), ``"gipps"`` or a
         :class:`~ngsim_gail.envs.safety.GippsBound`: the acceleration is capped by Gipps' safe speed
@@ -116,14 +129,17 @@ class NgsimI80Env(I80Setup, gym.Env):
                  net_file: str | Path = net.I80_NET, sumo_options: list[str] | None = None,
                  accel_bounds_mps2: tuple[float, float] = kinematics.ACCEL_BOUNDS_MPS2,
                  turn_rate_bounds_radps: tuple[float, float] = kinematics.TURN_RATE_BOUNDS_RADPS,
-                 terminate_on_flags: bool = True, ego_ids=None, safety=None):
+                 terminate_on_flags: bool = True, ego_ids=None, safety=None, warm_up_steps: int = 0):
         self.driver, self.background = make_driver(driver), make_background(background)
+        if isinstance(warm_up_steps, bool) or not isinstance(warm_up_steps, (int, np.integer)) or warm_up_steps < 0:
+            raise ValueError(f"warm_up_steps must be a whole number of steps >= 0, got {warm_up_steps!r}")
+        self.warm_up_steps = int(warm_up_steps)
         self._setup(trajectories, horizon, n_beams, max_range_m, fcd_output, render_mode, net_file, sumo_options,
                     accel_bounds_mps2, turn_rate_bounds_radps, terminate_on_flags, safety)
         self.ego_id, self.t_start_s = ego_id, t_start_s
         start = None if t_start_s is None else self.traj.frame_at(float(t_start_s))
         self.ego_ids = None if ego_ids is None else np.asarray(
-            check_egos(self.traj, self.lanes, ego_ids, self.horizon, start), dtype=np.int64)
+            check_egos(self.traj, self.lanes, ego_ids, self.horizon + self.warm_up_steps, start), dtype=np.int64)
         self.action_space, self.observation_space = self._act_space, self._obs_space
         self._scene: Scene | None = None
 
@@ -140,7 +156,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         ego_id = options.get("ego_id", self.ego_id)
         if ego_id is None and self.ego_ids is not None:
             ego_id = int(self.np_random.choice(self.ego_ids))
-        scene = make_scene(self.traj, self.lanes, self.horizon, self.np_random, ego_id=ego_id,
+        scene = make_scene(self.traj, self.lanes, self.horizon + self.warm_up_steps, self.np_random, ego_id=ego_id,
                            t_start_s=options.get("t_start_s", self.t_start_s))
         self._scene = scene
         fcd = self._next_fcd_path()
@@ -160,8 +176,30 @@ class NgsimI80Env(I80Setup, gym.Env):
             self._advance(0, ego_added=True)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.t0_s:.1f} s: {exc}") from exc
-        obs, info = self._observe(0)
+        obs, info = self._observe(0, on_recording=self.warm_up_steps > 0)
+        if self.warm_up_steps:
+            obs, info = self._warm_up(obs)
         self._ready = True
+        return obs, info
+
+    def _warm_up(self, obs: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Replay the ego on its recording for ``warm_up_steps`` steps (module doc, "Warm-up");
+        returns the observation and info of the hand-over step, the warm-up's in ``warm_up_obs``."""
+        scene, seen = self._scene, [obs]
+        for k in range(1, self.warm_up_steps + 1):
+            self.ego = EgoState.recorded(scene, k, scene.expert_action(k - 1))
+            self._k = k
+            try:
+                # the recorded pose, for SUMO's own models too (moved onto the road as in step())
+                sumo_x, sumo_y = self.lanes.onto_road(self.ego.x, self.ego.y)
+                Driver.command(self.driver, dataclasses.replace(self.ego, x=sumo_x, y=sumo_y))
+                self._advance(k)
+            except libsumo.TraCIException as exc:
+                raise SimulationError(f"scene {scene.name}: SUMO failed in the warm-up at "
+                                      f"t={scene.time_of(k):.1f} s: {exc}") from exc
+            obs, info = self._observe(k, on_recording=True)
+            seen.append(obs)
+        info["warm_up_obs"] = np.stack(seen[:-1])
         return obs, info
 
     def step(self, action):
@@ -188,7 +226,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         # the ego leaving the network ends any episode: there is nothing left to drive
         flags = obs[self.feature_index["flags"]]
         terminated = bool(flags.any()) if self.terminate_on_flags else EGO in self._arrived
-        truncated = (k >= self.horizon) and not terminated
+        truncated = (k >= scene.horizon) and not terminated
         self._ready = not (terminated or truncated)
         return obs, 0.0, terminated, truncated, info
 
@@ -212,10 +250,14 @@ class NgsimI80Env(I80Setup, gym.Env):
                                   f"(first: {first[0]}); SUMO did not insert or dropped them")
 
     # ------------------------------------------------------------------ features
-    def _observe(self, k: int):
+    def _observe(self, k: int, on_recording: bool = False):
+        """Observation and info of step ``k``; ``on_recording``: the ego is where the recording put it
+        (a warm-up step), whatever its driver would read back from SUMO."""
         scene = self._scene
         gone = EGO in self._arrived
-        self.ego = ego = self.driver.observed(self.ego, k, gone)
+        if not on_recording:
+            self.ego = self.driver.observed(self.ego, k, gone)
+        ego = self.ego
         bg = self.background.state(scene, k, gone)
         seen = observe(self.lanes, [ego.x], [ego.y], [ego.heading], [ego.speed], [scene.ego_length],
                        [scene.ego_width], Rectangles(*bg[:7]), None, [gone], self.beam_rel, self.max_range_m,
@@ -255,7 +297,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         from .render import draw_frame  # matplotlib only when rendering
 
         scene, ego = self._scene, self.ego
-        k = min(self._k, self.horizon)
+        k = min(self._k, scene.horizon)
         cx, cy, hd, ln, wd, *_ = self.background.state(scene, k, EGO in self._arrived)
         origin, ranges = self._beams
         angles = ego.heading + self.beam_rel

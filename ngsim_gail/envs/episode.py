@@ -21,6 +21,16 @@ def start_episode(driver: Driver | None) -> None:
         driver.reset()
 
 
+def warm_up(driver: Driver | None, observations: np.ndarray | None) -> None:
+    """Give a driver with memory the observations of an env's warm-up (``info["warm_up_obs"]`` of
+    its reset, in time order), as if it had driven them; their actions are discarded. A driver
+    without memory, or no warm-up, gets nothing. Call it after :func:`start_episode`."""
+    if observations is None or not callable(getattr(driver, "reset", None)):
+        return
+    for obs in observations:
+        driver(obs)
+
+
 def _act(driver: Driver, obs: np.ndarray, keys: list[str]) -> np.ndarray:
     return driver(obs, keys=keys) if callable(getattr(driver, "reset", None)) else driver(obs)
 
@@ -33,6 +43,7 @@ def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: in
     and mean position error against the recording (m)."""
     obs, info = env.reset(seed=seed, options={"ego_id": ego_id, "t_start_s": t_start_s})
     start_episode(driver)
+    warm_up(driver, info.get("warm_up_obs"))
     zero = np.zeros(2, dtype=np.float32)
     low, high = env.action_space.low, env.action_space.high
     steps, terminated, truncated = 0, False, False

@@ -177,6 +177,12 @@ class EvalConfig:
     write_fcd: bool = True
     terminate_on_events: bool = False
     """End a rollout at its first collision / off-road step (later horizons then average the survivors)."""
+    warm_up_steps: int = 0
+    """Steps of 0.1 s each ego follows its recording before the model drives (the env's warm-up; a
+    model with memory reads them); the metrics cover the ``horizon`` steps after it."""
+    left_out_for_warm_up: tuple[int, ...] = ()
+    """Vehicles of the chosen set left out because their recording is shorter than the warm-up and
+    the horizon (named in the report)."""
 
 
 def run_models(traj, models: list[Model], cfg: EvalConfig, fcd_root: Path | None, progress: bool = True,
@@ -194,7 +200,7 @@ def run_models(traj, models: list[Model], cfg: EvalConfig, fcd_root: Path | None
         try:
             return rollouts.run(model, list(cfg.ego_ids), cfg.rollouts, cfg.horizon, cfg.background, cfg.seed,
                                 None if fcd_root is None else fcd_root / model.name, progress=progress,
-                                terminate_on_events=cfg.terminate_on_events)
+                                terminate_on_events=cfg.terminate_on_events, warm_up_steps=cfg.warm_up_steps)
         finally:
             pool.put(rollouts)
 
@@ -263,14 +269,21 @@ def markdown_table(frame: pd.DataFrame, columns: list[str], header: list[str] | 
 
 def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRollout] = ()) -> str:
     hs = [f"{h:g}" for h in M.HORIZONS_S]
+    start = "each vehicle's first frame" if not cfg.warm_up_steps else (
+        f"a warm-up of {cfg.warm_up_steps} steps ({cfg.warm_up_steps * FRAME_S:g} s) on each vehicle's recording from "
+        "its first frame (models with memory read it before they drive)")
     parts = [f"# Evaluation on {len(cfg.ego_ids)} held-out vehicles\n",
-             f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s from each vehicle's first frame, "
+             f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s after {start}, "
              f"{cfg.rollouts} rollouts per vehicle (1 for deterministic models with replayed background), "
              f"background `{cfg.background}`, seed {cfg.seed}. Reference: the recording replayed through "
              "the same env. " + ("Rollouts end at a collision or off-road step; later horizons average "
                                  "the rollouts that survived.\n" if cfg.terminate_on_events else
                                  "Rollouts run the whole horizon through collisions and off-road steps, which "
                                  "are counted.\n")]
+    if cfg.left_out_for_warm_up:
+        ids = ", ".join(str(i) for i in cfg.left_out_for_warm_up)
+        parts.append(f"\n{len(cfg.left_out_for_warm_up)} vehicle(s) of the chosen set left out: recorded for fewer "
+                     f"than the {cfg.warm_up_steps + cfg.horizon + 1} frames of the warm-up and the horizon ({ids}).\n")
     for name, unit in (("position", "m"), ("speed", "m/s"), ("lane_offset", "m"), ("lateral", "m")):
         cols = [f"rwse_{name}_{h}s" for h in hs]
         parts.append(f"\n## RWSE of {name.replace('_', ' ')} ({unit})\n\n"

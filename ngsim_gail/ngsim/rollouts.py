@@ -4,7 +4,8 @@ A :class:`Model` names how the ego is driven: the recording itself (``human``, t
 that the metrics compare against), a callable ``obs -> action`` through the env's kinematic
 model (constant velocity, behavioural cloning, GAIL / WGAIL-GP policies) or SUMO's own models.
 :func:`run_model` drives every ego ``n_rollouts`` times from its first recorded frame for
-``horizon`` steps and returns (vehicle, rollout, step) arrays, with the collision and off-road
+``horizon`` steps (after ``warm_up_steps`` on its recording, when given: the env's warm-up, which a
+model with memory reads before it drives) and returns (vehicle, rollout, step) arrays, with the collision and off-road
 flags of every step. By default a rollout runs its whole horizon through such events (as in Kuefler
 et al., whose off-road *duration* needs it); with ``terminate_on_events`` it ends at the first
 collision, off-road or reversing step, and later steps are NaN. A rollout also ends when the ego
@@ -33,7 +34,7 @@ from tqdm.auto import tqdm
 from ngsim_gail.base.outputs import write_text
 from ngsim_gail.envs.drivers import Driver
 from ngsim_gail.envs.env import NgsimI80Env
-from ngsim_gail.envs.episode import start_episode
+from ngsim_gail.envs.episode import start_episode, warm_up
 from ngsim_gail.envs.features import feature_index
 from ngsim_gail.envs.replay import SimulationError
 from ngsim_gail.envs.scene import Trajectories
@@ -141,6 +142,7 @@ class _RolloutRunner:
         env.fcd_output = fcd_path
         obs, info = env.reset(seed=reset_seed, options={"ego_id": ego})
         start_episode(self.act)
+        warm_up(self.act, info.get("warm_up_obs"))
         low, high = env.action_space.low, env.action_space.high
         series = {k: np.full(env.horizon + 1, np.nan) for k in SERIES}
         k, done, term = 0, False, False
@@ -181,7 +183,7 @@ class Rollouts:
     def run(self, model: Model, ego_ids: list[int], n_rollouts: int, horizon: int = 100,
             background: str = "replay", seed: int = 0, fcd_dir: str | Path | None = None,
             n_beams: int = 20, progress: bool = True, terminate_on_events: bool = False,
-            log: Callable[[str], None] = log_to_stderr) -> RolloutSet:
+            log: Callable[[str], None] = log_to_stderr, warm_up_steps: int = 0) -> RolloutSet:
         """:func:`run_model` in this worker."""
         traj = self.traj
         reps = 1 if (model.deterministic and background == "replay") else int(n_rollouts)
@@ -192,7 +194,8 @@ class Rollouts:
         if fcd_dir is not None:
             Path(fcd_dir).mkdir(parents=True, exist_ok=True)
         env_kwargs = {"horizon": horizon, "driver": model.driver, "background": background, "n_beams": n_beams,
-                      "terminate_on_flags": terminate_on_events, "safety": model.safety}
+                      "terminate_on_flags": terminate_on_events, "safety": model.safety,
+                      "warm_up_steps": int(warm_up_steps)}
         index, failed = [], []
 
         def clean_up(died) -> None:  # the dead worker's unfinished FCD files
@@ -253,10 +256,10 @@ class Rollouts:
 def run_model(traj, model: Model, ego_ids: list[int], n_rollouts: int, horizon: int = 100,
               background: str = "replay", seed: int = 0, fcd_dir: str | Path | None = None,
               n_beams: int = 20, progress: bool = True, terminate_on_events: bool = False,
-              log: Callable[[str], None] = log_to_stderr) -> RolloutSet:
+              log: Callable[[str], None] = log_to_stderr, warm_up_steps: int = 0) -> RolloutSet:
     """Drive each of ``ego_ids`` ``n_rollouts`` times with ``model`` (see module doc) in a worker
     process of its own (:class:`Rollouts` shares one between models); ``log`` gets a line for each
     crash of SUMO. :class:`SimulationError` when every rollout crashed."""
     with Rollouts(traj) as rollouts:
         return rollouts.run(model, ego_ids, n_rollouts, horizon, background, seed, fcd_dir, n_beams, progress,
-                            terminate_on_events, log)
+                            terminate_on_events, log, warm_up_steps)
