@@ -81,4 +81,6 @@ def test_thesis_without_overtake_and_study_with_missing_ngsim_file_exit_2(tmp_pa
     assert "do not exist" in capsys.readouterr().err
     assert main(["ngsim", "study", "--out", str(tmp_path / "s"), "--rollouts", "0"]) == 2
     assert "argument --rollouts: expected an integer >= 1, got '0'" in capsys.readouterr().err
+    assert main(["ngsim", "study", "--out", str(tmp_path / "s"), "--warm-up-s", "-2"]) == 2
+    assert "argument --warm-up-s: expected seconds >= 0 in whole frames of 0.1 s, got '-2'" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()

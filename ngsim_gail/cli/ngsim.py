@@ -20,7 +20,7 @@ from ngsim_gail.base.guard import agents_count, file_name, fraction, frames_s, p
 from ngsim_gail.base.schema import FRAME_S
 from ngsim_gail.core.config import parse_overrides
 from ngsim_gail.envs.safety import SAFETY_BOUNDS
-from ngsim_gail.ngsim.data import SETS, NgsimInputError, eligible_vehicles, load_trajectories, split_vehicles
+from ngsim_gail.ngsim.data import SETS, NgsimInputError, covering_ids, load_trajectories, split_vehicles
 
 
 def agents_stages(text: str) -> list:
@@ -42,16 +42,12 @@ def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
 def warm_up_egos(args: argparse.Namespace, traj, warm_up_steps: int) -> tuple[list[int], list[int]]:
     """The evaluation's egos (:func:`chosen_egos`) when each must also be recorded through a warm-up of
     ``warm_up_steps``: from the split's set, the first ``--max-vehicles`` that are, and the ids of those
-    passed over for it; ``--egos`` are taken as given (and refused later when too short)."""
+    passed over for it (:func:`~ngsim_gail.ngsim.data.covering_ids`); ``--egos`` are taken as given
+    (and refused later when too short)."""
     if not warm_up_steps or getattr(args, "egos", None):
         return chosen_egos(args, traj, args.vehicle_set), []
-    long_enough = set(eligible_vehicles(traj, args.horizon + warm_up_steps).tolist())
-    kept, passed_over = [], []
-    for ego in split_vehicles(traj, args.horizon, args.seed, args.test_fraction).ids(args.vehicle_set):
-        if args.max_vehicles is not None and len(kept) == args.max_vehicles:
-            break
-        (kept if ego in long_enough else passed_over).append(ego)
-    return kept, passed_over
+    split = split_vehicles(traj, args.horizon, args.seed, args.test_fraction)
+    return covering_ids(traj, split.ids(args.vehicle_set), args.horizon + warm_up_steps, args.max_vehicles)
 
 
 def _add_common(p: argparse.ArgumentParser, default_set: str | None) -> None:
@@ -208,7 +204,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     cfg = StudyConfig() if args.full else StudyConfig.quick()
     sizes = {"rollouts": args.rollouts, "max_test_vehicles": args.test_vehicles,
              "max_train_vehicles": args.train_vehicles, "train_steps": args.train_steps,
-             "num_envs": args.num_envs, "policy": args.policy, "safety": args.safety}
+             "num_envs": args.num_envs, "policy": args.policy, "safety": args.safety, "warm_up_s": args.warm_up_s}
     cfg = replace(cfg, **{k: v for k, v in sizes.items() if v is not None})
     run_study(args.out, args.seed, args.ngsim, quick=not args.full, force=args.force, config=cfg,
               progress=not args.quiet)
@@ -329,6 +325,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--safety", choices=tuple(SAFETY_BOUNDS),
                    help="WGAIL-GP trains and is evaluated with this safety bound on its actions; the "
                         "tables add BC under it (default none)")
+    p.add_argument("--warm-up-s", type=frames_s,
+                   help="seconds each held-out ego follows its recording before the model drives, in the "
+                        "single-ego evaluations (as 'ngsim evaluate --warm-up-s'; default 0)")
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_study)

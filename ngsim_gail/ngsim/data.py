@@ -104,6 +104,19 @@ class Split:
                 "train": list(self.train), "test": list(self.test)}
 
 
+def covering_ids(traj: Trajectories, ids, steps: int, limit: int | None = None) -> tuple[list[int], list[int]]:
+    """The first ``limit`` (all when None) of ``ids``, in order, whose recording covers ``steps``
+    steps from its first frame, and the ids passed over on the way (a warm-up before the horizon
+    needs longer recordings than the split asked for)."""
+    long_enough = set(eligible_vehicles(traj, steps).tolist())
+    kept, passed_over = [], []
+    for ego in ids:
+        if limit is not None and len(kept) == int(limit):
+            break
+        (kept if ego in long_enough else passed_over).append(int(ego))
+    return kept, passed_over
+
+
 def split_vehicles(traj: Trajectories, horizon: int, seed: int, test_fraction: float = 0.2) -> Split:
     """Shuffle the eligible vehicles with ``seed`` and hold out ``test_fraction`` of them."""
     if not 0.0 < test_fraction < 1.0:

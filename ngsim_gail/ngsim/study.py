@@ -27,9 +27,10 @@ from typing import Any
 import pandas as pd
 
 from ngsim_gail.base.outputs import multi_stage_run, refuse_existing, remove_killed_run, write_json, write_text
+from ngsim_gail.base.schema import FRAME_S
 
 from .baselines import BCConfig, PolicyActor, constant_velocity, load_env_policy, train_bc
-from .data import NgsimInputError, load_trajectories, split_vehicles
+from .data import NgsimInputError, covering_ids, load_trajectories, split_vehicles
 from .evaluate import EvalConfig, evaluate, markdown_table
 from .evaluate_multi import MultiEvalConfig, MultiModel, evaluate_multi
 from .extract import extract_experts
@@ -83,6 +84,10 @@ class StudyConfig:
     num_envs: int = 2
     """SUMO processes: the training's envs, and the single-ego evaluations' workers."""
     background: str = "replay"
+    warm_up_s: float = 0.0
+    """Seconds each held-out ego follows its recording before the model drives (the evaluation's
+    warm-up, ``ngsim evaluate --warm-up-s``; the single-ego evaluations only). The held-out vehicles
+    evaluated are then the first ``max_test_vehicles`` recorded long enough for it and the horizon."""
     mean_action_table: bool = True
     """Also evaluate the learned policies with their mean action (one rollout per vehicle, as they
     are then deterministic); the main table samples their actions, as Kuefler et al. do."""
@@ -240,10 +245,14 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
                                                progress, log)
     traj = load_trajectories(clean_path)
     split = split_vehicles(traj, cfg.horizon, seed, cfg.test_fraction)
-    train_ids, test_ids = split.ids("train", cfg.max_train_vehicles), split.ids("test", cfg.max_test_vehicles)
+    warm_up_steps = int(round(cfg.warm_up_s / FRAME_S))
+    train_ids = split.ids("train", cfg.max_train_vehicles)
+    test_ids, passed_over = covering_ids(traj, split.ids("test"), cfg.horizon + warm_up_steps, cfg.max_test_vehicles)
     write_json(out / "split.json", split.to_dict())
+    passed = (f" ({len(passed_over)} held-out vehicles passed over, recorded for less than the {cfg.warm_up_s:g} s "
+              "warm-up and the horizon)") if passed_over else ""
     _stage(log, 2, n, f"split: {len(split.train)} training / {len(split.test)} held-out vehicles; using "
-                      f"{len(train_ids)} / {len(test_ids)}", t0)
+                      f"{len(train_ids)} / {len(test_ids)}{passed}", t0)
     _stage(log, 3, n, "extract experts of the training vehicles", t0)
     experts = out / "experts.npz"
     data = extract_experts(traj, train_ids, experts, cfg.horizon, cfg.background, seed, force=True,
@@ -290,7 +299,7 @@ def _run_study(out: Path, cfg: StudyConfig, seed: int, ngsim_files, force: bool,
     cv = Model("constant-velocity", "policy", constant_velocity, deterministic=True, source="baseline")
     models = learned(False) + [cv, Model("sumo", "sumo", source="SUMO Krauss car following + LC2013 lane changing")]
     ecfg = EvalConfig(str(clean_path), tuple(test_ids), cfg.rollouts, cfg.horizon, cfg.background, seed,
-                      cfg.write_fcd)
+                      cfg.write_fcd, warm_up_steps=warm_up_steps, left_out_for_warm_up=tuple(passed_over))
     table = evaluate(traj, models, ecfg, out / "eval", force=True, progress=progress,
                      extra_config={"study": asdict(cfg), "seed": seed, "actions": "sampled"}, workers=cfg.num_envs)
     table_mean = None
@@ -351,7 +360,9 @@ def _report(cfg, seed, source, split, train_ids, test_ids, bc, table, targets, t
         "# NGSIM I-80 driver-imitation study\n",
         f"Data: {source}. Seed {seed}. {len(split.train)} training and {len(split.test)} held-out vehicles "
         f"(split by vehicle id); {len(train_ids)} used for experts / training, {len(test_ids)} evaluated with "
-        f"{cfg.rollouts} rollouts of {cfg.horizon} steps each (learned policies sample their actions). "
+        f"{cfg.rollouts} rollouts of {cfg.horizon} steps each"
+        f"{f' after a warm-up of {cfg.warm_up_s:g} s on the recording' if cfg.warm_up_s else ''} "
+        "(learned policies sample their actions). "
         f"Total wall time {wall_s:.0f} s.\n",
         f"BC ({cfg.baseline_policy or cfg.policy}): validation log-likelihood {bc['validation_log_likelihood']:.3f} "
         f"per pair (best epoch {bc['best_epoch']}). WGAIL-GP ({cfg.policy}): {cfg.train_steps} "
