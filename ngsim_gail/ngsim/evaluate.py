@@ -269,11 +269,11 @@ def markdown_table(frame: pd.DataFrame, columns: list[str], header: list[str] | 
 
 def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRollout] = ()) -> str:
     hs = [f"{h:g}" for h in M.HORIZONS_S]
-    start = "each vehicle's first frame" if not cfg.warm_up_steps else (
-        f"a warm-up of {cfg.warm_up_steps} steps ({cfg.warm_up_steps * FRAME_S:g} s) on each vehicle's recording from "
-        "its first frame (models with memory read it before they drive)")
+    start = "from each vehicle's first frame" if not cfg.warm_up_steps else (
+        f"after a warm-up of {cfg.warm_up_steps} steps ({cfg.warm_up_steps * FRAME_S:g} s) on each vehicle's "
+        "recording from its first frame (models with memory read it before they drive)")
     parts = [f"# Evaluation on {len(cfg.ego_ids)} held-out vehicles\n",
-             f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s after {start}, "
+             f"Data `{cfg.trajectories}`, {cfg.horizon} steps of 0.1 s {start}, "
              f"{cfg.rollouts} rollouts per vehicle (1 for deterministic models with replayed background), "
              f"background `{cfg.background}`, seed {cfg.seed}. Reference: the recording replayed through "
              "the same env. " + ("Rollouts end at a collision or off-road step; later horizons average "
