@@ -15,7 +15,7 @@ from ngsim_gail.envs import FEATURE_NAMES, read_fcd
 from ngsim_gail.envs.kinematics import action_space
 from ngsim_gail.ngsim.baselines import PolicyActor, constant_velocity
 from ngsim_gail.ngsim.data import ENV_ID, NgsimInputError, eligible_vehicles, load_trajectories
-from ngsim_gail.ngsim.evaluate import COLLISION_CAUSES, EvalConfig, evaluate
+from ngsim_gail.ngsim.evaluate import COLLISION_CAUSES, COLLISION_COLUMNS, EvalConfig, evaluate
 from ngsim_gail.ngsim.rollouts import Model
 
 
@@ -82,7 +82,7 @@ def test_two_workers_give_the_same_figures_as_one(evaluated, tmp_path):
 
 def test_outputs_are_written_and_fcd_files_readable(evaluated):
     traj, cfg, out, table = evaluated
-    for name in ("metrics.csv", "report.md", "rwse.png", "distributions.png", "config.json"):
+    for name in ("metrics.csv", "report.md", "rwse.png", "distributions.png", "config.json", "collisions.csv"):
         assert (out / name).stat().st_size > 0, name
     assert pd.read_csv(out / "metrics.csv").shape[0] == 4  # human + 3 models
     assert "RWSE of position" in (out / "report.md").read_text()
@@ -94,6 +94,40 @@ def test_outputs_are_written_and_fcd_files_readable(evaluated):
     assert not [p for p in out.rglob("*") if ".part-" in p.name or p.name.startswith(".staging-")]
     with pytest.raises(FileExistsError, match="--force"):
         evaluate(traj, [], cfg, out, progress=False)
+
+
+def test_each_collided_rollout_is_listed_at_its_first_collision_with_its_kind():
+    from env_fixtures import LANE
+
+    from ngsim_gail.envs.scenes import straight_scene
+    from ngsim_gail.ngsim.evaluate import collisions_frame
+    from ngsim_gail.ngsim.rollouts import run_model
+
+    # ego 1 closes on a slower leader; ego 3 is run into by a faster replayed follower; ego 5 is alone
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[2], "speed_mps": 25.0},
+                            {"id": 2, "x_m": 100.0, "y_m": LANE[2], "speed_mps": 15.0},
+                            {"id": 3, "x_m": 100.0, "y_m": LANE[5], "speed_mps": 15.0},
+                            {"id": 4, "x_m": 70.0, "y_m": LANE[5], "speed_mps": 25.0},
+                            {"id": 5, "x_m": 100.0, "y_m": LANE[4], "speed_mps": 15.0}], 70)
+    egos = [1, 3, 5]
+    human = run_model(frame, Model("human", "expert", deterministic=True), egos, 1, horizon=50, progress=False)
+    cv = run_model(frame, Model("cv", "policy", constant_velocity, deterministic=True), egos, 1, horizon=50,
+                   progress=False)
+    listed = collisions_frame(human, cv, np.array([10.0, 20.0, 30.0])).set_index("ego_id")
+    assert list(listed.index) == [1, 3]
+    hit = np.nan_to_num(cv.series["collision"]) > 0
+    for i, ego in enumerate(egos[:2]):
+        assert listed.loc[ego, "step"] == hit[i, 0].argmax() > 0
+    assert listed.loc[1, "time_s"] == pytest.approx(10.0 + 0.1 * listed.loc[1, "step"])
+    assert (listed.loc[1, "kind"], listed.loc[1, "leader_id"]) == ("rear_end", 2)
+    assert listed.loc[1, "leader_gap_m"] <= 0 < listed.loc[3, "leader_gap_m"]
+    # constant velocity is this recording: the ego is on its human's track when the follower hits it
+    assert listed.loc[3, "kind"] == "hit_on_track" and abs(listed.loc[3, "ahead_of_human_m"]) < 0.1
+    assert listed.loc[3, "speed_mps"] == pytest.approx(listed.loc[3, "human_speed_mps"], abs=0.1)
+    assert (listed["model"] == "cv").all()
+    none = replace(cv, series={**cv.series, "collision": np.zeros_like(cv.series["collision"])})
+    empty = collisions_frame(human, none, np.zeros(3))
+    assert empty.empty and list(empty.columns) == list(COLLISION_COLUMNS)
 
 
 def test_horizon_shorter_than_five_seconds_is_refused(study_parquet, tmp_path):

@@ -35,7 +35,8 @@ up when it crashes again. The metrics are those of the rollouts that ran; ``metr
 failed ones (``failed_rollouts``), and ``failed_rollouts.csv`` and ``report.md`` name them by scene.
 Outputs in ``out_dir``, which appear together once every model is evaluated
 (:func:`~ngsim_gail.base.outputs.staged_dir`):
-``metrics.csv``, ``failed_rollouts.csv``, ``report.md``, ``rwse.png``, ``distributions.png``,
+``metrics.csv``, ``failed_rollouts.csv``, ``collisions.csv`` (each collided rollout at its first
+collision: :func:`collisions_frame`), ``report.md``, ``rwse.png``, ``distributions.png``,
 ``config.json`` and ``fcd/<model>/rollout-<n>.xml.gz`` (SUMO FCD of every rollout, indexed by
 ``fcd/<model>/rollouts.csv``).
 """
@@ -54,9 +55,10 @@ import pandas as pd
 from ngsim_gail.base.outputs import refuse_existing, staged_dir, write_json, write_text
 from ngsim_gail.base.schema import FRAME_S
 from ngsim_gail.envs.kinematics import realised_actions
+from ngsim_gail.envs.scene import Trajectories
 
 from . import metrics as M
-from .data import NgsimInputError
+from .data import NgsimInputError, window_start_s
 from .rollouts import FailedRollout, Model, Rollouts, RolloutSet
 
 EVAL_QUANTITIES = ("speed_mps", "accel_mps2", "jerk_mps3", "turn_rate_radps", "inv_ttc_per_s")
@@ -128,6 +130,48 @@ def collision_causes(series: dict[str, np.ndarray], human_x_m: np.ndarray) -> di
     return {"rear_end": rear & ~own & ~cut_in, "cut_in": cut_in, "own_lane_change": own,
             "hit_lagging": side & (ahead < -ON_TRACK_M), "hit_ahead": side & (ahead > ON_TRACK_M),
             "hit_on_track": side & (np.abs(ahead) <= ON_TRACK_M)}
+
+
+COLLISION_COLUMNS = ("model", "ego_id", "rollout", "step", "time_s", "kind", "leader_id", "leader_gap_m",
+                     "speed_mps", "human_speed_mps", "ahead_of_human_m", "lane_id")
+"""Columns of ``collisions.csv`` (:func:`collisions_frame`)."""
+
+
+def collisions_frame(human: RolloutSet, rs: RolloutSet, start_s: np.ndarray) -> pd.DataFrame:
+    """One row per rollout of ``rs`` that collided, at its first collision: the ego and rollout, the
+    step (from the hand-over) and its data time (s; ``start_s`` per vehicle is the hand-over's), the
+    kind (:func:`collision_causes`), the leader then (id, 0 for none, and front-bumper gap, m), the
+    ego's and its human's speed (m/s), how far ahead of its human the ego was along the road (m;
+    ``-inf`` when the human had already left the network ahead of it) and its lane."""
+    causes = collision_causes(rs.series, human.series["x_m"][:, 0])
+    kind = np.full(rs.end.shape, "", dtype=object)
+    for name in COLLISION_CAUSES:
+        kind[causes[name]] = name
+    vehicle, rollout = np.nonzero((kind != "") & rs.ran)
+    if not len(vehicle):
+        return pd.DataFrame(columns=list(COLLISION_COLUMNS))
+    step = (np.nan_to_num(rs.series["collision"]) > 0).argmax(axis=-1)[vehicle, rollout]
+
+    def at(series: np.ndarray) -> np.ndarray:
+        return series[vehicle, rollout, step]
+
+    human_x, human_v = human.series["x_m"][vehicle, 0, step], human.series["speed_mps"][vehicle, 0, step]
+    ahead = at(rs.series["x_m"]) - human_x
+    return pd.DataFrame({
+        "model": rs.model, "ego_id": np.asarray(rs.ego_ids)[vehicle], "rollout": rollout, "step": step,
+        "time_s": np.round(np.asarray(start_s)[vehicle] + step * FRAME_S, 3), "kind": kind[vehicle, rollout],
+        "leader_id": np.nan_to_num(at(rs.series["leader_id"])).astype(np.int64),
+        "leader_gap_m": at(rs.series["leader_gap_m"]), "speed_mps": at(rs.series["speed_mps"]),
+        "human_speed_mps": human_v, "ahead_of_human_m": np.where(np.isnan(ahead), -np.inf, ahead),
+        "lane_id": at(rs.series["lane_id"]).astype(np.int64)})[list(COLLISION_COLUMNS)]
+
+
+def collisions_table(traj, human: RolloutSet, sets: list[RolloutSet], cfg: EvalConfig) -> pd.DataFrame:
+    """:func:`collisions_frame` of every model in ``sets``, one table (``collisions.csv``)."""
+    traj = traj if isinstance(traj, Trajectories) else Trajectories(traj)
+    start_s = np.array([window_start_s(traj, ego) + cfg.warm_up_steps * FRAME_S for ego in cfg.ego_ids])
+    frames = [f for f in (collisions_frame(human, rs, start_s) for rs in sets) if len(f)]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(COLLISION_COLUMNS))
 
 
 def model_metrics(human: RolloutSet, rs: RolloutSet) -> dict[str, float]:
@@ -237,6 +281,8 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
             **(extra_config or {})})
         write_text(stage / "metrics.csv", table.to_csv(index=False))
         write_text(stage / "failed_rollouts.csv", failed_rollouts_frame(failed).to_csv(index=False))
+        write_text(stage / "collisions.csv", collisions_table(traj, human, [sets[m.name] for m in models], cfg)
+                   .to_csv(index=False))
         from .plots import plot_distributions, plot_rwse
 
         plot_rwse(table, stage / "rwse.png")
@@ -301,7 +347,8 @@ def markdown_report(table: pd.DataFrame, cfg: EvalConfig, failed: list[FailedRol
                  "its track.\n\n" + markdown_table(
                      table, ["model"] + [f"collision_{kind}_rate" for kind in COLLISION_CAUSES],
                      ["model", "rear-end", "cut-in", "own lane change", "hit, lagging", "hit, ahead",
-                      "hit, on track"]) + "\n")
+                      "hit, on track"]) + "\nEach collided rollout, with its ego, time, kind and leader: "
+                 "`collisions.csv`.\n")
     parts.append("\n## KL divergence from the humans' distributions (nats, 100 bins)\n\n" + markdown_table(
         table, ["model"] + [f"kl_{q}" for q in EVAL_QUANTITIES], ["model"] + list(EVAL_QUANTITIES)) + "\n")
     parts.append(_failed_lines(failed))
