@@ -128,8 +128,8 @@ def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantag
         old_logp = old_dist.log_prob(actions)
     old_dist = _detached(old_dist)
 
-    def surrogate() -> torch.Tensor:
-        dist = pi()
+    def surrogate(dist: Distribution | None = None) -> torch.Tensor:
+        dist = pi() if dist is None else dist
         ratio = torch.exp(dist.log_prob(actions) - old_logp)
         return (ratio * advantages).mean() + entropy_coef * dist.entropy().mean()
 
@@ -154,11 +154,11 @@ def trpo_step(policy: Policy, obs: torch.Tensor, actions: torch.Tensor, advantag
         for k in range(line_search_steps):
             frac = backtrack ** k
             set_flat_params(params, theta_old + frac * full_step)
-            gain = surrogate().item() - loss_old
-            kl = kl_divergence(old_dist, pi()).mean().item()
+            dist = pi()  # one pass of the (unrolled) policy serves the surrogate, the KL and the entropy
+            gain = surrogate(dist).item() - loss_old
+            kl = kl_divergence(old_dist, dist).mean().item()
             if np.isfinite(gain) and np.isfinite(kl) and kl <= max_kl and gain > 0:
-                entropy = pi().entropy().mean().item()
-                return TRPOStats(kl, entropy, gain, expected * frac, k + 1, True)
+                return TRPOStats(kl, dist.entropy().mean().item(), gain, expected * frac, k + 1, True)
         set_flat_params(params, theta_old)  # no acceptable step: keep π_old
     return TRPOStats(0.0, old_dist.entropy().mean().item(), 0.0, expected, line_search_steps, False)
 

@@ -57,13 +57,17 @@ single-ego WGAIL-GP for 300,000 env steps."""
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 10 minutes alone on a two-core host, up to 1.7 times that when the host is
+    """The embedded default: about 10 minutes alone on a two-core host, up to twice that when the host is
     slow or shared (docs/ngsim.md)."""
 
     seed: int = 0
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(duration_s=300.0))
     clean: CleanConfig = field(default_factory=CleanConfig)
-    study: StudyConfig = field(default_factory=lambda: replace(StudyConfig.quick(), **DEMO_TRAINING))
+    study: StudyConfig = field(default_factory=lambda: replace(StudyConfig.quick(), **DEMO_TRAINING,
+                                                               mean_action_table=False))
+    """The quick study with :data:`DEMO_TRAINING`, without the study's second table of the learned policies'
+    mean actions (``eval-mean/``, about 5 % of the demo's time): the report's targets are read with
+    sampled actions, and on a slow host the demo needs the time. ``ngsim study`` keeps it."""
 
 
 @dataclass
