@@ -40,11 +40,12 @@ def chosen_egos(args: argparse.Namespace, traj, which: str) -> list[int]:
 
 
 def warm_up_egos(args: argparse.Namespace, traj, warm_up_steps: int) -> tuple[list[int], list[int]]:
-    """The evaluation's egos (:func:`chosen_egos`) when each must also be recorded through a warm-up of
-    ``warm_up_steps``: from the split's set, the first ``--max-vehicles`` that are, and the ids of those
-    passed over for it (:func:`~ngsim_gail.ngsim.data.covering_ids`); ``--egos`` are taken as given
-    (and refused later when too short)."""
-    if not warm_up_steps or getattr(args, "egos", None):
+    """The evaluation's egos (:func:`chosen_egos`), each also recorded through a warm-up of
+    ``warm_up_steps`` (0: none): from the split's set, the first ``--max-vehicles`` that are, and the ids
+    of those passed over for it (:func:`~ngsim_gail.ngsim.data.covering_ids`; none without a warm-up, as
+    the split holds only vehicles recorded for the horizon); ``--egos`` are taken as given (and refused
+    later when too short)."""
+    if getattr(args, "egos", None):
         return chosen_egos(args, traj, args.vehicle_set), []
     split = split_vehicles(traj, args.horizon, args.seed, args.test_fraction)
     return covering_ids(traj, split.ids(args.vehicle_set), args.horizon + warm_up_steps, args.max_vehicles)

@@ -50,7 +50,7 @@ from ngsim_gail.base.schema import FRAME_S
 
 from . import geometry, kinematics
 from .backgrounds import Background, make_background
-from .drivers import EGO, Driver, EgoState, make_driver
+from .drivers import EGO, Driver, EgoState, ExpertDriver, make_driver
 from .features import FEATURE_NAMES, feature_names
 from .observation import Rectangles, brake_penalties, observe
 from .replay import SimulationError, add_routes
@@ -59,6 +59,9 @@ from .scene import Scene, check_egos, make_scene
 from .setup import I80Setup
 
 __all__ = ["EGO", "FEATURE_NAMES", "NgsimI80Env", "feature_names"]
+
+_RECORDING = ExpertDriver()
+"""Drives the ego in a warm-up: its recorded poses, placed exactly in SUMO."""
 
 
 class NgsimI80Env(I80Setup, gym.Env):
@@ -187,12 +190,11 @@ class NgsimI80Env(I80Setup, gym.Env):
         returns the observation and info of the hand-over step, the warm-up's in ``warm_up_obs``."""
         scene, seen = self._scene, [obs]
         for k in range(1, self.warm_up_steps + 1):
-            self.ego = EgoState.recorded(scene, k, scene.expert_action(k - 1))
+            # the recording drives, whatever the episode's driver (SUMO's own models included)
+            self.ego = _RECORDING.next_pose(self.ego, scene, k, None)
             self._k = k
             try:
-                # the recorded pose, for SUMO's own models too (moved onto the road as in step())
-                sumo_x, sumo_y = self.lanes.onto_road(self.ego.x, self.ego.y)
-                Driver.command(self.driver, dataclasses.replace(self.ego, x=sumo_x, y=sumo_y))
+                self._command(_RECORDING)
                 self._advance(k)
             except libsumo.TraCIException as exc:
                 raise SimulationError(f"scene {scene.name}: SUMO failed in the warm-up at "
@@ -214,10 +216,7 @@ class NgsimI80Env(I80Setup, gym.Env):
         self.ego = self.driver.next_pose(self.ego, scene, k, act)
         self._k = k
         try:
-            # SUMO gets a pose it can hold (a policy may steer the ego off the road; the ego's
-            # own state, features and events keep the true pose)
-            sumo_x, sumo_y = self.lanes.onto_road(self.ego.x, self.ego.y)
-            self.driver.command(dataclasses.replace(self.ego, x=sumo_x, y=sumo_y))
+            self._command(self.driver)
             self._advance(k)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"scene {scene.name}: SUMO failed at t={scene.time_of(k):.1f} s: {exc}") from exc
@@ -236,6 +235,13 @@ class NgsimI80Env(I80Setup, gym.Env):
         super().close()
 
     # ------------------------------------------------------------------ SUMO side
+    def _command(self, driver: Driver) -> None:
+        """``driver`` tells SUMO what to do with the ego's pose of this step. SUMO gets a pose it can
+        hold: a policy may steer the ego off the road; its own state, features and events keep the
+        true pose."""
+        sumo_x, sumo_y = self.lanes.onto_road(self.ego.x, self.ego.y)
+        driver.command(dataclasses.replace(self.ego, x=sumo_x, y=sumo_y))
+
     def _advance(self, k: int, ego_added: bool = False) -> None:
         """Move, insert and remove the background for step ``k``, step SUMO, then check that it
         holds every vehicle it should (the ego among them once ``ego_added`` at this step)."""

@@ -15,9 +15,14 @@ with memory (a recurrent policy's :class:`~ngsim_gail.core.policies.Actor`) also
 called at each episode's start, and takes ``keys``: the agents whose observations a batch holds."""
 
 
+def has_memory(driver: Driver | None) -> bool:
+    """Whether ``driver`` is a driver with memory (it has ``reset()``; see :data:`Driver`)."""
+    return callable(getattr(driver, "reset", None))
+
+
 def start_episode(driver: Driver | None) -> None:
     """Call ``driver.reset()`` where the driver has one (a driver with memory starts an episode)."""
-    if callable(getattr(driver, "reset", None)):
+    if has_memory(driver):
         driver.reset()
 
 
@@ -25,14 +30,14 @@ def warm_up(driver: Driver | None, observations: np.ndarray | None) -> None:
     """Give a driver with memory the observations of an env's warm-up (``info["warm_up_obs"]`` of
     its reset, in time order), as if it had driven them; their actions are discarded. A driver
     without memory, or no warm-up, gets nothing. Call it after :func:`start_episode`."""
-    if observations is None or not callable(getattr(driver, "reset", None)):
+    if observations is None or not has_memory(driver):
         return
     for obs in observations:
         driver(obs)
 
 
 def _act(driver: Driver, obs: np.ndarray, keys: list[str]) -> np.ndarray:
-    return driver(obs, keys=keys) if callable(getattr(driver, "reset", None)) else driver(obs)
+    return driver(obs, keys=keys) if has_memory(driver) else driver(obs)
 
 
 def drive_episode(env: NgsimI80Env, driver: Driver | None, seed: int, ego_id: int | None = None,

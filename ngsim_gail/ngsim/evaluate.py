@@ -166,9 +166,8 @@ def collisions_frame(human: RolloutSet, rs: RolloutSet, start_s: np.ndarray) -> 
         "lane_id": at(rs.series["lane_id"]).astype(np.int64)})[list(COLLISION_COLUMNS)]
 
 
-def collisions_table(traj, human: RolloutSet, sets: list[RolloutSet], cfg: EvalConfig) -> pd.DataFrame:
+def collisions_table(traj: Trajectories, human: RolloutSet, sets: list[RolloutSet], cfg: EvalConfig) -> pd.DataFrame:
     """:func:`collisions_frame` of every model in ``sets``, one table (``collisions.csv``)."""
-    traj = traj if isinstance(traj, Trajectories) else Trajectories(traj)
     start_s = np.array([window_start_s(traj, ego) + cfg.warm_up_steps * FRAME_S for ego in cfg.ego_ids])
     frames = [f for f in (collisions_frame(human, rs, start_s) for rs in sets) if len(f)]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(COLLISION_COLUMNS))
@@ -269,6 +268,7 @@ def evaluate(traj, models: list[Model], cfg: EvalConfig, out_dir: str | Path, fo
     names = [m.name for m in models]
     if "human" in names or len(set(names)) != len(names):
         raise NgsimInputError(f"model names must be distinct and not 'human' (the reference), got {names}")
+    traj = traj if isinstance(traj, Trajectories) else Trajectories(traj)  # loaded once, for every use below
     with staged_dir(out) as stage:
         sets = run_models(traj, [Model("human", "expert", deterministic=True, source="recording")] + list(models),
                           cfg, stage / "fcd" if cfg.write_fcd else None, progress, workers)
