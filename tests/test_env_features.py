@@ -173,13 +173,15 @@ def test_the_distance_to_the_lane_end_counts_down_in_the_acceleration_lane_and_i
 def test_the_neighbours_in_the_lanes_beside_are_found_ahead_and_behind(parallel):
     """What the lane bound reads (``BoundInputs``, from ``Observed.side``): vehicle 3 alongside in
     lane 2 is the left lane's follower with a negative gap, vehicle 4 ahead in lane 2 its leader,
-    vehicle 5 behind in lane 4 the right lane's follower; nobody ahead on the right. Found only for a
+    vehicle 5 behind in lane 4 the right lane's follower, vehicle 6 behind in its own lane its follower;
+    nobody ahead on the right. Found only for a
     bound that reads them (``reads_side_neighbours``)."""
     frame = straight_scene([{"id": 1, "x_m": 100.0, "y_m": LANE[3], "speed_mps": 10.0},
                             {"id": 3, "x_m": 100.0, "y_m": LANE[2], "speed_mps": 10.0},
                             {"id": 4, "x_m": 140.0, "y_m": LANE[2], "speed_mps": 14.0},
-                            {"id": 5, "x_m": 80.0, "y_m": LANE[4], "speed_mps": 12.0}], 30)
-    kw = {"horizon": 20, "driver": "policy", "safety": "gipps-lanes"}  # the bound that reads them
+                            {"id": 5, "x_m": 80.0, "y_m": LANE[4], "speed_mps": 12.0},
+                            {"id": 6, "x_m": 70.0, "y_m": LANE[3], "speed_mps": 11.0}], 30)
+    kw = {"horizon": 20, "driver": "policy", "safety": "gipps-lanes"}  # a bound that reads them
     env = (NgsimI80ParallelEnv(frame, agents=[1], t_start_s=0.0, **kw) if parallel
            else NgsimI80Env(frame, ego_id=1, **kw))
     env.reset(seed=0)
@@ -192,7 +194,11 @@ def test_the_neighbours_in_the_lanes_beside_are_found_ahead_and_behind(parallel)
     np.testing.assert_allclose(seen.side_follower_gap_m[0], [-4.6, 100.0 - 4.6 - 80.0], atol=1e-6)
     np.testing.assert_allclose(seen.side_follower_speed_mps[0], [10.0, 12.0], atol=1e-6)
     np.testing.assert_allclose([seen.left_marking_m[0], seen.right_marking_m[0]], [1.83, 1.83], atol=1e-6)
+    # vehicle 6, 70 m, is the follower in the ego's own lane (the rear bound's input)
+    np.testing.assert_allclose([seen.follower_gap_m[0], seen.follower_speed_mps[0]], [100.0 - 4.6 - 70.0, 11.0],
+                               atol=1e-6)
     road = NgsimI80Env(frame, ego_id=1, horizon=20, driver="policy", safety="gipps-road")
     road.reset(seed=0)
     assert np.isinf(road._bound_inputs.side_leader_gap_m).all()   # the road bound does not look beside
+    assert np.isinf(road._bound_inputs.follower_gap_m).all()      # or behind
     road.close()

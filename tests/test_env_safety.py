@@ -1,7 +1,7 @@
 """The envs' safety bounds: Gipps' safe speed on the acceleration (what it lets through, what it caps, and
 that a driven vehicle that would run into its leader without it stops behind it with it), and the road
 bound (``gipps-road``): the end of the acceleration lane as a standing leader and the same rule sideways
-at the road's edges."""
+at the road's edges; the lane bound (``gipps-lanes``) and the rear bound (``gipps-rear``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from test_env_penalties import _run
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
-from ngsim_gail.envs.safety import BoundInputs, GippsBound, LaneBound, RoadBound, make_safety
+from ngsim_gail.envs.safety import BoundInputs, GippsBound, LaneBound, RearBound, RoadBound, make_safety
 from ngsim_gail.envs.scenes import straight_scene
 
 
@@ -256,3 +256,55 @@ def test_a_vehicle_steering_into_one_alongside_keeps_its_lane_with_the_lane_boun
     # with the lane beside it empty, the same actions change lanes under either bound
     alone = straight_scene([{"id": 1, "x_m": 40.0, "y_m": LANE[3], "speed_mps": 20.0}], 60)
     assert _run(_envs(alone, 40, "gipps-lanes")[which], actions)[-1]["lane_id"] == 2
+
+
+def test_the_rear_bound_pulls_away_from_a_fast_follower_only_as_far_as_the_leader_allows():
+    bound, road = RearBound(escape_accel_mps2=2.0, rear_min_gap_m=1.0), RoadBound()
+    gap, vf = np.array([6.0, 30.0, 1.0, np.inf]), np.array([25.0, 25.0, 25.0, np.nan])
+    expected = vf[:3] - np.sqrt(4.0 * np.maximum(gap[:3] - 1.0, 0.0))
+    np.testing.assert_allclose(bound.escape_speed(gap, vf)[:3], expected)
+    assert bound.escape_speed(gap, vf)[3] == -np.inf                 # no follower: no floor
+    act = np.array([[-1.0, 0.0]])
+    # at 20 m/s, 6 m ahead of a follower at 25 m/s: v_min = 20.53, so the floor is +5.3, held at the action bound
+    pushed, limited = bound.apply(act, _inputs(follower_gap_m=6.0, follower_speed_mps=25.0), LOW, HIGH)
+    assert limited[0] and pushed[0, 0] == 5.0
+    # a follower at 22 m/s: v_min = 22 - sqrt(20) = 17.53, a floor of -24.7 m/s^2, below the action bound:
+    # braking at 1 or 5 m/s^2 passes
+    for a in (-1.0, -5.0):
+        passed, limited = bound.apply(np.array([[a, 0.0]]), _inputs(follower_gap_m=6.0, follower_speed_mps=22.0),
+                                      LOW, HIGH)
+        assert not limited[0] and passed[0, 0] == a
+    # 1.5 m ahead of a follower at 21 m/s: v_min = 21 - sqrt(2) = 19.59, a floor of -4.1 m/s^2: braking at 5
+    # is raised to it
+    held, limited = bound.apply(np.array([[-5.0, 0.0]]), _inputs(follower_gap_m=1.5, follower_speed_mps=21.0),
+                                LOW, HIGH)
+    assert limited[0] and held[0, 0] == pytest.approx((21.0 - np.sqrt(2.0) - 20.0) / 0.1)
+    # with a leader 5 m ahead at 20 m/s, Gipps' cap is below the floor: the leader wins
+    both = _inputs(follower_gap_m=6.0, follower_speed_mps=25.0, leader_gap_m=5.0, leader_speed_mps=20.0)
+    capped, _ = bound.apply(np.array([[3.0, 0.0]]), both, LOW, HIGH)
+    assert capped[0, 0] == road.apply(np.array([[3.0, 0.0]]), both, LOW, HIGH)[0][0, 0] < 0.0
+    # far from its follower, or with none, it is the road bound
+    for inputs in (_inputs(follower_gap_m=30.0, follower_speed_mps=25.0), _inputs()):
+        out, limited = bound.apply(act, inputs, LOW, HIGH)
+        assert not limited[0] and out.tolist() == road.apply(act, inputs, LOW, HIGH)[0].tolist()
+    assert isinstance(make_safety("gipps-rear"), RearBound) and RearBound.reads_side_neighbours
+
+
+@pytest.mark.parametrize("bad", [{"escape_accel_mps2": 0.0}, {"escape_accel_mps2": float("inf")},
+                                 {"rear_min_gap_m": -0.5}, {"rear_min_gap_m": float("nan")}])
+def test_bad_rear_bound_parameters_are_refused(bad):
+    with pytest.raises(ValueError, match="RearBound"):
+        RearBound(**bad)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_vehicle_that_a_replayed_follower_would_run_into_pulls_away_with_the_rear_bound(which):
+    # vehicle 1 holds 15 m/s; vehicle 2, replayed at 22 m/s, comes up 30 m behind it in the same lane
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 15.0},
+                            {"id": 2, "x_m": 25.4, "y_m": LANE[3], "speed_mps": 22.0}], 80)
+    actions = [(0.0, 0.0)] * 60
+    road = _run(_envs(frame, 60, "gipps-road")[which], actions)
+    assert any(i["collision"] for i in road)                       # the follower runs into it
+    rear = _run(_envs(frame, 60, "gipps-rear")[which], actions)
+    assert len(rear) == 60 and not any(i["collision"] or i["offroad"] for i in rear)
+    assert any(i["safety_limited"] for i in rear) and rear[-1]["ego_speed_mps"] > 20.0

@@ -135,6 +135,12 @@ class Observed:
     side: SideNeighbours
     """The nearest vehicles ahead and behind in the lanes to the left and right (:func:`side_neighbours`;
     empty unless :func:`observe` was asked for them)."""
+    follower_gap_m: np.ndarray
+    """From the follower's front bumper to the agent's rear bumper (m): the nearest vehicle whose centre
+    lies behind in the agent's own lane; ``inf`` for none, and unless :func:`observe` was asked for the
+    neighbours."""
+    follower_speed_mps: np.ndarray
+    """The follower's velocity along the agent's heading (m/s), NaN for none."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
@@ -145,8 +151,8 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     the rectangles (-1 when it is not one of them); ``gone`` (N,): the agent has left the
     network (reported off-road). ``last_segments`` (N,) holds each agent's lane segment of the
     previous step and is updated in place (:meth:`~ngsim_gail.envs.lanes.LaneMap.locate_near`).
-    ``side``: find the neighbours in the lanes beside (:attr:`Observed.side`; only the lane bound
-    reads them, so they are left empty otherwise).
+    ``side``: find the neighbours in the lanes beside (:attr:`Observed.side`) and the follower in the
+    agent's own lane (only the lane and rear bounds read them, so they are left empty otherwise).
     """
     x, y, heading, speed, length, width = (np.asarray(a, dtype=float) for a in (x, y, heading, speed, length, width))
     n = x.shape[0]
@@ -165,8 +171,11 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     collision = _collisions(pairs, n, heading, length, width, others)
     lon, lat = _lane_frame(pairs, lane_angle, off)
     gap, leader = _leaders(pairs, n, lon, lat, 0.5 * (left + right), length, others.length)
-    beside = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others) if side else \
-        SideNeighbours.empty(n)
+    if side:
+        beside = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others)
+        follower_gap, follower_speed = _followers(pairs, n, lon, lat, 0.5 * (left + right), heading, length, others)
+    else:
+        beside, follower_gap, follower_speed = SideNeighbours.empty(n), np.full(n, np.inf), np.full(n, np.nan)
     rel = heading - lane_angle
     rel = np.arctan2(np.sin(rel), np.cos(rel))
     offroad = ~on_road | np.asarray(gone, dtype=bool)
@@ -188,7 +197,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["lane_end_m"].start] = np.clip(lane_end, 0.0, max_range_m)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
                     ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
-                    headway_risk(gap, leader, speed), left, right, beside)
+                    headway_risk(gap, leader, speed), left, right, beside, follower_gap, follower_speed)
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:
@@ -286,6 +295,23 @@ def _leaders(pairs: geometry.Pairs, n: int, lon, lat, half_width, length, other_
     ahead = (lon > 0.0) & (np.abs(lat) < half_width[o])
     gap, at = _nearest(o, n, ahead, lon - 0.5 * other_length[pairs.rect] - 0.5 * length[o])
     return gap, np.where(at >= 0, pairs.rect[np.maximum(at, 0)], -1)
+
+
+def _followers(pairs: geometry.Pairs, n: int, lon, lat, half_width, heading, length,
+               others: Rectangles) -> tuple[np.ndarray, np.ndarray]:
+    """Gap (m, ``inf`` for none; from the follower's front bumper to the agent's rear bumper) and
+    velocity along the agent's heading (m/s, NaN for none) of each agent's follower: the nearest
+    rectangle in range whose centre lies behind in the agent's lane."""
+    gap, speed = np.full(n, np.inf), np.full(n, np.nan)
+    if pairs.origin.size == 0:
+        return gap, speed
+    o, r = pairs.origin, pairs.rect
+    behind = (lon <= 0.0) & (np.abs(lat) < half_width[o])
+    gap, at = _nearest(o, n, behind, -lon - 0.5 * (others.length[r] + length[o]))
+    has = at >= 0
+    pair = at[has]
+    speed[has] = others.vx[r[pair]] * np.cos(heading[has]) + others.vy[r[pair]] * np.sin(heading[has])
+    return gap, speed
 
 
 def side_neighbours(pairs: geometry.Pairs, n: int, lon, lat, lane_width, heading, length,

@@ -14,7 +14,7 @@ keep at a standstill and ``v_l`` the leader's speed (SI units)::
 and the acceleration applied is ``min(a_policy, (v_safe - v) / dt)``, never below the action
 space's lower bound. The bound only acts when the gap is short for the speeds: in free flow and at
 the recorded drivers' gaps the policy's action passes unchanged. It does nothing about the sides
-(a lane change into a vehicle) or about followers. The env reports each step's intervention in
+(a lane change into a vehicle) or about followers (``"gipps-rear"`` below). The env reports each step's intervention in
 ``info["safety_limited"]``; the policy's own action is what the learner sees.
 
 ``"gipps-road"`` (:class:`RoadBound`) adds the road to Gipps' bound, as SUMO keeps every model it
@@ -46,6 +46,17 @@ need not brake harder than ``b`` for one step). Towards a side where it fails, t
 takes the place of the road's edge in the sideways rule, so the body stays in its lane; a lane
 change already under way when the gap closes stops where it is (the heading may not turn further
 towards that side) rather than turning back.
+
+``"gipps-rear"`` (:class:`RearBound`) adds to the road bound the same rule turned round, for the
+follower in the vehicle's own lane: a replayed follower does not brake for a vehicle that fell behind
+where its recording was. With ``g`` the gap from the follower's front bumper, ``v_f`` its speed (assumed
+held), ``a_e`` the acceleration the vehicle plans to pull away with and ``s0_rear`` the gap to keep::
+
+    v_min = v_f - sqrt(2 a_e max(g - s0_rear, 0))
+
+and the acceleration applied is at least ``(v_min - v) / dt``, but never more than the leader's Gipps
+cap and the lane end's allow (the vehicle is not pushed into its leader to escape its follower). The
+floor only acts when a follower closes in fast for its gap.
 
 The bounds read what the env observed at the previous step (:class:`BoundInputs`).
 """
@@ -84,14 +95,20 @@ class BoundInputs:
     side_leader_speed_mps: np.ndarray
     side_follower_gap_m: np.ndarray
     side_follower_speed_mps: np.ndarray
+    follower_gap_m: np.ndarray
+    """The follower in the agent's own lane: ``inf`` for none
+    (:attr:`~ngsim_gail.envs.observation.Observed.follower_gap_m`)."""
+    follower_speed_mps: np.ndarray
+    """NaN for none."""
 
     @classmethod
     def empty(cls, n: int) -> BoundInputs:
-        """N agents not observed yet: no leader, no lane end, an open road, nobody beside them."""
+        """N agents not observed yet: no leader, no lane end, an open road, nobody beside or behind them."""
         inf, zero = np.full(n, np.inf), np.zeros(n)
         inf2, nan2 = np.full((n, 2), np.inf), np.full((n, 2), np.nan)
         return cls(zero.copy(), inf.copy(), np.full(n, np.nan), inf.copy(), inf.copy(), inf.copy(), zero.copy(),
-                   zero.copy(), inf.copy(), inf.copy(), inf2, nan2, inf2.copy(), nan2.copy())
+                   zero.copy(), inf.copy(), inf.copy(), inf2, nan2, inf2.copy(), nan2.copy(), inf.copy(),
+                   np.full(n, np.nan))
 
     @classmethod
     def of(cls, seen, speed_mps, width_m) -> BoundInputs:
@@ -100,7 +117,7 @@ class BoundInputs:
         return cls(np.asarray(speed_mps, dtype=float), seen.leader_gap_m, seen.leader_speed_mps, seen.lane_end_m,
                    seen.road_left_m, seen.road_right_m, seen.relative_heading_rad, np.asarray(width_m, dtype=float),
                    seen.left_marking_m, seen.right_marking_m, side.leader_gap_m, side.leader_speed_mps,
-                   side.follower_gap_m, side.follower_speed_mps)
+                   side.follower_gap_m, side.follower_speed_mps, seen.follower_gap_m, seen.follower_speed_mps)
 
     def take(self, idx) -> BoundInputs:
         """The inputs of agents ``idx``."""
@@ -128,7 +145,7 @@ class GippsBound:
     reaction_s: float = FRAME_S
     name: str = "gipps"
     reads_side_neighbours = False
-    """Whether :meth:`apply` reads the ``side_*`` inputs (the env finds them only then)."""
+    """Whether :meth:`apply` reads the ``side_*`` and ``follower_*`` inputs (the env finds them only then)."""
 
     def __post_init__(self):
         for field in ("decel_mps2", "leader_decel_mps2"):
@@ -190,6 +207,12 @@ class RoadBound(GippsBound):
         if end is not None and not (np.isfinite(end) and end > 0):
             raise ValueError(f"RoadBound.lane_end_decel_mps2 must be None or a positive finite number, got {end!r}")
 
+    def lane_end_rule(self) -> GippsBound:
+        """Gipps' rule for the lane's end as a standing leader, at the planned lane-end deceleration."""
+        if self.lane_end_decel_mps2 is None:
+            return self
+        return GippsBound(self.lane_end_decel_mps2, self.leader_decel_mps2, self.min_gap_m, self.reaction_s)
+
     def safe_heading(self, room_m, speed_mps) -> np.ndarray:
         """The largest heading towards an edge (rad, at least 0) from which the body, ``room_m``
         (m) from that edge, turns back before it at :attr:`turn_back_radps`."""
@@ -201,10 +224,8 @@ class RoadBound(GippsBound):
     def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         out, limited = super().apply(actions, inputs, low, high, dt_s)
         # the lane's end: a standing leader, stopped for at the planned lane-end deceleration
-        end_rule = self if self.lane_end_decel_mps2 is None else GippsBound(
-            self.lane_end_decel_mps2, self.leader_decel_mps2, self.min_gap_m, self.reaction_s)
-        at_end, lane_limited = end_rule.limit(out[:, 0], inputs.speed_mps, inputs.lane_end_m,
-                                              np.zeros_like(out[:, 0]), low[0], dt_s)
+        at_end, lane_limited = self.lane_end_rule().limit(out[:, 0], inputs.speed_mps, inputs.lane_end_m,
+                                                          np.zeros_like(out[:, 0]), low[0], dt_s)
         # no reversing: Gipps' cap is at least -v / dt (its safe speed is at least 0), so this never
         # conflicts with it
         floor = np.minimum(-np.maximum(inputs.speed_mps, 0.0) / dt_s, high[0])
@@ -256,8 +277,57 @@ class LaneBound(RoadBound):
                 np.where(safe[:, 1], inputs.road_right_m, np.minimum(inputs.road_right_m, inputs.right_marking_m)))
 
 
+@dataclass(frozen=True)
+class RearBound(RoadBound):
+    """The road bound, and Gipps' rule turned round for the follower in the vehicle's own lane (module
+    doc): the vehicle keeps a speed from which it can still pull away, at ``escape_accel_mps2``, before a
+    follower that holds its speed closes the gap to ``rear_min_gap_m``. It never accelerates beyond what
+    its leader and its lane's end allow: where the two conflict, the leader wins.
+
+    escape_accel_mps2: the acceleration planned for pulling away (a_e, m/s^2, positive);
+    rear_min_gap_m: the gap to keep to the follower (m, non-negative)."""
+
+    escape_accel_mps2: float = 2.0
+    rear_min_gap_m: float = 1.0
+    name: str = "gipps-rear"
+    reads_side_neighbours = True
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not (np.isfinite(self.escape_accel_mps2) and self.escape_accel_mps2 > 0):
+            raise ValueError("RearBound.escape_accel_mps2 must be a positive finite number, "
+                             f"got {self.escape_accel_mps2!r}")
+        if not (np.isfinite(self.rear_min_gap_m) and self.rear_min_gap_m >= 0):
+            raise ValueError("RearBound.rear_min_gap_m must be a non-negative finite number, "
+                             f"got {self.rear_min_gap_m!r}")
+
+    def escape_speed(self, follower_gap_m, follower_speed_mps) -> np.ndarray:
+        """The lowest speed (m/s; ``-inf`` without a follower) from which the vehicle, accelerating at
+        :attr:`escape_accel_mps2`, keeps :attr:`rear_min_gap_m` to a follower ``follower_gap_m`` (m)
+        behind at ``follower_speed_mps`` (m/s, held)::
+
+            v_min = v_f - sqrt(2 a_e max(g - s0_rear, 0))"""
+        gap = np.asarray(follower_gap_m, dtype=float)
+        vf = np.asarray(follower_speed_mps, dtype=float)
+        with np.errstate(invalid="ignore"):
+            v = vf - np.sqrt(2.0 * self.escape_accel_mps2 * np.maximum(gap - self.rear_min_gap_m, 0.0))
+        return np.where(np.isfinite(gap) & np.isfinite(vf), v, -np.inf)
+
+    def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
+        out, limited = super().apply(actions, inputs, low, high, dt_s)
+        v = inputs.speed_mps
+        # the fastest the leader and the lane's end allow, which the follower's floor may not pass
+        top = np.full_like(out[:, 0], high[0])
+        ceiling, _ = self.limit(top, v, inputs.leader_gap_m, inputs.leader_speed_mps, low[0], dt_s)
+        ceiling, _ = self.lane_end_rule().limit(ceiling, v, inputs.lane_end_m, np.zeros_like(top), low[0], dt_s)
+        floor = np.minimum((self.escape_speed(inputs.follower_gap_m, inputs.follower_speed_mps) - v) / dt_s, ceiling)
+        pushed = out[:, 0] < floor
+        out[:, 0] = np.where(pushed, floor, out[:, 0])
+        return out, limited | pushed
+
+
 SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound,
-                                               "gipps-lanes": LaneBound}
+                                               "gipps-lanes": LaneBound, "gipps-rear": RearBound}
 """The envs' ``safety`` strings and their classes (``None``: no bound)."""
 
 
