@@ -84,7 +84,8 @@ def test_one_agent_sees_exactly_what_the_single_ego_env_sees(traffic, driver, ba
     assert len(multi) == len(single) == horizon + 1
     for k, ((o1, i1, te1, tr1), (o2, i2, te2, tr2)) in enumerate(zip(single, multi)):
         np.testing.assert_allclose(o2, o1, atol=1e-6, err_msg=f"step {k}")
-        assert (i2["lane_id"], i2["leader_id"]) == (i1["lane_id"], i1["leader_id"]), f"step {k}"
+        assert (i2["lane_id"], i2["leader_id"], i2["collision_id"]) == \
+            (i1["lane_id"], i1["leader_id"], i1["collision_id"]), f"step {k}"
         assert i2["position_error_m"] == pytest.approx(i1["position_error_m"], abs=1e-9), f"step {k}"
         assert i2["ego_x_m"] == pytest.approx(i1["ego_x_m"], abs=1e-9) and i2["step"] == i1["step"] == k
         assert i2["time_s"] == pytest.approx(i1["time_s"]) and i2["ego_id"] == i1["ego_id"] == ego
@@ -369,6 +370,7 @@ def test_two_agents_driven_into_each_other_both_collide_and_see_each_other():
                 break
         assert term == {"1": True, "2": True} and 5 <= infos["1"]["step"] <= 12
         assert infos["1"]["collision"] and infos["2"]["collision"]
+        assert (infos["1"]["collision_id"], infos["2"]["collision_id"]) == (2, 1)   # each names the other
         assert infos["1"]["ended_by"] == infos["2"]["ended_by"] == "collision"
         assert env.event_counts["collision"] == 2 and env.agents == []
 

@@ -125,6 +125,15 @@ def test_each_collided_rollout_is_listed_at_its_first_collision_with_its_kind():
     assert listed.loc[3, "kind"] == "hit_on_track" and abs(listed.loc[3, "ahead_of_human_m"]) < 0.1
     assert listed.loc[3, "speed_mps"] == pytest.approx(listed.loc[3, "human_speed_mps"], abs=0.1)
     assert (listed["model"] == "cv").all()
+    # the vehicle each one overlaps, and where its recording was: 2 just ahead in the ego's lane, 4 behind
+    assert listed.loc[1, "other_id"] == 2 and listed.loc[3, "other_id"] == 4
+    assert listed["other_ahead_m"].isna().all() and (listed["other_lane_id"] == -1).all()  # no trajectories given
+    from ngsim_gail.envs.scene import Trajectories
+
+    placed = collisions_frame(human, cv, np.zeros(3), Trajectories(frame)).set_index("ego_id")
+    assert 0.0 < placed.loc[1, "other_ahead_m"] <= 4.6 + 0.1 and -4.6 - 0.1 <= placed.loc[3, "other_ahead_m"] < 0.0
+    assert placed.loc[1, "other_lane_id"] == placed.loc[1, "lane_id"] and placed.loc[3, "other_lane_id"] == \
+        placed.loc[3, "lane_id"]
     none = replace(cv, series={**cv.series, "collision": np.zeros_like(cv.series["collision"])})
     empty = collisions_frame(human, none, np.zeros(3))
     assert empty.empty and list(empty.columns) == list(COLLISION_COLUMNS)

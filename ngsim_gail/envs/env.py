@@ -287,6 +287,7 @@ class NgsimI80Env(I80Setup, gym.Env):
             "ego_action": np.array(ego.action, dtype=float),
             "expert_action": scene.expert_action(k),
             "collision": bool(seen.collision[0]), "offroad": bool(seen.offroad[0]),
+            "collision_id": int(bg.ids[seen.collision_with[0]]) if seen.collision_with[0] >= 0 else 0,
             "reversing": bool(seen.reversing[0]),
             "hard_brake": bool(hard), "hard_brake_smooth": float(hard_smooth),
             "offroad_smooth": float(seen.offroad_smooth[0]), "ttc_risk": float(seen.ttc_risk[0]),

@@ -141,6 +141,9 @@ class Observed:
     neighbours."""
     follower_speed_mps: np.ndarray
     """The follower's velocity along the agent's heading (m/s), NaN for none."""
+    collision_with: np.ndarray
+    """Index among the rectangles of the one the agent overlaps (of several, the nearest centre; -1 for
+    none)."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
@@ -168,7 +171,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     pairs = geometry.pairs_in_range(origins, others.cx, others.cy, others.length, others.width, max_range_m, own)
     ranges, rates = geometry.lidar_pairs(pairs, heading, ev, others.heading, others.length, others.width,
                                          others.vx, others.vy, beam_rel, max_range_m)
-    collision = _collisions(pairs, n, heading, length, width, others)
+    collision, collision_with = _collisions(pairs, n, heading, length, width, others)
     lon, lat = _lane_frame(pairs, lane_angle, off)
     gap, leader = _leaders(pairs, n, lon, lat, 0.5 * (left + right), length, others.length)
     if side:
@@ -197,7 +200,8 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     obs[:, fi["lane_end_m"].start] = np.clip(lane_end, 0.0, max_range_m)
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
                     ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
-                    headway_risk(gap, leader, speed), left, right, beside, follower_gap, follower_speed)
+                    headway_risk(gap, leader, speed), left, right, beside, follower_gap, follower_speed,
+                    collision_with)
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:
@@ -244,12 +248,15 @@ def _offroad_ramp(lanes: LaneMap, cx, cy, heading, length, width, rel, left, rig
     return smooth
 
 
-def _collisions(pairs: geometry.Pairs, n: int, heading, length, width, others: Rectangles) -> np.ndarray:
+def _collisions(pairs: geometry.Pairs, n: int, heading, length, width,
+                others: Rectangles) -> tuple[np.ndarray, np.ndarray]:
     """Whether each agent's rectangle overlaps any other (separating axes on the pairs whose
-    bounding circles meet)."""
+    bounding circles meet), and the index of the rectangle it overlaps (-1 for none; of several, the
+    nearest centre)."""
     out = np.zeros(n, dtype=bool)
+    partner = np.full(n, -1, dtype=np.int64)
     if pairs.origin.size == 0:
-        return out
+        return out, partner
     o, r = pairs.origin, pairs.rect
     touch = 0.5 * (np.hypot(length[o], width[o]) + np.hypot(others.length[r], others.width[r]))
     close = np.flatnonzero(pairs.d2 <= touch * touch)
@@ -258,7 +265,11 @@ def _collisions(pairs: geometry.Pairs, n: int, heading, length, width, others: R
         hit = geometry.overlap_pairs(0.0, 0.0, heading[o], length[o], width[o], pairs.relx[close],
                                      pairs.rely[close], others.heading[r], others.length[r], others.width[r])
         out[o[hit]] = True
-    return out
+        if hit.any():
+            # nearest centres last, so that they win the assignment
+            order = np.argsort(-pairs.d2[close][hit], kind="stable")
+            partner[o[hit][order]] = r[hit][order]
+    return out, partner
 
 
 def _lane_frame(pairs: geometry.Pairs, lane_angle, offset) -> tuple[np.ndarray, np.ndarray]:

@@ -534,9 +534,14 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                       seen.lane_id.tolist(), seen.lane_offset_m.tolist(), seen.leader_gap_m.tolist(),
                       seen.leader.tolist(), seen.collision.tolist(), seen.offroad.tolist(), seen.reversing.tolist(),
                       hard.tolist(), hard_smooth.tolist(), seen.offroad_smooth.tolist(), seen.ttc_risk.tolist(),
-                      seen.headway_risk.tolist())
+                      seen.headway_risk.tolist(), seen.collision_with.tolist())
+
+        def vehicle_id(rect: int) -> int:
+            """The vehicle id of rectangle ``rect`` among the background and the present agents (0 for -1)."""
+            return 0 if rect < 0 else int(bg.ids[rect] if rect < n_bg else a.ids[present[rect - n_bg]])
+
         for j, (i, x, y, h, v, rx, ry, rh, rv, err, lane, off, gap, lead, coll, offroad, rev, hb, hbs,
-                offs, risk, headway) in enumerate(columns):
+                offs, risk, headway, partner) in enumerate(columns):
             name = a.ids[i]
             obs[name] = seen.obs[j]
             infos[name] = {
@@ -544,7 +549,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                 "ego_x_m": x, "ego_y_m": y, "ego_heading_rad": h, "ego_speed_mps": v,
                 "recorded_x_m": rx, "recorded_y_m": ry, "recorded_heading_rad": rh, "recorded_speed_mps": rv,
                 "position_error_m": err, "lane_id": lane, "lane_offset_m": off, "leader_gap_m": gap,
-                "leader_id": 0 if lead < 0 else int(bg.ids[lead] if lead < n_bg else a.ids[present[lead - n_bg]]),
+                "leader_id": vehicle_id(lead), "collision_id": vehicle_id(partner),
                 "ego_action": self._action[i].copy(), "expert_action": a.actions[i, k].copy(),
                 "collision": coll, "offroad": offroad, "reversing": rev, "hard_brake": hb,
                 "hard_brake_smooth": hbs, "offroad_smooth": offs, "ttc_risk": risk,

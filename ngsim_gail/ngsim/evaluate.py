@@ -133,16 +133,22 @@ def collision_causes(series: dict[str, np.ndarray], human_x_m: np.ndarray) -> di
 
 
 COLLISION_COLUMNS = ("model", "ego_id", "rollout", "step", "time_s", "kind", "leader_id", "leader_gap_m",
-                     "speed_mps", "human_speed_mps", "ahead_of_human_m", "lane_id")
-"""Columns of ``collisions.csv`` (:func:`collisions_frame`)."""
+                     "speed_mps", "human_speed_mps", "ahead_of_human_m", "lane_id", "other_id", "other_ahead_m",
+                     "other_lane_id")
+"""Columns of ``collisions.csv`` (:func:`collisions_frame`, :func:`collisions_table`)."""
 
 
-def collisions_frame(human: RolloutSet, rs: RolloutSet, start_s: np.ndarray) -> pd.DataFrame:
+def collisions_frame(human: RolloutSet, rs: RolloutSet, start_s: np.ndarray,
+                     traj: Trajectories | None = None) -> pd.DataFrame:
     """One row per rollout of ``rs`` that collided, at its first collision: the ego and rollout, the
     step (from the hand-over) and its data time (s; ``start_s`` per vehicle is the hand-over's), the
     kind (:func:`collision_causes`), the leader then (id, 0 for none, and front-bumper gap, m), the
     ego's and its human's speed (m/s), how far ahead of its human the ego was along the road (m;
-    ``-inf`` when the human had already left the network ahead of it) and its lane."""
+    ``-inf`` when the human had already left the network ahead of it), its lane, and the vehicle it
+    overlaps: ``other_id``, and from ``traj`` (the background is replayed) where that one's recording
+    was then: ``other_ahead_m``, its front bumper's ``x_m`` less the ego's (m, along I-80's straight
+    mainline; positive: ahead) and ``other_lane_id`` (NaN and -1 without ``traj`` or where it is not
+    in the recording at that time)."""
     causes = collision_causes(rs.series, human.series["x_m"][:, 0])
     kind = np.full(rs.end.shape, "", dtype=object)
     for name in COLLISION_CAUSES:
@@ -156,20 +162,39 @@ def collisions_frame(human: RolloutSet, rs: RolloutSet, start_s: np.ndarray) -> 
         return series[vehicle, rollout, step]
 
     human_x, human_v = human.series["x_m"][vehicle, 0, step], human.series["speed_mps"][vehicle, 0, step]
-    ahead = at(rs.series["x_m"]) - human_x
+    ego_x = at(rs.series["x_m"])
+    ahead = ego_x - human_x
+    time_s = np.round(np.asarray(start_s)[vehicle] + step * FRAME_S, 3)
+    other = np.nan_to_num(at(rs.series["collision_id"])).astype(np.int64)
+    other_x, other_lane = _recorded_at(traj, other, time_s)
     return pd.DataFrame({
         "model": rs.model, "ego_id": np.asarray(rs.ego_ids)[vehicle], "rollout": rollout, "step": step,
-        "time_s": np.round(np.asarray(start_s)[vehicle] + step * FRAME_S, 3), "kind": kind[vehicle, rollout],
+        "time_s": time_s, "kind": kind[vehicle, rollout],
         "leader_id": np.nan_to_num(at(rs.series["leader_id"])).astype(np.int64),
         "leader_gap_m": at(rs.series["leader_gap_m"]), "speed_mps": at(rs.series["speed_mps"]),
         "human_speed_mps": human_v, "ahead_of_human_m": np.where(np.isnan(ahead), -np.inf, ahead),
-        "lane_id": at(rs.series["lane_id"]).astype(np.int64)})[list(COLLISION_COLUMNS)]
+        "lane_id": at(rs.series["lane_id"]).astype(np.int64), "other_id": other,
+        "other_ahead_m": other_x - ego_x, "other_lane_id": other_lane})[list(COLLISION_COLUMNS)]
+
+
+def _recorded_at(traj: Trajectories | None, ids: np.ndarray, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The recorded front-bumper ``x_m`` (m) and lane of vehicles ``ids`` at data times ``time_s`` (s):
+    NaN and -1 without ``traj`` or where the vehicle has no row then."""
+    x, lane = np.full(len(ids), np.nan), np.full(len(ids), -1, dtype=np.int64)
+    if traj is None:
+        return x, lane
+    for i, (vid, t) in enumerate(zip(ids.tolist(), time_s.tolist())):
+        rows = traj.rows(traj.frame_at(t), traj.frame_at(t))
+        found = np.flatnonzero(traj.vid[rows] == vid)
+        if found.size:
+            x[i], lane[i] = traj.x[rows][found[0]], traj.lane[rows][found[0]]
+    return x, lane
 
 
 def collisions_table(traj: Trajectories, human: RolloutSet, sets: list[RolloutSet], cfg: EvalConfig) -> pd.DataFrame:
     """:func:`collisions_frame` of every model in ``sets``, one table (``collisions.csv``)."""
     start_s = np.array([window_start_s(traj, ego) + cfg.warm_up_steps * FRAME_S for ego in cfg.ego_ids])
-    frames = [f for f in (collisions_frame(human, rs, start_s) for rs in sets) if len(f)]
+    frames = [f for f in (collisions_frame(human, rs, start_s, traj) for rs in sets) if len(f)]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(COLLISION_COLUMNS))
 
 

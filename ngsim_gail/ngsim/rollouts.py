@@ -45,10 +45,11 @@ from .metrics import inverse_ttc
 from .worker import Worker, log_to_stderr, run_retried
 
 SERIES = ("x_m", "y_m", "speed_mps", "heading_rad", "lane_offset_m", "lane_id", "inv_ttc_per_s", "collision",
-          "offroad", "leader_gap_m", "leader_id")
+          "offroad", "leader_gap_m", "leader_id", "collision_id")
 """Per-step series; ``collision`` and ``offroad`` are the env's flags (1.0 / 0.0); ``leader_gap_m`` is
 the env's front-bumper gap to the leader in the ego's lane (``inf`` for none, negative when they
-overlap); ``leader_id`` that leader's vehicle id (0 for none)."""
+overlap); ``leader_id`` that leader's vehicle id (0 for none); ``collision_id`` the vehicle id of the one
+the ego overlaps (0 for none)."""
 
 
 FAILED = "failed"
@@ -150,7 +151,8 @@ class _RolloutRunner:
             for name, key in (("x_m", "ego_x_m"), ("y_m", "ego_y_m"), ("speed_mps", "ego_speed_mps"),
                               ("heading_rad", "ego_heading_rad"), ("lane_offset_m", "lane_offset_m"),
                               ("lane_id", "lane_id"), ("collision", "collision"), ("offroad", "offroad"),
-                              ("leader_gap_m", "leader_gap_m"), ("leader_id", "leader_id")):
+                              ("leader_gap_m", "leader_gap_m"), ("leader_id", "leader_id"),
+                              ("collision_id", "collision_id")):
                 series[name][k] = info[key]
             series["inv_ttc_per_s"][k] = _inverse_ttc_from_beam(obs, env.n_beams, env.max_range_m)
             if done:
