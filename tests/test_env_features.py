@@ -170,6 +170,33 @@ def test_the_distance_to_the_lane_end_counts_down_in_the_acceleration_lane_and_i
 
 
 @pytest.mark.parametrize("parallel", [False, True])
+def test_vehicles_steering_into_the_lane_are_found_merging_ahead_and_behind(parallel):
+    """What the merge bound reads: vehicle 7, 25 m ahead in the lane to the left, steers right at 1.2 m/s
+    (its side at the marking in 0.78 s); vehicle 8, behind in the lane to the right, steers left at 1.6
+    m/s; vehicle 9 ahead on the left holds its lane and vehicle 10, ahead on the right, steers away."""
+    frame = straight_scene([{"id": 1, "x_m": 100.0, "y_m": LANE[3], "speed_mps": 15.0},
+                            {"id": 7, "x_m": 130.0, "y_m": LANE[2], "speed_mps": 15.0, "heading_rad": -0.08},
+                            {"id": 8, "x_m": 80.0, "y_m": LANE[4], "speed_mps": 20.0, "heading_rad": 0.08},
+                            {"id": 9, "x_m": 115.0, "y_m": LANE[2], "speed_mps": 15.0},
+                            {"id": 10, "x_m": 110.0, "y_m": LANE[4], "speed_mps": 15.0, "heading_rad": -0.08}], 30)
+    kw = {"horizon": 20, "driver": "policy", "safety": "gipps-merge"}
+    env = (NgsimI80ParallelEnv(frame, agents=[1], t_start_s=0.0, **kw) if parallel
+           else NgsimI80Env(frame, ego_id=1, **kw))
+    env.reset(seed=0)
+    seen = env._bound_inputs
+    env.close()
+    # from centre to centre along the lane (the ego's at 100 - 2.3 m), less half of each length (4.6 m)
+    np.testing.assert_allclose([seen.merging_leader_gap_m[0], seen.merging_leader_speed_mps[0]],
+                               [(130.0 - 2.3 * np.cos(0.08)) - 97.7 - 4.6, 15.0 * np.cos(0.08)], atol=0.02)
+    np.testing.assert_allclose([seen.merging_follower_gap_m[0], seen.merging_follower_speed_mps[0]],
+                               [97.7 - (80.0 - 2.3 * np.cos(0.08)) - 4.6, 20.0 * np.cos(0.08)], atol=0.02)
+    road = NgsimI80Env(frame, ego_id=1, horizon=20, driver="policy", safety="gipps-road")
+    road.reset(seed=0)
+    assert np.isinf(road._bound_inputs.merging_leader_gap_m).all()   # found only for the bounds that read them
+    road.close()
+
+
+@pytest.mark.parametrize("parallel", [False, True])
 def test_the_neighbours_in_the_lanes_beside_are_found_ahead_and_behind(parallel):
     """What the lane bound reads (``BoundInputs``, from ``Observed.side``): vehicle 3 alongside in
     lane 2 is the left lane's follower with a negative gap, vehicle 4 ahead in lane 2 its leader,

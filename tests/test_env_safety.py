@@ -1,7 +1,8 @@
 """The envs' safety bounds: Gipps' safe speed on the acceleration (what it lets through, what it caps, and
 that a driven vehicle that would run into its leader without it stops behind it with it), and the road
 bound (``gipps-road``): the end of the acceleration lane as a standing leader and the same rule sideways
-at the road's edges; the lane bound (``gipps-lanes``) and the rear bound (``gipps-rear``)."""
+at the road's edges; the lane bound (``gipps-lanes``), the rear bound (``gipps-rear``) and the merge bound
+(``gipps-merge``)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from test_env_penalties import _run
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
-from ngsim_gail.envs.safety import BoundInputs, GippsBound, LaneBound, RearBound, RoadBound, make_safety
+from ngsim_gail.envs.safety import BoundInputs, GippsBound, LaneBound, MergeBound, RearBound, RoadBound, make_safety
 from ngsim_gail.envs.scenes import straight_scene
 
 
@@ -308,3 +309,36 @@ def test_a_vehicle_that_a_replayed_follower_would_run_into_pulls_away_with_the_r
     rear = _run(_envs(frame, 60, "gipps-rear")[which], actions)
     assert len(rear) == 60 and not any(i["collision"] or i["offroad"] for i in rear)
     assert any(i["safety_limited"] for i in rear) and rear[-1]["ego_speed_mps"] > 20.0
+
+
+def test_the_merge_bound_treats_a_vehicle_merging_ahead_as_a_leader_and_one_behind_as_a_follower():
+    bound, rear = MergeBound(), RearBound()
+    act = np.array([[1.0, 0.0]])
+    merging_ahead = _inputs(merging_leader_gap_m=5.0, merging_leader_speed_mps=15.0)
+    capped, limited = bound.apply(act, merging_ahead, LOW, HIGH)
+    as_leader = rear.apply(act, _inputs(leader_gap_m=5.0, leader_speed_mps=15.0), LOW, HIGH)[0]
+    assert limited[0] and capped.tolist() == as_leader.tolist() and capped[0, 0] < 0.0
+    merging_behind = _inputs(merging_follower_gap_m=6.0, merging_follower_speed_mps=25.0)
+    pushed, limited = bound.apply(np.array([[-1.0, 0.0]]), merging_behind, LOW, HIGH)
+    as_follower = rear.apply(np.array([[-1.0, 0.0]]), _inputs(follower_gap_m=6.0, follower_speed_mps=25.0), LOW, HIGH)
+    assert limited[0] and pushed.tolist() == as_follower[0].tolist() and pushed[0, 0] == 5.0
+    # both at once: the leader wins; nobody merging: the rear bound
+    both = _inputs(merging_leader_gap_m=5.0, merging_leader_speed_mps=15.0, merging_follower_gap_m=6.0,
+                   merging_follower_speed_mps=25.0)
+    assert bound.apply(act, both, LOW, HIGH)[0][0, 0] == capped[0, 0]
+    assert bound.apply(act, _inputs(), LOW, HIGH)[0].tolist() == rear.apply(act, _inputs(), LOW, HIGH)[0].tolist()
+    assert isinstance(make_safety("gipps-merge"), MergeBound)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_vehicle_brakes_for_one_changing_lanes_in_front_of_it_with_the_merge_bound(which):
+    # vehicle 2, replayed 12 m ahead in the lane to the left at 15 m/s, steers into vehicle 1's lane
+    frame = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 20.0},
+                            {"id": 2, "x_m": 72.0, "y_m": LANE[2], "speed_mps": 15.0, "heading_rad": -0.08}], 80)
+    actions = [(0.0, 0.0)] * 60
+    rear = _run(_envs(frame, 60, "gipps-rear")[which], actions)
+    assert rear[-1]["collision"] and rear[-1]["collision_id"] == 2      # it becomes a leader too late
+    merge = _run(_envs(frame, 60, "gipps-merge")[which], actions)
+    assert len(merge) == 60 and not any(i["collision"] for i in merge)
+    first_limited = next(i["step"] for i in merge if i["safety_limited"])
+    assert first_limited < next(i["step"] for i in rear if i["leader_id"] == 2)   # it brakes before 2 is its leader

@@ -42,6 +42,14 @@ HEADWAY_MIN_SPEED_MPS = 1.0
 still penalised within 1 m (ramping from 1 m to 0.5 m) of its leader."""
 
 
+MERGE_HORIZON_S = 1.0
+"""A vehicle in a lane beside an agent is merging into the agent's lane when, at its present lateral
+speed towards that lane, its side reaches the lane's marking within this time (s; 0 once it reaches
+over it)."""
+MERGE_MIN_LATERAL_MPS = 0.2
+"""...and moves towards the lane at least this fast (m/s): NGSIM's lane changes cross at about 1 m/s."""
+
+
 def brake_penalties(accel_mps2):
     """``(hard_brake, hard_brake_smooth)`` of accelerations (m/s^2): the flag ``a < -3`` and the
     ramp from 0 at -2 to 1 at -3 m/s^2."""
@@ -83,6 +91,25 @@ class SideNeighbours(NamedTuple):
     def empty(cls, n: int) -> SideNeighbours:
         """No vehicle beside any of ``n`` agents."""
         inf, nan = np.full((n, 2), np.inf), np.full((n, 2), np.nan)
+        return cls(inf, nan, inf.copy(), nan.copy())
+
+
+class Merging(NamedTuple):
+    """Per agent, arrays of N: the nearest vehicle merging into the agent's lane from a lane beside it
+    (:data:`MERGE_HORIZON_S`) whose rear bumper is ahead of the agent's front bumper (the bumper gap,
+    m, and its velocity along the agent's heading, m/s), and the same for the nearest whose front
+    bumper is behind the agent's rear bumper. Gaps are ``inf`` and speeds NaN for none; a merging
+    vehicle alongside is neither."""
+
+    leader_gap_m: np.ndarray
+    leader_speed_mps: np.ndarray
+    follower_gap_m: np.ndarray
+    follower_speed_mps: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> Merging:
+        """Nobody merging in front of or behind any of ``n`` agents."""
+        inf, nan = np.full(n, np.inf), np.full(n, np.nan)
         return cls(inf, nan, inf.copy(), nan.copy())
 
 
@@ -144,6 +171,9 @@ class Observed:
     collision_with: np.ndarray
     """Index among the rectangles of the one the agent overlaps (of several, the nearest centre; -1 for
     none)."""
+    merging: Merging
+    """The nearest vehicles merging into the agent's lane ahead and behind (:func:`merging`; empty unless
+    :func:`observe` was asked for the neighbours)."""
 
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
@@ -177,8 +207,10 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     if side:
         beside = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others)
         follower_gap, follower_speed = _followers(pairs, n, lon, lat, 0.5 * (left + right), heading, length, others)
+        merge = merging(pairs, n, lon, lat, left + right, lane_angle, heading, length, others)
     else:
         beside, follower_gap, follower_speed = SideNeighbours.empty(n), np.full(n, np.inf), np.full(n, np.nan)
+        merge = Merging.empty(n)
     rel = heading - lane_angle
     rel = np.arctan2(np.sin(rel), np.cos(rel))
     offroad = ~on_road | np.asarray(gone, dtype=bool)
@@ -201,7 +233,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     return Observed(obs, lane_id, off, gap, leader, leader_speed, collision, offroad, reversing, smooth, origins,
                     ranges, ttc_risk(gap, leader_speed, speed), road_left, road_right, lane_end, rel,
                     headway_risk(gap, leader, speed), left, right, beside, follower_gap, follower_speed,
-                    collision_with)
+                    collision_with, merge)
 
 
 def _leader_speeds(leader, heading, others: Rectangles) -> np.ndarray:
@@ -323,6 +355,33 @@ def _followers(pairs: geometry.Pairs, n: int, lon, lat, half_width, heading, len
     pair = at[has]
     speed[has] = others.vx[r[pair]] * np.cos(heading[has]) + others.vy[r[pair]] * np.sin(heading[has])
     return gap, speed
+
+
+def merging(pairs: geometry.Pairs, n: int, lon, lat, lane_width, lane_angle, heading, length,
+            others: Rectangles) -> Merging:
+    """The :class:`Merging` vehicles of ``n`` agents from their pairs in the lane frame (``lon``, ``lat``:
+    :func:`_lane_frame`), their lanes' widths (m) and directions (rad), headings (rad) and lengths (m)."""
+    out = Merging.empty(n)
+    if pairs.origin.size == 0:
+        return out
+    o, r = pairs.origin, pairs.rect
+    w, side = lane_width[o], np.sign(lat)
+    beside = (np.abs(lat) > 0.5 * w) & (np.abs(lat) < 1.5 * w)
+    # the other's velocity across the agent's lane, positive towards it
+    towards = -side * (others.vy[r] * np.cos(lane_angle[o]) - others.vx[r] * np.sin(lane_angle[o]))
+    room = np.maximum(np.abs(lat) - 0.5 * w - 0.5 * others.width[r], 0.0)   # its side to the lane's marking
+    with np.errstate(divide="ignore", invalid="ignore"):
+        soon = (towards >= MERGE_MIN_LATERAL_MPS) & (room <= MERGE_HORIZON_S * towards)
+    candidate = beside & soon
+    reach = 0.5 * (others.length[r] + length[o])
+    along = others.vx[r] * np.cos(heading[o]) + others.vy[r] * np.sin(heading[o])
+    for gaps, speeds, gap_of_pair in ((out.leader_gap_m, out.leader_speed_mps, lon - reach),
+                                      (out.follower_gap_m, out.follower_speed_mps, -lon - reach)):
+        gap, at = _nearest(o, n, candidate & (gap_of_pair >= 0.0), gap_of_pair)
+        has = at >= 0
+        gaps[:] = gap
+        speeds[has] = along[at[has]]
+    return out
 
 
 def side_neighbours(pairs: geometry.Pairs, n: int, lon, lat, lane_width, heading, length,

@@ -58,6 +58,13 @@ and the acceleration applied is at least ``(v_min - v) / dt``, but never more th
 cap and the lane end's allow (the vehicle is not pushed into its leader to escape its follower). The
 floor only acts when a follower closes in fast for its gap.
 
+``"gipps-merge"`` (:class:`MergeBound`) adds to the rear bound the vehicles about to change into the
+vehicle's lane from a lane beside it (:class:`~ngsim_gail.envs.observation.Merging`: moving towards the
+lane, their side at its marking within a second): one whose rear is ahead of the vehicle's front is a
+leader for Gipps' cap, one whose front is behind the vehicle's rear a follower for the floor. A
+replayed vehicle changes lanes where its recording did, whether or not the policy-driven vehicle is
+now in the way.
+
 The bounds read what the env observed at the previous step (:class:`BoundInputs`).
 """
 
@@ -100,6 +107,13 @@ class BoundInputs:
     (:attr:`~ngsim_gail.envs.observation.Observed.follower_gap_m`)."""
     follower_speed_mps: np.ndarray
     """NaN for none."""
+    merging_leader_gap_m: np.ndarray
+    """The nearest vehicle merging into the agent's lane ahead of it: ``inf`` for none
+    (:class:`~ngsim_gail.envs.observation.Merging`)."""
+    merging_leader_speed_mps: np.ndarray
+    merging_follower_gap_m: np.ndarray
+    """...and behind it."""
+    merging_follower_speed_mps: np.ndarray
 
     @classmethod
     def empty(cls, n: int) -> BoundInputs:
@@ -108,7 +122,7 @@ class BoundInputs:
         inf2, nan2 = np.full((n, 2), np.inf), np.full((n, 2), np.nan)
         return cls(zero.copy(), inf.copy(), np.full(n, np.nan), inf.copy(), inf.copy(), inf.copy(), zero.copy(),
                    zero.copy(), inf.copy(), inf.copy(), inf2, nan2, inf2.copy(), nan2.copy(), inf.copy(),
-                   np.full(n, np.nan))
+                   np.full(n, np.nan), inf.copy(), np.full(n, np.nan), inf.copy(), np.full(n, np.nan))
 
     @classmethod
     def of(cls, seen, speed_mps, width_m) -> BoundInputs:
@@ -117,7 +131,8 @@ class BoundInputs:
         return cls(np.asarray(speed_mps, dtype=float), seen.leader_gap_m, seen.leader_speed_mps, seen.lane_end_m,
                    seen.road_left_m, seen.road_right_m, seen.relative_heading_rad, np.asarray(width_m, dtype=float),
                    seen.left_marking_m, seen.right_marking_m, side.leader_gap_m, side.leader_speed_mps,
-                   side.follower_gap_m, side.follower_speed_mps, seen.follower_gap_m, seen.follower_speed_mps)
+                   side.follower_gap_m, side.follower_speed_mps, seen.follower_gap_m, seen.follower_speed_mps,
+                   *seen.merging)
 
     def take(self, idx) -> BoundInputs:
         """The inputs of agents ``idx``."""
@@ -313,21 +328,58 @@ class RearBound(RoadBound):
             v = vf - np.sqrt(2.0 * self.escape_accel_mps2 * np.maximum(gap - self.rear_min_gap_m, 0.0))
         return np.where(np.isfinite(gap) & np.isfinite(vf), v, -np.inf)
 
+    def ceiling(self, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> np.ndarray:
+        """The highest acceleration (m/s^2) the leader and the lane's end allow, which the follower's
+        floor may not pass."""
+        v = inputs.speed_mps
+        top = np.full(np.shape(v), float(high[0]))
+        cap, _ = self.limit(top, v, inputs.leader_gap_m, inputs.leader_speed_mps, low[0], dt_s)
+        cap, _ = self.lane_end_rule().limit(cap, v, inputs.lane_end_m, np.zeros_like(top), low[0], dt_s)
+        return cap
+
+    def floor(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> np.ndarray:
+        """The lowest acceleration (m/s^2; ``-inf`` for none) that keeps the vehicle ahead of its
+        follower (:meth:`escape_speed`)."""
+        return (self.escape_speed(inputs.follower_gap_m, inputs.follower_speed_mps) - inputs.speed_mps) / dt_s
+
     def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         out, limited = super().apply(actions, inputs, low, high, dt_s)
-        v = inputs.speed_mps
-        # the fastest the leader and the lane's end allow, which the follower's floor may not pass
-        top = np.full_like(out[:, 0], high[0])
-        ceiling, _ = self.limit(top, v, inputs.leader_gap_m, inputs.leader_speed_mps, low[0], dt_s)
-        ceiling, _ = self.lane_end_rule().limit(ceiling, v, inputs.lane_end_m, np.zeros_like(top), low[0], dt_s)
-        floor = np.minimum((self.escape_speed(inputs.follower_gap_m, inputs.follower_speed_mps) - v) / dt_s, ceiling)
+        floor = np.minimum(self.floor(inputs, dt_s), self.ceiling(inputs, low, high, dt_s))
         pushed = out[:, 0] < floor
         out[:, 0] = np.where(pushed, floor, out[:, 0])
         return out, limited | pushed
 
 
+@dataclass(frozen=True)
+class MergeBound(RearBound):
+    """The rear bound, and a vehicle about to change into the vehicle's lane from a lane beside it
+    (:class:`~ngsim_gail.envs.observation.Merging`) counts as a leader when it is ahead and as a follower
+    when it is behind (module doc): the vehicle makes room for it, as a driver who sees it coming does."""
+
+    name: str = "gipps-merge"
+
+    def merge_cap(self, accel_mps2, inputs: BoundInputs, low, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
+        """Gipps' cap (m/s^2) behind the merging leader, and where it acted."""
+        return self.limit(accel_mps2, inputs.speed_mps, inputs.merging_leader_gap_m,
+                          inputs.merging_leader_speed_mps, low[0], dt_s)
+
+    def ceiling(self, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> np.ndarray:
+        return self.merge_cap(super().ceiling(inputs, low, high, dt_s), inputs, low, dt_s)[0]
+
+    def floor(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> np.ndarray:
+        merging = (self.escape_speed(inputs.merging_follower_gap_m, inputs.merging_follower_speed_mps)
+                   - inputs.speed_mps) / dt_s
+        return np.maximum(super().floor(inputs, dt_s), merging)
+
+    def apply(self, actions, inputs: BoundInputs, low, high, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
+        out, limited = super().apply(actions, inputs, low, high, dt_s)
+        out[:, 0], merge_limited = self.merge_cap(out[:, 0], inputs, low, dt_s)
+        return out, limited | merge_limited
+
+
 SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound,
-                                               "gipps-lanes": LaneBound, "gipps-rear": RearBound}
+                                               "gipps-lanes": LaneBound, "gipps-rear": RearBound,
+                                               "gipps-merge": MergeBound}
 """The envs' ``safety`` strings and their classes (``None``: no bound)."""
 
 
