@@ -1,8 +1,8 @@
 """The envs' safety bounds: Gipps' safe speed on the acceleration (what it lets through, what it caps, and
 that a driven vehicle that would run into its leader without it stops behind it with it), and the road
 bound (``gipps-road``): the end of the acceleration lane as a standing leader and the same rule sideways
-at the road's edges; the lane bound (``gipps-lanes``), the rear bound (``gipps-rear``) and the merge bound
-(``gipps-merge``)."""
+at the road's edges; the lane bound (``gipps-lanes``), the rear bound (``gipps-rear``), the merge bound
+(``gipps-merge``) and the last two at once (``gipps-merge-lanes``)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,16 @@ from test_env_penalties import _run
 from ngsim_gail.envs.env import NgsimI80Env
 from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.parallel import NgsimI80ParallelEnv
-from ngsim_gail.envs.safety import BoundInputs, GippsBound, LaneBound, MergeBound, RearBound, RoadBound, make_safety
+from ngsim_gail.envs.safety import (
+    BoundInputs,
+    GippsBound,
+    LaneBound,
+    MergeBound,
+    MergeLaneBound,
+    RearBound,
+    RoadBound,
+    make_safety,
+)
 from ngsim_gail.envs.scenes import straight_scene
 
 
@@ -241,6 +250,14 @@ def test_the_lane_bound_keeps_the_body_in_its_lane_only_towards_an_unsafe_gap():
     safe.side_follower_gap_m[:], safe.side_follower_speed_mps[:] = [[30.0, np.inf]], [[20.0, np.nan]]
     assert bound.lane_change_safe(safe)[0].tolist() == [True, True]
     assert bound.apply(act, safe, LOW, HIGH)[0].tolist() == free.tolist()
+    # a vehicle alongside blocks the change even where the speeds alone would pass Gipps' rule (a
+    # slow vehicle beside a fast one: its room to brake would otherwise count)
+    slow = _inputs(**lane, speed_mps=8.0)
+    slow.side_leader_gap_m[:], slow.side_leader_speed_mps[:] = [[-1.0, np.inf]], [[25.0, np.nan]]
+    assert 8.0 <= bound.safe_speed([-1.0], [25.0])[0] and not bound.lane_change_safe(slow)[0, 0]
+    slow.side_leader_gap_m[:], slow.side_follower_gap_m[:] = [[np.inf, np.inf]], [[-0.5, np.inf]]
+    slow.side_follower_speed_mps[:] = [[5.0, np.nan]]
+    assert not bound.lane_change_safe(slow)[0, 0] and bound.lane_change_safe(slow)[0, 1]
     assert isinstance(make_safety("gipps-lanes"), LaneBound)
 
 
@@ -342,3 +359,35 @@ def test_a_vehicle_brakes_for_one_changing_lanes_in_front_of_it_with_the_merge_b
     assert len(merge) == 60 and not any(i["collision"] for i in merge)
     first_limited = next(i["step"] for i in merge if i["safety_limited"])
     assert first_limited < next(i["step"] for i in rear if i["leader_id"] == 2)   # it brakes before 2 is its leader
+
+
+def test_the_merge_lanes_bound_is_the_merge_bound_ahead_and_behind_and_the_lane_bound_at_the_sides():
+    bound, merge, lanes = MergeLaneBound(), MergeBound(), LaneBound()
+    act = np.array([[1.0, 0.1]])                                    # speeding up, turning left
+    lane = {"left_marking_m": 1.1, "right_marking_m": 2.56, "road_left_m": 1.1 + 3.66, "road_right_m": 2.56 + 7.32,
+            "relative_heading_rad": 0.06}
+    cases = [_inputs(**lane, merging_leader_gap_m=5.0, merging_leader_speed_mps=15.0),      # merge bound's cap
+             _inputs(**lane, merging_follower_gap_m=6.0, merging_follower_speed_mps=25.0),  # merge bound's floor
+             _inputs(**lane, side_leader_gap_m=[[3.0, np.inf]], side_leader_speed_mps=[[15.0, np.nan]])]  # lanes
+    for inputs in cases:
+        out, limited = bound.apply(act, inputs, LOW, HIGH)
+        assert limited[0]
+        assert out[0, 0] == merge.apply(act, inputs, LOW, HIGH)[0][0, 0]   # the acceleration: the merge bound's
+        assert out[0, 1] == lanes.apply(act, inputs, LOW, HIGH)[0][0, 1]   # the yaw rate: the lane bound's
+    assert bound.apply(act, cases[2], LOW, HIGH)[0][0, 1] < 0.0 < merge.apply(act, cases[2], LOW, HIGH)[0][0, 1]
+    assert isinstance(make_safety("gipps-merge-lanes"), MergeLaneBound)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_vehicle_keeps_its_lane_beside_one_and_brakes_for_one_cutting_in_with_the_merge_lanes_bound(which):
+    alongside = straight_scene([{"id": 1, "x_m": 40.0, "y_m": LANE[3], "speed_mps": 20.0},
+                                {"id": 2, "x_m": 41.0, "y_m": LANE[2], "speed_mps": 20.0}], 60)
+    steer = [(0.0, 0.05)] * 10 + [(0.0, 0.0)] * 30
+    merge = _run(_envs(alongside, 40, "gipps-merge")[which], steer)
+    assert merge[-1]["lane_id"] == 2 and any(i["collision"] for i in merge)   # the merge bound lets it steer in
+    both = _run(_envs(alongside, 40, "gipps-merge-lanes")[which], steer)
+    assert len(both) == 40 and all(i["lane_id"] == 3 for i in both) and not any(i["collision"] for i in both)
+    cut_in = straight_scene([{"id": 1, "x_m": 60.0, "y_m": LANE[3], "speed_mps": 20.0},
+                             {"id": 2, "x_m": 72.0, "y_m": LANE[2], "speed_mps": 15.0, "heading_rad": -0.08}], 80)
+    braked = _run(_envs(cut_in, 60, "gipps-merge-lanes")[which], [(0.0, 0.0)] * 60)
+    assert len(braked) == 60 and not any(i["collision"] for i in braked) and any(i["safety_limited"] for i in braked)

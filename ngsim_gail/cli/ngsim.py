@@ -271,7 +271,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "speed behind the leader; gipps-road: also the end of an acceleration lane and the "
                         "road's edges; gipps-lanes: also no lane change into an unsafe gap; gipps-rear: the road bound "
                         "and pulling away from a follower that closes in too fast; gipps-merge: also making room for "
-                        "a vehicle changing into the lane); the evaluations "
+                        "a vehicle changing into the lane; gipps-merge-lanes: gipps-merge and gipps-lanes at once); "
+                        "the evaluations "
                         "then apply it to this model too")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any core config field")
     p.add_argument("--out", help="run directory (default runs/ngsim-ALGO-sSEED)")

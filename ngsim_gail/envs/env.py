@@ -123,7 +123,9 @@ class NgsimI80Env(I80Setup, gym.Env):
         :class:`~ngsim_gail.envs.safety.RearBound`: the road bound, and the acceleration at least
         what keeps a fast follower in the lane from closing in; ``"gipps-merge"`` or a
         :class:`~ngsim_gail.envs.safety.MergeBound`: also a vehicle about to change into the lane
-        counts as a leader or a follower (:mod:`~ngsim_gail.envs.safety`);
+        counts as a leader or a follower; ``"gipps-merge-lanes"`` or a
+        :class:`~ngsim_gail.envs.safety.MergeLaneBound`: the merge bound and the lane bound at once
+        (:mod:`~ngsim_gail.envs.safety`);
         ``info["safety_limited"]`` says when a cap acted, ``info["ego_action"]`` is the action applied.
     """
 

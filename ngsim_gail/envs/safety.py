@@ -42,10 +42,10 @@ runs on the road:
 lane-change models have one: a vehicle may move into the lane beside it only where Gipps' rule holds
 in that lane, both behind the lane's leader (``v <= v_safe(g_l, v_l) + b dt``) and ahead of its
 follower (``v_f <= v_safe(g_f, v) + b dt``: the follower, with the same ``b``, ``b_l`` and ``tau``,
-need not brake harder than ``b`` for one step). Towards a side where it fails, the lane's marking
-takes the place of the road's edge in the sideways rule, so the body stays in its lane; a lane
-change already under way when the gap closes stops where it is (the heading may not turn further
-towards that side) rather than turning back.
+need not brake harder than ``b`` for one step), and nobody is alongside. Towards a side where it
+fails, the lane's marking takes the place of the road's edge in the sideways rule, so the body stays
+in its lane; a lane change already under way when the gap closes stops where it is (the heading may
+not turn further towards that side) rather than turning back.
 
 ``"gipps-rear"`` (:class:`RearBound`) adds to the road bound the same rule turned round, for the
 follower in the vehicle's own lane: a replayed follower does not brake for a vehicle that fell behind
@@ -64,6 +64,10 @@ lane, their side at its marking within a second): one whose rear is ahead of the
 leader for Gipps' cap, one whose front is behind the vehicle's rear a follower for the floor. A
 replayed vehicle changes lanes where its recording did, whether or not the policy-driven vehicle is
 now in the way.
+
+``"gipps-merge-lanes"`` (:class:`MergeLaneBound`) is the merge bound and the lane bound at once: among
+policy-driven vehicles each one both makes room for a vehicle changing into its lane and changes lanes
+only into a safe gap.
 
 The bounds read what the env observed at the previous step (:class:`BoundInputs`).
 """
@@ -284,7 +288,10 @@ class LaneBound(RoadBound):
             follower = np.nan_to_num(inputs.side_follower_speed_mps)
             ahead_of_follower = follower <= self.safe_speed(inputs.side_follower_gap_m, np.broadcast_to(
                 v, follower.shape)) + slack
-        return behind_leader & ahead_of_follower
+        # a vehicle alongside (a negative gap) blocks the change whatever the speeds: Gipps' rule
+        # assumes the leader ahead and the follower behind
+        alongside = (inputs.side_leader_gap_m < 0.0) | (inputs.side_follower_gap_m < 0.0)
+        return behind_leader & ahead_of_follower & ~alongside
 
     def edges(self, inputs: BoundInputs, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         safe = self.lane_change_safe(inputs, dt_s)
@@ -377,9 +384,17 @@ class MergeBound(RearBound):
         return out, limited | merge_limited
 
 
+@dataclass(frozen=True)
+class MergeLaneBound(MergeBound, LaneBound):
+    """The merge bound and the lane bound at once (module doc): the vehicle makes room for one
+    changing into its lane, and changes lanes itself only into a gap that Gipps' rule finds safe."""
+
+    name: str = "gipps-merge-lanes"
+
+
 SAFETY_BOUNDS: dict[str, type[GippsBound]] = {"gipps": GippsBound, "gipps-road": RoadBound,
                                                "gipps-lanes": LaneBound, "gipps-rear": RearBound,
-                                               "gipps-merge": MergeBound}
+                                               "gipps-merge": MergeBound, "gipps-merge-lanes": MergeLaneBound}
 """The envs' ``safety`` strings and their classes (``None``: no bound)."""
 
 
