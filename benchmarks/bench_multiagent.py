@@ -10,10 +10,14 @@ Prints:
    (target <= 20 us at 50);
 3. training throughput (sampling and learning, from the training log's ``timing.csv``) of
    ``ngsim train --agents 50`` against single-ego training, both on 2 SUMO processes (target >= 8x);
-4. sampling on Ray: 2 local actors against 1 (target >= 1.5x; needs two idle cores).
+4. sampling on Ray: 2 local actors against 1 (target >= 1.5x; needs two idle cores);
+5. the safety bounds' cost per agent and step, mid-episode at K agents: the features with the side
+   neighbours, the own lane's follower and the merging vehicles (what the bounds that read them make
+   the env find) against the plain features, and each bound's ``apply`` of
+   :data:`~ngsim_gail.envs.safety.SAFETY_BOUNDS` (no target).
 
     .venv/bin/python benchmarks/bench_multiagent.py [--agents 50] [--horizon 100] [--seed 0]
-        [--train-steps 12000] [--skip-ray]
+        [--train-steps 12000] [--skip-ray] [--skip-training]
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from ngsim_gail.envs.lanes import lane_map
 from ngsim_gail.envs.multiscene import window_candidates
 from ngsim_gail.envs.observation import Rectangles, observe
 from ngsim_gail.envs.parallel import LIVE, NgsimI80ParallelEnv
+from ngsim_gail.envs.safety import SAFETY_BOUNDS, BoundInputs, make_safety
 from ngsim_gail.envs.scenes import simulate_traffic
 from ngsim_gail.ngsim.data import PARALLEL_ENV_ID, eligible_vehicles, load_trajectories
 from ngsim_gail.ngsim.extract import extract_experts
@@ -80,8 +85,10 @@ def multi_steps_per_s(traj, agents, t0: float, horizon: int, repeats: int) -> tu
     return float(np.median(rates)), float(np.mean(live))
 
 
-def features_us_per_agent(traj, agents: list[int], t0: float, horizon: int, repeats: int = 300) -> float:
-    """Microseconds per agent of one :func:`observe` call for every agent, mid-episode."""
+def features_us_per_agent(traj, agents: list[int], t0: float, horizon: int, repeats: int = 300,
+                          side: bool = False) -> tuple[float, dict[str, float]]:
+    """Microseconds per agent of one :func:`observe` call for every agent, mid-episode (``side``: with
+    the neighbours the side-reading bounds need), and of each safety bound's ``apply`` on what it saw."""
     env = NgsimI80ParallelEnv(traj, agents=agents, horizon=horizon, t_start_s=t0, driver="expert")
     try:
         env.reset(seed=0)
@@ -102,10 +109,20 @@ def features_us_per_agent(traj, agents: list[int], t0: float, horizon: int, repe
         for _ in range(repeats):
             seg = env._segment[live].copy()
             t = time.perf_counter()
-            observe(env.lanes, p[0], p[1], p[2], p[3], a.length[live], a.width[live], others, own, gone,
-                    env.beam_rel, env.max_range_m, env.feature_index, seg)
+            seen = observe(env.lanes, p[0], p[1], p[2], p[3], a.length[live], a.width[live], others, own, gone,
+                           env.beam_rel, env.max_range_m, env.feature_index, seg, side=side)
             times.append(time.perf_counter() - t)
-        return 1e6 * float(np.median(times)) / live.size
+        inputs = BoundInputs.of(seen, p[3], a.width[live])
+        acts = np.zeros((live.size, 2))
+        bounds: dict[str, float] = {}
+        for name in SAFETY_BOUNDS:
+            bound, spent = make_safety(name), []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                bound.apply(acts, inputs, *env._action_bounds)
+                spent.append(time.perf_counter() - t)
+            bounds[name] = 1e6 * float(np.median(spent)) / live.size
+        return 1e6 * float(np.median(times)) / live.size, bounds
     finally:
         env.close()
 
@@ -146,6 +163,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="episodes per env figure (median)")
     parser.add_argument("--train-steps", type=int, default=12000, help="steps of each training run")
     parser.add_argument("--skip-ray", action="store_true")
+    parser.add_argument("--skip-training", action="store_true", help="skip figure 3 (the longest)")
     args = parser.parse_args()
     print("config:", json.dumps(vars(args)))
     print("load before (uptime):", os.popen("uptime").read().strip())
@@ -173,8 +191,25 @@ def main() -> None:
           f"(target within 5 %: 0.95-1.05)")
     print(f"multi-agent env, K = {len(chosen):<3d}        : {many:7.0f} agent steps/s ({live:.1f} live on average) "
           f"= {many / base:.1f}x the single-ego env (target >= 10x)")
-    us = features_us_per_agent(traj, chosen, t0, args.horizon)
+    us, _ = features_us_per_agent(traj, chosen, t0, args.horizon)
     print(f"lidar + features, {len(chosen)} agents       : {us:7.1f} us per agent (target <= 20)")
+    us_side, bounds = features_us_per_agent(traj, chosen, t0, args.horizon, side=True)
+    print(f"  with side neighbours, follower, merging: {us_side:7.1f} us per agent = {us_side / us:.2f}x")
+    for name, cost in bounds.items():
+        print(f"  {name:<17s} apply: {cost:7.2f} us per agent")
+    if not args.skip_training:
+        training(args, tmp, traj, path)
+    if not args.skip_ray:
+        rows = 20000
+        one_w = ray_rate(str(path), 1, args.agents, args.horizon, rows)
+        two_w = ray_rate(str(path), 2, args.agents, args.horizon, rows)
+        print(f"sampling on Ray, {args.agents} agents each: 1 actor {one_w:.0f}, 2 actors {two_w:.0f} agent steps/s "
+              f"= {two_w / one_w:.2f}x (target >= 1.5x)")
+    print("load after (uptime):", os.popen("uptime").read().strip())
+
+
+def training(args, tmp: Path, traj, path: Path) -> None:
+    """Figure 3: single-ego training against ``--agents`` training, both on 2 SUMO processes."""
 
     expert = tmp / "experts.npz"
     ids = eligible_vehicles(traj, args.horizon)[:40].tolist()
@@ -188,14 +223,6 @@ def main() -> None:
     r50 = training_rate(cfg50, tmp / "train-agents", expert)
     print(f"training, single ego, 2 SUMO    : {r1:7.0f} env steps/s (sampling and learning)")
     print(f"training, --agents {args.agents}, 2 SUMO : {r50:7.0f} agent steps/s = {r50 / r1:.1f}x (target >= 8x)")
-
-    if not args.skip_ray:
-        rows = 20000
-        one_w = ray_rate(str(path), 1, args.agents, args.horizon, rows)
-        two_w = ray_rate(str(path), 2, args.agents, args.horizon, rows)
-        print(f"sampling on Ray, {args.agents} agents each: 1 actor {one_w:.0f}, 2 actors {two_w:.0f} agent steps/s "
-              f"= {two_w / one_w:.2f}x (target >= 1.5x)")
-    print("load after (uptime):", os.popen("uptime").read().strip())
 
 
 if __name__ == "__main__":
