@@ -470,7 +470,12 @@ def load_policy(path: str | Path) -> Policy:
 
     ``policy.act(obs, deterministic=True)`` then maps numpy observations to env actions.
     """
-    ckpt = load_checkpoint(path)
+    return policy_of(load_checkpoint(path), path)
+
+
+def policy_of(ckpt: dict, path: str | Path) -> Policy:
+    """The policy of a checkpoint already read (:func:`load_checkpoint` of ``path``, which the errors
+    name), in eval mode."""
     policy = policy_from_spec(ckpt["policy_spec"])
     try:
         policy.load_state_dict(ckpt["policy"])

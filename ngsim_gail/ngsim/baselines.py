@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 
 from ngsim_gail.base.outputs import refuse_existing
 from ngsim_gail.core.checkpoint import load_checkpoint, save_checkpoint
-from ngsim_gail.core.policies import Actor, Policy, load_policy, make_policy
+from ngsim_gail.core.policies import Actor, Policy, make_policy, policy_of
 from ngsim_gail.core.sequences import episode_segments
 from ngsim_gail.envs.env import feature_names
 from ngsim_gail.envs.features import missing_features_hint
@@ -173,7 +173,7 @@ def load_env_policy(path: str | Path, n_beams: int = 20) -> Policy:
     env_id = str(ckpt.get("config", {}).get("env_id", "?"))
     if not is_ngsim_env(env_id):
         raise NgsimInputError(f"{path}: policy checkpoint of env {env_id!r}, not of {ENV_ID!r}")
-    policy = load_policy(path)
+    policy = policy_of(ckpt, path)
     n_obs = len(feature_names(n_beams))
     act_dim = getattr(policy, "act_dim", None)
     if policy.obs_dim != n_obs or act_dim != 2:
