@@ -194,6 +194,22 @@ def test_vehicles_steering_into_the_lane_are_found_merging_ahead_and_behind(para
     road.reset(seed=0)
     assert np.isinf(road._bound_inputs.merging_leader_gap_m).all()   # found only for the bounds that read them
     road.close()
+    # under the merge-lanes bound a replayed vehicle is seen as early, but another agent under the same
+    # bound only once its side reaches over the marking: vehicle 7, driven straight on, about a second
+    # later (its rectangle's centre trails the front bumper), and then at the same gap
+    kw["safety"] = "gipps-merge-lanes"
+    env = (NgsimI80ParallelEnv(frame, agents=[1, 7], t_start_s=0.0, **kw) if parallel
+           else NgsimI80Env(frame, ego_id=1, **kw))
+    env.reset(seed=0)
+    found = [env._bound_inputs.merging_leader_gap_m[0]]
+    for _ in range(11):
+        env.step({a: np.zeros(2) for a in env.agents} if parallel else np.zeros(2))
+        found.append(env._bound_inputs.merging_leader_gap_m[0])
+    env.close()
+    if parallel:
+        assert np.isinf(found[:8]).all() and found[-1] == pytest.approx(seen.merging_leader_gap_m[0], abs=0.2)
+    else:
+        assert np.allclose(found, seen.merging_leader_gap_m[0], atol=0.2)
 
 
 @pytest.mark.parametrize("parallel", [False, True])

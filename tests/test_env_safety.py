@@ -315,6 +315,14 @@ def test_bad_rear_bound_parameters_are_refused(bad):
         RearBound(**bad)
 
 
+@pytest.mark.parametrize("cls", [MergeBound, MergeLaneBound])
+@pytest.mark.parametrize("bad", [-0.1, float("inf"), float("nan")])
+def test_a_bad_merge_horizon_is_refused(cls, bad):
+    for field in ("merge_horizon_s", "bounded_merge_horizon_s"):
+        with pytest.raises(ValueError, match=field):
+            cls(**{field: bad})
+
+
 @pytest.mark.parametrize("which", [0, 1])
 def test_a_vehicle_that_a_replayed_follower_would_run_into_pulls_away_with_the_rear_bound(which):
     # vehicle 1 holds 15 m/s; vehicle 2, replayed at 22 m/s, comes up 30 m behind it in the same lane
@@ -376,6 +384,12 @@ def test_the_merge_lanes_bound_is_the_merge_bound_ahead_and_behind_and_the_lane_
         assert out[0, 1] == lanes.apply(act, inputs, LOW, HIGH)[0][0, 1]   # the yaw rate: the lane bound's
     assert bound.apply(act, cases[2], LOW, HIGH)[0][0, 1] < 0.0 < merge.apply(act, cases[2], LOW, HIGH)[0][0, 1]
     assert isinstance(make_safety("gipps-merge-lanes"), MergeLaneBound)
+    # its own defaults: no merge look-ahead for the other agents it bounds, and the acceleration lane's end stopped for at 2 m/s^2, so
+    # the cap begins further back: 40 m before the end at 15 m/s it already acts, where 4 m/s^2 would not
+    assert (bound.merge_horizon_s, bound.bounded_merge_horizon_s, bound.lane_end_decel_mps2) == (1.0, 0.0, 2.0)
+    assert merge.bounded_merge_horizon_s is None
+    near_end = _inputs(lane_end_m=40.0, speed_mps=15.0)
+    assert bound.apply(act, near_end, LOW, HIGH)[0][0, 0] < 0.0 < merge.apply(act, near_end, LOW, HIGH)[0][0, 0]
 
 
 @pytest.mark.parametrize("which", [0, 1])

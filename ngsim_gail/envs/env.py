@@ -273,7 +273,8 @@ class NgsimI80Env(I80Setup, gym.Env):
         bg = self.background.state(scene, k, gone)
         seen = observe(self.lanes, [ego.x], [ego.y], [ego.heading], [ego.speed], [scene.ego_length],
                        [scene.ego_width], Rectangles(*bg[:7]), None, [gone], self.beam_rel, self.max_range_m,
-                       self.feature_index, self._segment, side=self._reads_side)
+                       self.feature_index, self._segment, side=self._reads_side,
+                       merge_horizon_s=self._merge_horizon_s)
         obs = seen.obs[0]
         self._bound_inputs = BoundInputs.of(seen, [ego.speed], [scene.ego_width])
         self._beams = (seen.origins[0], seen.ranges[0])

@@ -45,7 +45,7 @@ still penalised within 1 m (ramping from 1 m to 0.5 m) of its leader."""
 MERGE_HORIZON_S = 1.0
 """A vehicle in a lane beside an agent is merging into the agent's lane when, at its present lateral
 speed towards that lane, its side reaches the lane's marking within this time (s; 0 once it reaches
-over it)."""
+over it). The default of the merge bound's ``merge_horizon_s``, which the envs pass on."""
 MERGE_MIN_LATERAL_MPS = 0.2
 """...and moves towards the lane at least this fast (m/s): NGSIM's lane changes cross at about 1 m/s."""
 
@@ -178,14 +178,16 @@ class Observed:
 
 def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectangles, own, gone,
             beam_rel: np.ndarray, max_range_m: float, feature_index: dict[str, slice],
-            last_segments: np.ndarray, side: bool = False) -> Observed:
+            last_segments: np.ndarray, side: bool = False, merge_horizon_s=MERGE_HORIZON_S) -> Observed:
     """Features of N agents (front-bumper poses ``x, y`` in m, ``heading`` in rad, ``speed`` in
     m/s, sizes in m; arrays of N) among ``others``; ``own`` (N,) is each agent's own index among
     the rectangles (-1 when it is not one of them); ``gone`` (N,): the agent has left the
     network (reported off-road). ``last_segments`` (N,) holds each agent's lane segment of the
     previous step and is updated in place (:meth:`~ngsim_gail.envs.lanes.LaneMap.locate_near`).
     ``side``: find the neighbours in the lanes beside (:attr:`Observed.side`) and the follower in the
-    agent's own lane (only the lane and rear bounds read them, so they are left empty otherwise).
+    agent's own lane (only the lane and rear bounds read them, so they are left empty otherwise), and
+    the vehicles merging into its lane within ``merge_horizon_s`` (s, one value or one per rectangle
+    of ``others``: :func:`merging`).
     """
     x, y, heading, speed, length, width = (np.asarray(a, dtype=float) for a in (x, y, heading, speed, length, width))
     n = x.shape[0]
@@ -207,7 +209,7 @@ def observe(lanes: LaneMap, x, y, heading, speed, length, width, others: Rectang
     if side:
         beside = side_neighbours(pairs, n, lon, lat, left + right, heading, length, others)
         follower_gap, follower_speed = _followers(pairs, n, lon, lat, 0.5 * (left + right), heading, length, others)
-        merge = merging(pairs, n, lon, lat, left + right, lane_angle, heading, length, others)
+        merge = merging(pairs, n, lon, lat, left + right, lane_angle, heading, length, others, merge_horizon_s)
     else:
         beside, follower_gap, follower_speed = SideNeighbours.empty(n), np.full(n, np.inf), np.full(n, np.nan)
         merge = Merging.empty(n)
@@ -358,9 +360,11 @@ def _followers(pairs: geometry.Pairs, n: int, lon, lat, half_width, heading, len
 
 
 def merging(pairs: geometry.Pairs, n: int, lon, lat, lane_width, lane_angle, heading, length,
-            others: Rectangles) -> Merging:
+            others: Rectangles, horizon_s=MERGE_HORIZON_S) -> Merging:
     """The :class:`Merging` vehicles of ``n`` agents from their pairs in the lane frame (``lon``, ``lat``:
-    :func:`_lane_frame`), their lanes' widths (m) and directions (rad), headings (rad) and lengths (m)."""
+    :func:`_lane_frame`), their lanes' widths (m) and directions (rad), headings (rad) and lengths (m);
+    ``horizon_s`` takes the place of :data:`MERGE_HORIZON_S`, one value (s) or one per rectangle of
+    ``others`` (0: only a vehicle already reaching over the marking)."""
     out = Merging.empty(n)
     if pairs.origin.size == 0:
         return out
@@ -371,7 +375,8 @@ def merging(pairs: geometry.Pairs, n: int, lon, lat, lane_width, lane_angle, hea
     towards = -side * (others.vy[r] * np.cos(lane_angle[o]) - others.vx[r] * np.sin(lane_angle[o]))
     room = np.maximum(np.abs(lat) - 0.5 * w - 0.5 * others.width[r], 0.0)   # its side to the lane's marking
     with np.errstate(divide="ignore", invalid="ignore"):
-        soon = (towards >= MERGE_MIN_LATERAL_MPS) & (room <= MERGE_HORIZON_S * towards)
+        horizon = np.broadcast_to(np.asarray(horizon_s, dtype=float), others.cx.shape)[r]
+        soon = (towards >= MERGE_MIN_LATERAL_MPS) & (room <= horizon * towards)
     candidate = beside & soon
     reach = 0.5 * (others.length[r] + length[o])
     along = others.vx[r] * np.cos(heading[o]) + others.vy[r] * np.sin(heading[o])

@@ -501,6 +501,7 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
         mask = (self._status == LIVE) | (self._status == REPLAYED)
         mask[idx] = True
         present = np.flatnonzero(mask)
+        horizon = self._merge_horizon_s
         if present.size == 1:  # the one agent sees the background only (no copy of its arrays)
             others, own = Rectangles(*bg[:7]), None
         else:
@@ -516,11 +517,15 @@ class NgsimI80ParallelEnv(I80Setup, ParallelEnv):
                                 np.concatenate([bg.vx, pose[3] * np.cos(pose[2])]),
                                 np.concatenate([bg.vy, pose[3] * np.sin(pose[2])]))
             own = len(bg.cx) + np.searchsorted(present, idx)
+            if self._bounded_merge_horizon_s != horizon:   # the live agents drive under the same bound
+                horizon = np.concatenate([np.full(len(bg.cx), horizon), np.where(
+                    self._status[present] == LIVE, self._bounded_merge_horizon_s, horizon)])
         gone = np.array([a.ids[i] in self._arrived for i in idx.tolist()], dtype=bool)
         segments = self._segment[idx]
         p = self._pose[:, idx]
         seen = observe(self.lanes, p[0], p[1], p[2], p[3], a.length[idx], a.width[idx], others, own, gone,
-                       self.beam_rel, self.max_range_m, self.feature_index, segments, side=self._reads_side)
+                       self.beam_rel, self.max_range_m, self.feature_index, segments, side=self._reads_side,
+                       merge_horizon_s=horizon)
         self._segment[idx] = segments
         self._bound_inputs.put(idx, BoundInputs.of(seen, p[3], a.width[idx]))
         n_bg = len(bg.ids)

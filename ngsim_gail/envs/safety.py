@@ -80,6 +80,8 @@ import numpy as np
 
 from ngsim_gail.base.schema import FRAME_S
 
+from .observation import MERGE_HORIZON_S
+
 
 @dataclass
 class BoundInputs:
@@ -361,9 +363,25 @@ class RearBound(RoadBound):
 class MergeBound(RearBound):
     """The rear bound, and a vehicle about to change into the vehicle's lane from a lane beside it
     (:class:`~ngsim_gail.envs.observation.Merging`) counts as a leader when it is ahead and as a follower
-    when it is behind (module doc): the vehicle makes room for it, as a driver who sees it coming does."""
+    when it is behind (module doc): the vehicle makes room for it, as a driver who sees it coming does.
 
+    merge_horizon_s: how far ahead (s) a vehicle's lateral motion counts it as merging: its side
+    reaches the lane's marking within this time (0: only one already reaching over it; the envs find
+    the merging vehicles with it); bounded_merge_horizon_s: the same for a vehicle driven under this
+    bound too, another agent of the multi-agent env (None: ``merge_horizon_s``)."""
+
+    merge_horizon_s: float = MERGE_HORIZON_S
+    bounded_merge_horizon_s: float | None = None
     name: str = "gipps-merge"
+
+    def __post_init__(self):
+        super().__post_init__()
+        for field in ("merge_horizon_s", "bounded_merge_horizon_s"):
+            value = getattr(self, field)
+            if field == "bounded_merge_horizon_s" and value is None:
+                continue
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"MergeBound.{field} must be a non-negative finite number, got {value!r}")
 
     def merge_cap(self, accel_mps2, inputs: BoundInputs, low, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         """Gipps' cap (m/s^2) behind the merging leader, and where it acted."""
@@ -387,8 +405,18 @@ class MergeBound(RearBound):
 @dataclass(frozen=True)
 class MergeLaneBound(MergeBound, LaneBound):
     """The merge bound and the lane bound at once (module doc): the vehicle makes room for one
-    changing into its lane, and changes lanes itself only into a gap that Gipps' rule finds safe."""
+    changing into its lane, and changes lanes itself only into a gap that Gipps' rule finds safe.
 
+    Two defaults differ from the merge bound's, for the vehicles the lane bound holds in their lanes:
+    ``bounded_merge_horizon_s`` 0 (another agent under this bound changes lanes only into a gap that
+    is safe for its new follower, and one whose gap is unsafe drives up to the marking and stops
+    there, which a look-ahead would take for a merge and brake for; so only an agent already reaching
+    over the marking counts as merging, while replayed vehicles keep the look-ahead), and
+    ``lane_end_decel_mps2`` 2 (a vehicle in the acceleration lane waits at its end for a safe gap
+    more often, and plans that stop at a comfortable deceleration; the end does not move)."""
+
+    bounded_merge_horizon_s: float | None = 0.0
+    lane_end_decel_mps2: float | None = 2.0
     name: str = "gipps-merge-lanes"
 
 

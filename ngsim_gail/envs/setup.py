@@ -8,7 +8,7 @@ import libsumo
 from . import geometry, kinematics
 from .features import feature_index
 from .lanes import lane_map
-from .observation import observation_space
+from .observation import MERGE_HORIZON_S, observation_space
 from .replay import SimulationError
 from .safety import make_safety
 from .scene import MAX_OFFROAD_M, Trajectories
@@ -36,6 +36,11 @@ class I80Setup:
         self.terminate_on_flags = bool(terminate_on_flags)
         self.safety = make_safety(safety)
         self._reads_side = bool(getattr(self.safety, "reads_side_neighbours", False))
+        # how far ahead a vehicle changing into an agent's lane is seen merging: the bound's look-ahead,
+        # and its own for the other agents that it bounds too (the multi-agent env's)
+        self._merge_horizon_s = float(getattr(self.safety, "merge_horizon_s", MERGE_HORIZON_S))
+        bounded = getattr(self.safety, "bounded_merge_horizon_s", None)
+        self._bounded_merge_horizon_s = self._merge_horizon_s if bounded is None else float(bounded)
         self.lanes = lane_map(self.net_file)
         self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
         self.lanes.onto_road(0.0, 0.0)
