@@ -384,8 +384,9 @@ def test_the_merge_lanes_bound_is_the_merge_bound_ahead_and_behind_and_the_lane_
         assert out[0, 1] == lanes.apply(act, inputs, LOW, HIGH)[0][0, 1]   # the yaw rate: the lane bound's
     assert bound.apply(act, cases[2], LOW, HIGH)[0][0, 1] < 0.0 < merge.apply(act, cases[2], LOW, HIGH)[0][0, 1]
     assert isinstance(make_safety("gipps-merge-lanes"), MergeLaneBound)
-    # its own defaults: no merge look-ahead for the other agents it bounds, and the acceleration lane's end stopped for at 2 m/s^2, so
-    # the cap begins further back: 40 m before the end at 15 m/s it already acts, where 4 m/s^2 would not
+    # its own defaults: no merge look-ahead for the other agents it bounds, and the acceleration lane's
+    # end stopped for at 2 m/s^2, so the cap begins further back: 40 m before the end at 15 m/s it
+    # already acts, where 4 m/s^2 would not
     assert (bound.merge_horizon_s, bound.bounded_merge_horizon_s, bound.lane_end_decel_mps2) == (1.0, 0.0, 2.0)
     assert merge.bounded_merge_horizon_s is None
     near_end = _inputs(lane_end_m=40.0, speed_mps=15.0)
