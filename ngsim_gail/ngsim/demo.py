@@ -40,20 +40,21 @@ DEMO_TRAINING = {"train_steps": 1_920_000, "steps_per_iteration": 16_000, "train
                  "policy": "gru", "baseline_policy": "mlp", "reward_penalties": None, "checkpoint_every": 10,
                  "log_ranges": True,
                  "train_overrides": {"gamma": 0.99, "final_std": [0.6, 0.006], "final_std_from": 0.8},
-                 "safety": "gipps-merge"}
+                 "safety": "gipps-merge-lanes"}
 """The demo's WGAIL-GP: a GRU policy (32 units, from a GRU BC; the BC baseline stays the MLP), PS-GAIL
 with 50 agents per SUMO window, no RAIL penalties (under the road bound they no longer pay:
 docs/ngsim.md, "The ablation of the demo's winner"), the logs of the beam ranges and of the distance
 to the lane's end as inputs (from a BC fitted so; the BC baseline keeps the plain values), γ 0.99 and
 1,920,000 agent steps (120 iterations), the policy's σ lowered in the last fifth of the run to 0.6
-m/s² and 0.006 rad/s (``final_std``), and its actions bounded by the merge bound
-(``safety="gipps-merge"``: Gipps' safe speed behind the leader, before the end of the acceleration
-lane and behind a vehicle changing into the lane ahead, the yaw rate at the road's edges, and pulling
-away from a follower, in the lane or changing into it, that closes in too fast; in training and in
-the evaluations; the tables add BC under the same bound): the winner of the ablations in
+m/s² and 0.006 rad/s (``final_std``), and its actions bounded by the merge-lanes bound
+(``safety="gipps-merge-lanes"``: Gipps' safe speed behind the leader, before the end of the
+acceleration lane and behind a vehicle changing into the lane ahead, the yaw rate at the road's
+edges, pulling away from a follower, in the lane or changing into it, that closes in too fast, and a
+lane change only into a gap that is safe by Gipps' rule; in training and in the evaluations; the
+tables add BC under the same bound): the winner of the ablations in
 docs/ngsim.md ("Why the drivers collide", "The driver's noise", "The demo since 20 Dec, third
 session", "The safety bound on the demo's three seeds", "The road bound", "The ablation of the demo's
-winner", "The rear and merge bounds"). The quick study (``ngsim study``) trains the
+winner", "The rear and merge bounds", "The merge-lanes bound"). The quick study (``ngsim study``) trains the
 single-ego WGAIL-GP for 300,000 env steps."""
 
 
