@@ -60,7 +60,7 @@ single-ego WGAIL-GP for 300,000 env steps."""
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """The embedded default: about 10 minutes alone on a two-core host, up to twice that when the host is
+    """The embedded default: about 13 minutes alone on a two-core host, up to twice that when the host is
     slow or shared (docs/ngsim.md)."""
 
     seed: int = 0
