@@ -86,9 +86,9 @@ def multi_steps_per_s(traj, agents, t0: float, horizon: int, repeats: int) -> tu
 
 
 def features_us_per_agent(traj, agents: list[int], t0: float, horizon: int, repeats: int = 300,
-                          side: bool = False) -> tuple[float, dict[str, float]]:
+                          side: bool = False) -> tuple[float, BoundInputs, tuple]:
     """Microseconds per agent of one :func:`observe` call for every agent, mid-episode (``side``: with
-    the neighbours the side-reading bounds need), and of each safety bound's ``apply`` on what it saw."""
+    the neighbours the side-reading bounds need), what the bounds then see, and the action bounds."""
     env = NgsimI80ParallelEnv(traj, agents=agents, horizon=horizon, t_start_s=t0, driver="expert")
     try:
         env.reset(seed=0)
@@ -112,19 +112,23 @@ def features_us_per_agent(traj, agents: list[int], t0: float, horizon: int, repe
             seen = observe(env.lanes, p[0], p[1], p[2], p[3], a.length[live], a.width[live], others, own, gone,
                            env.beam_rel, env.max_range_m, env.feature_index, seg, side=side)
             times.append(time.perf_counter() - t)
-        inputs = BoundInputs.of(seen, p[3], a.width[live])
-        acts = np.zeros((live.size, 2))
-        bounds: dict[str, float] = {}
-        for name in SAFETY_BOUNDS:
-            bound, spent = make_safety(name), []
-            for _ in range(repeats):
-                t = time.perf_counter()
-                bound.apply(acts, inputs, *env._action_bounds)
-                spent.append(time.perf_counter() - t)
-            bounds[name] = 1e6 * float(np.median(spent)) / live.size
-        return 1e6 * float(np.median(times)) / live.size, bounds
+        return 1e6 * float(np.median(times)) / live.size, BoundInputs.of(seen, p[3], a.width[live]), env._action_bounds
     finally:
         env.close()
+
+
+def bounds_us_per_agent(inputs: BoundInputs, action_bounds, repeats: int = 300) -> dict[str, float]:
+    """Microseconds per agent of each safety bound's ``apply`` on ``inputs`` (zero actions)."""
+    n = inputs.speed_mps.size
+    acts, out = np.zeros((n, 2)), {}
+    for name in SAFETY_BOUNDS:
+        bound, spent = make_safety(name), []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            bound.apply(acts, inputs, *action_bounds)
+            spent.append(time.perf_counter() - t)
+        out[name] = 1e6 * float(np.median(spent)) / n
+    return out
 
 
 def training_rate(cfg, run_dir: Path, expert: Path) -> float:
@@ -191,11 +195,11 @@ def main() -> None:
           f"(target within 5 %: 0.95-1.05)")
     print(f"multi-agent env, K = {len(chosen):<3d}        : {many:7.0f} agent steps/s ({live:.1f} live on average) "
           f"= {many / base:.1f}x the single-ego env (target >= 10x)")
-    us, _ = features_us_per_agent(traj, chosen, t0, args.horizon)
+    us, _, _ = features_us_per_agent(traj, chosen, t0, args.horizon)
     print(f"lidar + features, {len(chosen)} agents       : {us:7.1f} us per agent (target <= 20)")
-    us_side, bounds = features_us_per_agent(traj, chosen, t0, args.horizon, side=True)
+    us_side, inputs, action_bounds = features_us_per_agent(traj, chosen, t0, args.horizon, side=True)
     print(f"  with side neighbours, follower, merging: {us_side:7.1f} us per agent = {us_side / us:.2f}x")
-    for name, cost in bounds.items():
+    for name, cost in bounds_us_per_agent(inputs, action_bounds).items():
         print(f"  {name:<17s} apply: {cost:7.2f} us per agent")
     if not args.skip_training:
         training(args, tmp, traj, path)

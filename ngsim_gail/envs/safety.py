@@ -376,12 +376,19 @@ class MergeBound(RearBound):
 
     def __post_init__(self):
         super().__post_init__()
-        for field in ("merge_horizon_s", "bounded_merge_horizon_s"):
-            value = getattr(self, field)
-            if field == "bounded_merge_horizon_s" and value is None:
-                continue
+        horizons = {"merge_horizon_s": self.merge_horizon_s}
+        if self.bounded_merge_horizon_s is not None:
+            horizons["bounded_merge_horizon_s"] = self.bounded_merge_horizon_s
+        for field, value in horizons.items():
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"MergeBound.{field} must be a non-negative finite number, got {value!r}")
+
+    @property
+    def horizon_for_agents_s(self) -> float:
+        """The look-ahead (s) for the other vehicles driven under this bound: ``bounded_merge_horizon_s``,
+        or ``merge_horizon_s`` where that is None."""
+        bounded = self.bounded_merge_horizon_s
+        return self.merge_horizon_s if bounded is None else bounded
 
     def merge_cap(self, accel_mps2, inputs: BoundInputs, low, dt_s: float = FRAME_S) -> tuple[np.ndarray, np.ndarray]:
         """Gipps' cap (m/s^2) behind the merging leader, and where it acted."""

@@ -39,8 +39,7 @@ class I80Setup:
         # how far ahead a vehicle changing into an agent's lane is seen merging: the bound's look-ahead,
         # and its own for the other agents that it bounds too (the multi-agent env's)
         self._merge_horizon_s = float(getattr(self.safety, "merge_horizon_s", MERGE_HORIZON_S))
-        bounded = getattr(self.safety, "bounded_merge_horizon_s", None)
-        self._bounded_merge_horizon_s = self._merge_horizon_s if bounded is None else float(bounded)
+        self._bounded_merge_horizon_s = float(getattr(self.safety, "horizon_for_agents_s", self._merge_horizon_s))
         self.lanes = lane_map(self.net_file)
         self.lanes.near_road(0.0, 0.0, MAX_OFFROAD_M)  # builds the off-road rasters now, not in a reset
         self.lanes.onto_road(0.0, 0.0)
